@@ -1,0 +1,1 @@
+"""The agent side: MAVLink client, gymnasium environment, AHP reward, replay, TD3 / DDPG / AHP-TD3."""

@@ -1,0 +1,53 @@
+"""Frame conventions and the only place where they are converted.
+
+The physics world is ENU (x east, y north, z up) with an FLU body frame
+(x forward, y left, z up). MAVLink is NED (x north, y east, z down) with an FRD
+body frame. Yaw in ENU is counter-clockwise from east; yaw in NED is clockwise
+from north.
+"""
+
+from __future__ import annotations
+
+import math
+
+TWO_PI = 2.0 * math.pi
+
+
+def wrap_pi(angle: float) -> float:
+    """Wrap an angle to [-pi, pi)."""
+    return (angle + math.pi) % TWO_PI - math.pi
+
+
+def enu_to_ned(x: float, y: float, z: float) -> tuple[float, float, float]:
+    """Vector or point in ENU -> NED."""
+    return y, x, -z
+
+
+def ned_to_enu(n: float, e: float, d: float) -> tuple[float, float, float]:
+    """Vector or point in NED -> ENU."""
+    return e, n, -d
+
+
+def yaw_enu_to_ned(yaw_enu: float) -> float:
+    """Heading counter-clockwise from east -> clockwise from north, in [-pi, pi)."""
+    return wrap_pi(math.pi / 2.0 - yaw_enu)
+
+
+def yaw_ned_to_enu(yaw_ned: float) -> float:
+    """Heading clockwise from north -> counter-clockwise from east, in [-pi, pi)."""
+    return wrap_pi(math.pi / 2.0 - yaw_ned)
+
+
+def flu_to_frd(x: float, y: float, z: float) -> tuple[float, float, float]:
+    """Body vector FLU -> FRD (rates, accelerations)."""
+    return x, -y, -z
+
+
+def euler_enu_to_ned(roll: float, pitch: float, yaw_enu: float) -> tuple[float, float, float]:
+    """Roll/pitch/yaw of an FLU body in ENU -> roll/pitch/yaw of the FRD body in NED.
+
+    Roll about the forward axis keeps its sign; pitch (nose up positive in both
+    conventions as MAVLink reports it) flips because FLU's y points left; yaw
+    changes reference and direction.
+    """
+    return roll, -pitch, yaw_enu_to_ned(yaw_enu)
