@@ -13,6 +13,7 @@ class EventKind(enum.Enum):
     ARRIVAL = "arrival"  # inside the arrival radius of the survivor, slowly enough
     HUMAN_FAILURE = "human_failure"  # survivor drifted too far, or approached too fast
     BATTERY_EMPTY = "battery_empty"
+    OUT_OF_AREA = "out_of_area"  # left the mission area (a geofence breach)
     UNSAFE_PROXIMITY = "unsafe_proximity"  # entered the survivor's unsafe zone (discomfort)
     SURVIVOR_FLEEING = "survivor_fleeing"  # survivor started to drift away (discomfort)
     LANDED = "landed"  # gentle touchdown on the ground
@@ -24,7 +25,13 @@ class EventKind(enum.Enum):
 
 
 _TERMINAL = frozenset(
-    {EventKind.COLLISION, EventKind.ARRIVAL, EventKind.HUMAN_FAILURE, EventKind.BATTERY_EMPTY}
+    {
+        EventKind.COLLISION,
+        EventKind.ARRIVAL,
+        EventKind.HUMAN_FAILURE,
+        EventKind.BATTERY_EMPTY,
+        EventKind.OUT_OF_AREA,
+    }
 )
 
 

@@ -1,0 +1,268 @@
+"""A multicopter control cascade in PX4's layout, in plain floats for speed.
+
+position -> velocity -> acceleration -> attitude and thrust -> body rates -> torques
+-> rotor mixing with saturation. World frame ENU, body frame FLU. It knows nothing of
+PyBullet: it maps a measured state and a setpoint to rotor speed commands.
+"""
+
+from __future__ import annotations
+
+import math
+
+from .airframe import Airframe
+from .state import Setpoint
+
+G = 9.81
+
+
+def _clamp(v: float, lo: float, hi: float) -> float:
+    return lo if v < lo else hi if v > hi else v
+
+
+class MulticopterController:
+    """Cascaded PID controller with tilt limit, anti-windup and a desaturating mixer."""
+
+    def __init__(self, airframe: Airframe, max_horizontal_speed: float) -> None:
+        af = airframe
+        self.af = af
+        self.max_speed = max_horizontal_speed
+        self.mass = af.mass_kg
+        self.ixx, self.iyy, self.izz = af.inertia_kgm2
+        self.tan_tilt = math.tan(af.max_tilt_rad)
+        self.f_max = af.max_rotor_thrust_n
+        self.kf = af.thrust_coefficient
+        self.w_min = af.min_rotor_speed
+        self.w_max = af.max_rotor_speed
+        self.drag_q = af.drag_quadratic
+        self.drag_l = af.drag_linear
+        # Mixer: [T, tau_x, tau_y, tau_z] = A f, with f the four rotor thrusts.
+        rows = [
+            [1.0, 1.0, 1.0, 1.0],
+            [py for _, py in af.rotor_positions_m],
+            [-px for px, _ in af.rotor_positions_m],
+            [-s * af.moment_coefficient for s in af.rotor_spin],
+        ]
+        inv = _inverse4(rows)
+        self._mix = tuple(tuple(inv[i][j] for j in range(4)) for i in range(4))
+        self.reset(0.0)
+
+    def reset(self, yaw: float) -> None:
+        """Clear integrators and filters; hold the given heading."""
+        self.vel_int = [0.0, 0.0, 0.0]
+        self.rate_int = [0.0, 0.0, 0.0]
+        self.prev_vel: tuple[float, float, float] | None = None
+        self.prev_rates: tuple[float, float, float] | None = None
+        self.accel_f = [0.0, 0.0, 0.0]
+        self.yaw_hold = yaw
+        self.thrust_sp = 0.0
+        self.rate_sp = (0.0, 0.0, 0.0)
+        self.accel_sp = (0.0, 0.0, 0.0)
+
+    def update(
+        self,
+        sp: Setpoint,
+        pos: tuple[float, float, float],
+        vel: tuple[float, float, float],
+        rot: tuple[float, ...],
+        rates: tuple[float, float, float],
+        yaw: float,
+        dt: float,
+    ) -> tuple[float, float, float, float]:
+        """One cascade pass; returns the four rotor thrust commands in newtons.
+
+        ``rot`` is the body-to-world rotation matrix, row-major (9 floats), as
+        PyBullet's getMatrixFromQuaternion gives it.
+        """
+        af = self.af
+        # --- position -> velocity setpoint
+        kp = af.position_p
+        vx_sp = sp.vx if sp.vx == sp.vx else 0.0
+        vy_sp = sp.vy if sp.vy == sp.vy else 0.0
+        vz_sp = sp.vz if sp.vz == sp.vz else 0.0
+        if sp.x == sp.x:
+            vx_sp += kp[0] * (sp.x - pos[0])
+        if sp.y == sp.y:
+            vy_sp += kp[1] * (sp.y - pos[1])
+        if sp.z == sp.z:
+            vz_sp += kp[2] * (sp.z - pos[2])
+        vh = math.hypot(vx_sp, vy_sp)
+        if vh > self.max_speed:
+            s = self.max_speed / vh
+            vx_sp *= s
+            vy_sp *= s
+        vz_sp = _clamp(vz_sp, -af.max_descent_mps, af.max_climb_mps)
+
+        # --- velocity PID -> acceleration setpoint (derivative on measurement)
+        if self.prev_vel is None:
+            self.prev_vel = vel
+        a = 0.2  # first-order filter on the differentiated velocity
+        acc = self.accel_f
+        for i in range(3):
+            acc[i] += a * ((vel[i] - self.prev_vel[i]) / dt - acc[i])
+        self.prev_vel = vel
+        kvp, kvi, kvd, ilim = af.velocity_p, af.velocity_i, af.velocity_d, af.velocity_i_limit
+        ex, ey, ez = vx_sp - vel[0], vy_sp - vel[1], vz_sp - vel[2]
+        vi = self.vel_int
+        # drag feed-forward of the commanded velocity (the airframe's own drag model)
+        ffx = (self.drag_q * vh + self.drag_l) * vx_sp / self.mass
+        ffy = (self.drag_q * vh + self.drag_l) * vy_sp / self.mass
+        ax = kvp[0] * ex + vi[0] - kvd[0] * acc[0] + ffx
+        ay = kvp[1] * ey + vi[1] - kvd[1] * acc[1] + ffy
+        az = kvp[2] * ez + vi[2] - kvd[2] * acc[2]
+        amax = af.max_horizontal_accel
+        ah = math.hypot(ax, ay)
+        sat_h = ah > amax
+        if sat_h:
+            s = amax / ah
+            ax *= s
+            ay *= s
+
+        # --- acceleration -> thrust vector with vertical priority and tilt limit
+        fz = self.mass * (az + G)
+        fz_min = 0.1 * self.mass * G
+        fz_max = 4.0 * self.f_max * 0.9
+        sat_z = fz < fz_min or fz > fz_max
+        fz = _clamp(fz, fz_min, fz_max)
+        fx, fy = self.mass * ax, self.mass * ay
+        fh = math.hypot(fx, fy)
+        fh_max = fz * self.tan_tilt
+        if fh > fh_max:
+            s = fh_max / fh
+            fx *= s
+            fy *= s
+            sat_h = True
+        # anti-windup: integrate only while the loop is not saturated
+        if not sat_h:
+            vi[0] = _clamp(vi[0] + kvi[0] * ex * dt, -ilim[0], ilim[0])
+            vi[1] = _clamp(vi[1] + kvi[1] * ey * dt, -ilim[1], ilim[1])
+        if not sat_z:
+            vi[2] = _clamp(vi[2] + kvi[2] * ez * dt, -ilim[2], ilim[2])
+        self.accel_sp = (ax, ay, az)
+
+        # --- thrust vector + heading -> desired attitude (columns xd, yd, zd)
+        fn = math.sqrt(fx * fx + fy * fy + fz * fz)
+        zx, zy, zz = fx / fn, fy / fn, fz / fn
+        if sp.yaw == sp.yaw:
+            yaw_sp = sp.yaw
+            self.yaw_hold = yaw_sp
+        else:
+            if sp.yaw_rate == sp.yaw_rate:
+                rate = _clamp(sp.yaw_rate, -af.max_yaw_rate, af.max_yaw_rate)
+                self.yaw_hold += rate * dt
+            yaw_sp = self.yaw_hold
+        cx, cy = math.cos(yaw_sp), math.sin(yaw_sp)
+        # yd = zd x c (c = heading in the horizontal plane), normalised
+        yx, yy, yz = -zz * cy, zz * cx, zx * cy - zy * cx
+        yn = math.sqrt(yx * yx + yy * yy + yz * yz)
+        yx, yy, yz = yx / yn, yy / yn, yz / yn
+        xx, xy, xz = yy * zz - yz * zy, yz * zx - yx * zz, yx * zy - yy * zx
+
+        # collective thrust: project the desired force on the current body z axis
+        r00, r01, r02, r10, r11, r12, r20, r21, r22 = rot
+        thrust = fx * r02 + fy * r12 + fz * r22
+        thrust = _clamp(thrust, 0.0, 4.0 * self.f_max)
+        self.thrust_sp = thrust
+
+        # --- attitude error on SO(3): e = 1/2 vee(Rd^T R - R^T Rd), body frame
+        # M = Rd^T R entries needed (Rd columns x, y, z)
+        m01 = xx * r01 + xy * r11 + xz * r21
+        m02 = xx * r02 + xy * r12 + xz * r22
+        m10 = yx * r00 + yy * r10 + yz * r20
+        m12 = yx * r02 + yy * r12 + yz * r22
+        m20 = zx * r00 + zy * r10 + zz * r20
+        m21 = zx * r01 + zy * r11 + zz * r21
+        ex_r = 0.5 * (m21 - m12)
+        ey_r = 0.5 * (m02 - m20)
+        ez_r = 0.5 * (m10 - m01)
+        kap = af.attitude_p
+        mr = af.max_body_rates
+        p_sp = _clamp(-kap[0] * ex_r, -mr[0], mr[0])
+        q_sp = _clamp(-kap[1] * ey_r, -mr[1], mr[1])
+        r_sp = -kap[2] * ez_r
+        if sp.yaw != sp.yaw and sp.yaw_rate == sp.yaw_rate:
+            r_sp += sp.yaw_rate
+        r_sp = _clamp(r_sp, -min(mr[2], af.max_yaw_rate), min(mr[2], af.max_yaw_rate))
+        self.rate_sp = (p_sp, q_sp, r_sp)
+
+        # --- rate PID -> angular acceleration -> torque (with gyroscopic term)
+        p, q, r = rates
+        if self.prev_rates is None:
+            self.prev_rates = rates
+        pp, pq, pr = self.prev_rates
+        self.prev_rates = rates
+        krp, kri, krd, rlim = af.rate_p, af.rate_i, af.rate_d, af.rate_i_limit
+        ri = self.rate_int
+        e0, e1, e2 = p_sp - p, q_sp - q, r_sp - r
+        al0 = krp[0] * e0 + ri[0] - krd[0] * (p - pp) / dt
+        al1 = krp[1] * e1 + ri[1] - krd[1] * (q - pq) / dt
+        al2 = krp[2] * e2 + ri[2] - krd[2] * (r - pr) / dt
+        ixx, iyy, izz = self.ixx, self.iyy, self.izz
+        tx = ixx * al0 + (izz - iyy) * q * r
+        ty = iyy * al1 + (ixx - izz) * p * r
+        tz = izz * al2 + (iyy - ixx) * p * q
+
+        # --- mixer with desaturation: roll/pitch first, then thrust, then yaw
+        f, clipped = self._mix_torques(thrust, tx, ty, tz)
+        if not clipped:
+            ri[0] = _clamp(ri[0] + kri[0] * e0 * dt, -rlim[0], rlim[0])
+            ri[1] = _clamp(ri[1] + kri[1] * e1 * dt, -rlim[1], rlim[1])
+            ri[2] = _clamp(ri[2] + kri[2] * e2 * dt, -rlim[2], rlim[2])
+        return f
+
+    def _mix_torques(
+        self, thrust: float, tx: float, ty: float, tz: float
+    ) -> tuple[tuple[float, float, float, float], bool]:
+        """Rotor thrusts for the wrench, desaturated like PX4's mixer (airmode off)."""
+        m = self._mix
+        fmax = self.f_max
+        base = [m[i][0] * thrust for i in range(4)]
+        rp = [m[i][1] * tx + m[i][2] * ty for i in range(4)]
+        yw = [m[i][3] * tz for i in range(4)]
+        f = [base[i] + rp[i] for i in range(4)]
+        lo, hi = min(f), max(f)
+        clipped = False
+        if lo < 0.0 or hi > fmax:
+            clipped = True
+            spread = max(rp) - min(rp)
+            if spread > fmax:
+                # even with thrust shifted, roll/pitch does not fit: scale it down
+                s = fmax / spread
+                rp = [v * s for v in rp]
+                f = [base[i] + rp[i] for i in range(4)]
+                lo, hi = min(f), max(f)
+            # shift collective thrust to bring all rotors inside [0, fmax]
+            if lo < 0.0:
+                f = [v - lo for v in f]
+            elif hi > fmax:
+                f = [v - (hi - fmax) for v in f]
+        # yaw gets what headroom is left on every rotor
+        scale = 1.0
+        for i in range(4):
+            y = yw[i]
+            if y > 0.0 and f[i] + y > fmax:
+                scale = min(scale, (fmax - f[i]) / y if y else 1.0)
+            elif y < 0.0 and f[i] + y < 0.0:
+                scale = min(scale, -f[i] / y)
+        if scale < 1.0:
+            clipped = True
+            scale = max(scale, 0.0)
+        out = tuple(_clamp(f[i] + scale * yw[i], 0.0, fmax) for i in range(4))
+        return out, clipped  # type: ignore[return-value]
+
+
+def _inverse4(a: list[list[float]]) -> list[list[float]]:
+    """Gauss-Jordan inverse of a 4x4 matrix (done once, at construction)."""
+    n = 4
+    m = [row[:] + [1.0 if i == j else 0.0 for j in range(n)] for i, row in enumerate(a)]
+    for col in range(n):
+        pivot = max(range(col, n), key=lambda r: abs(m[r][col]))
+        if abs(m[pivot][col]) < 1e-12:
+            raise ValueError("rotor layout gives a singular mixer")
+        m[col], m[pivot] = m[pivot], m[col]
+        pv = m[col][col]
+        m[col] = [v / pv for v in m[col]]
+        for r in range(n):
+            if r != col:
+                k = m[r][col]
+                m[r] = [vr - k * vc for vr, vc in zip(m[r], m[col], strict=True)]
+    return [row[n:] for row in m]

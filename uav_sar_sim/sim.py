@@ -1,0 +1,306 @@
+"""The simulator's in-process API: build a world, reset episodes, step the physics.
+
+No MAVLink here: the MAVLink vehicle sits on this API. See docs/SIM_API.md.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+
+import numpy as np
+import pybullet as p
+
+from .battery import Battery
+from .controller import MulticopterController
+from .events import Event, EventKind
+from .layout import WorldLayout, generate_layout
+from .lidar import Lidar
+from .mission import Mission, load_mission
+from .quadrotor import Quadrotor
+from .state import Setpoint, VehicleState
+from .survivor import HumanProfile, Survivor, load_profiles
+from .tomlconfig import ConfigError, missions_dir
+from .world import SURVIVOR_RADIUS_M, Scene, build_scene, move_survivor
+
+GRAVITY = 9.81
+HARD_LANDING_MPS = 2.0  # vertical speed above which touching the ground is a crash
+GROUND_SLIDE_MPS = 1.5  # horizontal speed above which touching the ground is a crash
+
+
+def _profile_for(mission: Mission) -> HumanProfile:
+    path = missions_dir() / "humans.toml"
+    profiles = load_profiles(path)
+    name = mission.human.profile
+    if name not in profiles:
+        raise ConfigError(
+            f"{mission.path}: [human] profile {name!r} is not in {path} "
+            f"(known: {', '.join(sorted(profiles))})"
+        )
+    return profiles[name]
+
+
+class Simulator:
+    """One quadrotor, a cylinder world and a survivor in a PyBullet client."""
+
+    def __init__(self, mission: Mission | str, seed: int = 0, gui: bool = False) -> None:
+        self.mission = mission if isinstance(mission, Mission) else load_mission(mission)
+        if gui and not os.environ.get("DISPLAY"):
+            raise RuntimeError("--gui needs a display (DISPLAY is not set); run headless instead")
+        self.client = p.connect(p.GUI if gui else p.DIRECT)
+        if self.client < 0:
+            raise RuntimeError("could not connect to PyBullet")
+        self.gui = gui
+        self._seeds = np.random.default_rng(seed)
+        self.seed = seed
+        self._configure(self.mission)
+        self.reset(seed=seed)
+
+    # -- construction ---------------------------------------------------------------
+    def _configure(self, mission: Mission) -> None:
+        self.mission = mission
+        self.physics_hz = mission.sim.physics_hz
+        self.physics_dt_s = 1.0 / self.physics_hz
+        self.control_period_s = 1.0 / mission.sim.control_hz
+        self.substeps = mission.sim.substeps
+        af = mission.uav.airframe
+        self.airframe = af
+        self.quad = Quadrotor(self.client, af, self.physics_dt_s)
+        self.controller = MulticopterController(af, mission.uav.max_speed_mps)
+        self.battery = Battery(af)
+        self.profile = _profile_for(mission)
+        self.survivor = Survivor(
+            self.profile, enabled=mission.human.enabled, clearance_m=SURVIVOR_RADIUS_M
+        )
+        self._lidar_every = max(1, round(self.physics_hz / mission.lidar.rate_hz))
+        self._kf = af.thrust_coefficient
+        self._w_min = af.min_rotor_speed
+        self._w_max = af.max_rotor_speed
+
+    def reset(
+        self,
+        seed: int | None = None,
+        mission: Mission | str | None = None,
+        airborne: bool = True,
+    ) -> VehicleState:
+        """Start a new episode; the same mission and seed give the same episode, bit for bit."""
+        if mission is not None:
+            self._configure(mission if isinstance(mission, Mission) else load_mission(mission))
+        if seed is None:
+            seed = int(self._seeds.integers(0, 2**31 - 1))
+        else:
+            self._seeds = np.random.default_rng(seed)
+        self.seed = seed
+        self.layout: WorldLayout = generate_layout(self.mission, seed)
+        self._rng = np.random.default_rng([seed, 1])
+        c = self.client
+        p.resetSimulation(physicsClientId=c)
+        p.setGravity(0, 0, -GRAVITY, physicsClientId=c)
+        p.setPhysicsEngineParameter(
+            fixedTimeStep=self.physics_dt_s, deterministicOverlappingPairs=1, physicsClientId=c
+        )
+        if self.gui:
+            p.configureDebugVisualizer(p.COV_ENABLE_RENDERING, 0, physicsClientId=c)
+        self.scene: Scene = build_scene(c, self.layout)
+        self._obstacle_bodies = frozenset(self.scene.cylinders) | {self.scene.survivor}
+        sx, sy = self.layout.start
+        yaw = self.layout.start_yaw
+        alt = self.mission.uav.altitude_m
+        hz = self.airframe.collision_half_extents_m[2]
+        z0 = alt if airborne else hz + 0.001
+        self.body = self.quad.spawn((sx, sy, z0), yaw)
+        if self.gui:
+            p.configureDebugVisualizer(p.COV_ENABLE_RENDERING, 1, physicsClientId=c)
+        self.armed = airborne
+        if airborne:
+            self.quad.set_rotor_speeds(self.airframe.hover_rotor_speed)
+        self.controller.reset(yaw)
+        self.setpoint = Setpoint.hold(sx, sy, z0, yaw) if airborne else Setpoint()
+        self.battery.reset(self.layout.start_battery)
+        self.survivor.reset(*self.layout.survivor, obstacles=self.layout.cylinders,
+                            bounds=self.layout.area)
+        self.time_s = 0.0
+        self.control_step = 0
+        self.physics_step_count = 0
+        self._substep = 0
+        self._events: list[Event] = []
+        self._step_events: tuple[Event, ...] = ()
+        self._in_contact: set[int] = set() if airborne else {self.scene.ground}
+        self.on_ground = not airborne
+        self._arrived = False
+        self._outside = False
+        self._battery_reported = False
+        self.lidar = Lidar(c, self.mission.lidar, self._rng)
+        self._read_body()
+        self.scan = self.lidar.scan(*self.pos, self.yaw, 0.0)
+        self._state: VehicleState | None = None
+        return self.state
+
+    # -- commands -----------------------------------------------------------------------
+    def arm(self) -> None:
+        """Spin the motors up (to idle); the controller takes over."""
+        if not self.armed:
+            self.armed = True
+            self.controller.reset(self.yaw)
+
+    def disarm(self) -> None:
+        """Stop the motors. In the air the vehicle falls: the caller decides when that is safe."""
+        self.armed = False
+
+    def set_setpoint(self, sp: Setpoint) -> None:
+        """Replace the controller's setpoint; NaN means "not controlled", inf is an error."""
+        for name in ("x", "y", "z", "vx", "vy", "vz", "yaw", "yaw_rate"):
+            v = getattr(sp, name)
+            if not isinstance(v, (int, float)) or math.isinf(v):
+                raise ValueError(f"setpoint {name} must be a finite number or NaN, got {v!r}")
+        self.setpoint = sp
+
+    # -- stepping -----------------------------------------------------------------------
+    def _read_body(self) -> None:
+        c, b = self.client, self.body
+        pos, orn = p.getBasePositionAndOrientation(b, physicsClientId=c)
+        vel, ang = p.getBaseVelocity(b, physicsClientId=c)
+        rot = p.getMatrixFromQuaternion(orn)
+        self.pos, self.orn, self.vel, self.ang_vel, self.rot = pos, orn, vel, ang, rot
+        self.yaw = math.atan2(rot[3], rot[0])
+
+    def step_physics(self) -> None:
+        """Advance one physics step: control cascade, motors, forces, contacts, battery."""
+        c, b = self.client, self.body
+        pos, vel, rot, ang = self.pos, self.vel, self.rot, self.ang_vel
+        dt = self.physics_dt_s
+        if self.armed and not self.battery.empty:
+            wx, wy, wz = ang
+            rates = (
+                rot[0] * wx + rot[3] * wy + rot[6] * wz,
+                rot[1] * wx + rot[4] * wy + rot[7] * wz,
+                rot[2] * wx + rot[5] * wy + rot[8] * wz,
+            )
+            thrusts = self.controller.update(self.setpoint, pos, vel, rot, rates, self.yaw, dt)
+            kf, lo, hi = self._kf, self._w_min, self._w_max
+            cmds = tuple(min(max(math.sqrt(f / kf), lo), hi) for f in thrusts)
+        else:
+            cmds = (0.0, 0.0, 0.0, 0.0)
+        cubes = self.quad.apply(cmds, rot, pos, vel, ang)  # type: ignore[arg-type]
+        p.stepSimulation(physicsClientId=c)
+        self.battery.drain(cubes, dt, self.armed)
+        self.physics_step_count += 1
+        self.time_s = self.physics_step_count * dt
+        self._contacts(vel)
+        self._read_body()
+        if self.physics_step_count % self._lidar_every == 0:
+            self.scan = self.lidar.scan(*self.pos, self.yaw, self.time_s)
+        self._substep += 1
+        if self._substep >= self.substeps:
+            self._substep = 0
+            self.control_step += 1
+            self._control_tick()
+
+    def _contacts(self, vel_before: tuple[float, float, float]) -> None:
+        contacts = p.getContactPoints(bodyA=self.body, physicsClientId=self.client)
+        touching = {cp[2] for cp in contacts}
+        ground = self.scene.ground
+        for other in touching - self._in_contact:
+            if other in self._obstacle_bodies:
+                what = "survivor" if other == self.scene.survivor else "cylinder"
+                self._emit(EventKind.COLLISION, f"hit a {what}")
+            elif other == ground:
+                vz = -vel_before[2]
+                vh = math.hypot(vel_before[0], vel_before[1])
+                if vz > HARD_LANDING_MPS or vh > GROUND_SLIDE_MPS:
+                    self._emit(EventKind.COLLISION, f"hit the ground at {vz:.1f} m/s down, "
+                               f"{vh:.1f} m/s across")
+                else:
+                    self._emit(EventKind.LANDED, "touched down")
+        if ground in self._in_contact and ground not in touching:
+            self._emit(EventKind.TAKEN_OFF, "left the ground")
+        self._in_contact = touching
+        self.on_ground = ground in touching
+
+    def _control_tick(self) -> None:
+        """Once per control period: survivor, arrival, geofence, battery."""
+        x, y, _ = self.pos
+        vx, vy, _ = self.vel
+        for kind in self.survivor.update(self.control_period_s, (x, y), (vx, vy)):
+            self._emit(kind, "")
+        sx, sy = self.survivor.position
+        if self.survivor.enabled and self.survivor.speed > 0.0:
+            move_survivor(self.client, self.scene, sx, sy)
+        dist = math.hypot(x - sx, y - sy)
+        ep = self.mission.episode
+        if (
+            not self._arrived
+            and not self.on_ground
+            and dist <= ep.arrival_radius_m
+            and math.hypot(vx, vy) <= ep.arrival_speed_mps
+        ):
+            self._arrived = True
+            self._emit(EventKind.ARRIVAL, f"{dist:.1f} m from the survivor")
+        xmin, xmax, ymin, ymax = self.layout.area
+        outside = not (xmin <= x <= xmax and ymin <= y <= ymax)
+        if outside and not self._outside:
+            self._emit(EventKind.OUT_OF_AREA, f"at ({x:.1f}, {y:.1f})")
+        self._outside = outside
+        if self.battery.empty and not self._battery_reported:
+            self._battery_reported = True
+            self._emit(EventKind.BATTERY_EMPTY, "")
+
+    def _emit(self, kind: EventKind, detail: str) -> None:
+        self._events.append(Event(kind, self.time_s, detail))
+
+    def step(self) -> VehicleState:
+        """Advance one control period; the returned state carries that period's events."""
+        for _ in range(self.substeps - self._substep):
+            self.step_physics()
+        self._step_events = tuple(self._events)
+        self._events.clear()
+        self._state = None
+        return self.state
+
+    # -- state --------------------------------------------------------------------------
+    @property
+    def state(self) -> VehicleState:
+        """Full state after the last step (built on demand, cached until the next step)."""
+        if self._state is None or self._state.time_s != self.time_s:
+            self._state = self._build_state()
+        return self._state
+
+    def _build_state(self) -> VehicleState:
+        rot, ang = self.rot, self.ang_vel
+        wx, wy, wz = ang
+        rates = (
+            rot[0] * wx + rot[3] * wy + rot[6] * wz,
+            rot[1] * wx + rot[4] * wy + rot[7] * wz,
+            rot[2] * wx + rot[5] * wy + rot[8] * wz,
+        )
+        return VehicleState(
+            time_s=self.time_s,
+            control_step=self.control_step,
+            position=tuple(self.pos),  # type: ignore[arg-type]
+            velocity=tuple(self.vel),  # type: ignore[arg-type]
+            quaternion=tuple(self.orn),  # type: ignore[arg-type]
+            euler=tuple(p.getEulerFromQuaternion(self.orn)),  # type: ignore[arg-type]
+            body_rates=rates,
+            rotor_speeds=tuple(self.quad.speeds),  # type: ignore[arg-type]
+            armed=self.armed,
+            on_ground=self.on_ground,
+            battery=self.battery.state(),
+            lidar=self.scan,
+            survivor=self.survivor.state(0.0),
+            events=self._step_events,
+        )
+
+    def close(self) -> None:
+        """Disconnect from PyBullet; the simulator cannot be used afterwards."""
+        if self.client >= 0:
+            try:
+                p.disconnect(physicsClientId=self.client)
+            except p.error:
+                pass
+            self.client = -1
+
+    def __enter__(self) -> Simulator:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()

@@ -1,0 +1,500 @@
+"""The survivor (human) model: comfort zones, fleeing from a fast UAV, mission failure.
+
+Section IV-A of the paper: a survivor whose comfort zones are unsafe within 2 m
+and safe from 3.5 m, who drifts away at a speed proportional to the UAV's when
+the UAV comes within 20 m at 15 m/s or more, and whose mission fails when the
+drift exceeds 20 m or the UAV comes within 20 m faster than 20 m/s. Section II's
+survey sets per drone design how readily people flee and how close they let it
+come (``missions/humans.toml``; ``docs/HUMAN_MODEL.md`` has the derivation).
+
+The model is planar, as the paper's is: the UAV flies at a held altitude, so all
+distances and speeds here are horizontal, and "speed" is the UAV's horizontal
+ground speed (not its closing speed), the stricter and simpler reading. It is
+pure Python on plain floats because the simulator calls it every control period;
+the simulator moves the survivor's body to ``Survivor.position``.
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+import tomllib
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, fields
+from pathlib import Path
+from typing import Any
+
+from .events import EventKind
+from .state import SurvivorState
+
+SURVEY_SPEEDS_MPS: tuple[float, float, float] = (5.0 / 3.6, 20.0 / 3.6, 50.0 / 3.6)
+"""The survey's three drone speeds, 5, 20 and 50 km/h, where ``proximity_scale`` is given."""
+
+DEFAULT_PROFILE_NAME = "paper"
+DESIGN_NAMES: tuple[str, ...] = ("A", "B", "C", "D1", "D2")
+DEFAULT_PROFILES_PATH = Path(__file__).resolve().parent.parent / "missions" / "humans.toml"
+
+_PUSH_OUT_M = 1e-9  # puts a projected point strictly outside its circle despite rounding
+_CONSTRAIN_PASSES = 4
+
+
+class ProfileError(ValueError):
+    """A human profile is malformed; the message names the file and the field."""
+
+    def __init__(
+        self, reason: str, *, path: str | Path | None = None, field: str | None = None
+    ) -> None:
+        self.reason = reason
+        self.path = None if path is None else str(path)
+        self.field = field
+        where = ": ".join(p for p in (self.path, field) if p)
+        super().__init__(f"{where}: {reason}" if where else reason)
+
+
+_POSITIVE = (
+    "reaction_range_m",
+    "reaction_speed_mps",
+    "max_flee_speed_mps",
+    "failure_drift_m",
+    "failure_range_m",
+    "failure_approach_speed_mps",
+    "unsafe_proximity_m",
+    "safe_proximity_m",
+)
+_NON_NEGATIVE = ("drift_gain", "flee_range_hysteresis_m", "flee_speed_hysteresis_mps")
+_TEXT = ("description", "source")
+
+
+@dataclass(frozen=True)
+class HumanProfile:
+    """Every number of the human model for one kind of drone; defaults are the paper's.
+
+    ``proximity_scale`` multiplies both comfort radii and is given at the survey
+    speeds (``SURVEY_SPEEDS_MPS``), interpolated linearly between them and held
+    beyond. The hysteresis fields are not from the paper: they keep a fleeing
+    survivor running a little past the trigger so the event does not chatter.
+    """
+
+    name: str
+    description: str = ""
+    source: str = ""
+    reaction_range_m: float = 20.0
+    reaction_speed_mps: float = 15.0
+    drift_gain: float = 0.15
+    max_flee_speed_mps: float = 4.0
+    failure_drift_m: float = 20.0
+    failure_range_m: float = 20.0
+    failure_approach_speed_mps: float = 20.0
+    unsafe_proximity_m: float = 2.0
+    safe_proximity_m: float = 3.5
+    proximity_scale: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    flee_range_hysteresis_m: float = 1.0
+    flee_speed_hysteresis_mps: float = 1.0
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.name, str) or not self.name:
+            raise ProfileError("must be a non-empty string", field="name")
+        for key in _TEXT:
+            if not isinstance(getattr(self, key), str):
+                raise ProfileError("must be a string", field=key)
+        for key in _POSITIVE + _NON_NEGATIVE:
+            value = _number(getattr(self, key), key)
+            if key in _POSITIVE and not value > 0.0:
+                raise ProfileError(f"must be > 0, got {value}", field=key)
+            if value < 0.0:
+                raise ProfileError(f"must be >= 0, got {value}", field=key)
+            object.__setattr__(self, key, value)
+        scale = self.proximity_scale
+        if isinstance(scale, str | bytes) or not isinstance(scale, Sequence) or len(scale) != 3:
+            raise ProfileError("must be three numbers (5, 20, 50 km/h)", field="proximity_scale")
+        values = tuple(_number(s, "proximity_scale") for s in scale)
+        if any(s <= 0.0 for s in values):
+            raise ProfileError(f"must all be > 0, got {list(values)}", field="proximity_scale")
+        object.__setattr__(self, "proximity_scale", values)
+        if self.safe_proximity_m <= self.unsafe_proximity_m:
+            raise ProfileError(
+                f"must be > unsafe_proximity_m ({self.unsafe_proximity_m}), "
+                f"got {self.safe_proximity_m}",
+                field="safe_proximity_m",
+            )
+
+    def proximity_scale_at(self, uav_speed_mps: float) -> float:
+        """Comfort-radius multiplier at a UAV speed: linear between survey speeds, held beyond."""
+        s0, s1, s2 = self.proximity_scale
+        v0, v1, v2 = SURVEY_SPEEDS_MPS
+        if uav_speed_mps <= v0:
+            return s0
+        if uav_speed_mps <= v1:
+            return s0 + (s1 - s0) * (uav_speed_mps - v0) / (v1 - v0)
+        if uav_speed_mps <= v2:
+            return s1 + (s2 - s1) * (uav_speed_mps - v1) / (v2 - v1)
+        return s2
+
+    def unsafe_radius_m(self, uav_speed_mps: float) -> float:
+        """Radius of the unsafe zone for a UAV at this speed."""
+        return self.unsafe_proximity_m * self.proximity_scale_at(uav_speed_mps)
+
+    def safe_radius_m(self, uav_speed_mps: float) -> float:
+        """Distance from which a UAV at this speed is comfortable."""
+        return self.safe_proximity_m * self.proximity_scale_at(uav_speed_mps)
+
+    def flee_speed_mps(self, uav_speed_mps: float) -> float:
+        """Survivor speed caused by a UAV at this speed inside the reaction range (0: no flight)."""
+        if uav_speed_mps < self.reaction_speed_mps:
+            return 0.0
+        return min(self.drift_gain * uav_speed_mps, self.max_flee_speed_mps)
+
+
+def _number(value: Any, field: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise ProfileError(f"must be a number, got {type(value).__name__} {value!r}", field=field)
+    value = float(value)
+    if not math.isfinite(value):
+        raise ProfileError(f"must be finite, got {value}", field=field)
+    return value
+
+
+PAPER_PROFILE = HumanProfile(
+    name=DEFAULT_PROFILE_NAME,
+    description="The paper's human model (section IV-A), no drone-design effect.",
+    source=(
+        "Unsafe proximity is defined as being within 2 m, while safe proximity is 3.5 m. "
+        "While the UAV approaches a human at a speed of 15 m/s within a proximity of 20 m, ... "
+        "the human's velocity adjusts proportionally to the UAV's velocity. "
+        "mission failure conditions related to survivor position drift exceeding 20 m or "
+        "approaching speeds of over 20 m/s within a 20 m proximity of the human."
+    ),
+)
+
+_PROFILE_KEYS = frozenset(f.name for f in fields(HumanProfile)) - {"name"}
+
+
+def load_profiles(path: str | Path = DEFAULT_PROFILES_PATH) -> dict[str, HumanProfile]:
+    """Read ``[profiles.<name>]`` tables from a TOML file; every field is required.
+
+    Raises ``ProfileError`` naming the file and the field for an unreadable
+    file, a missing, unknown, mistyped or out-of-range value.
+    """
+    path = Path(path)
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except OSError as exc:
+        raise ProfileError(f"cannot read: {exc}", path=path) from exc
+    except tomllib.TOMLDecodeError as exc:
+        raise ProfileError(f"not valid TOML: {exc}", path=path) from exc
+    unknown = sorted(set(data) - {"profiles"})
+    if unknown:
+        raise ProfileError("unknown key (expected only [profiles.*])", path=path, field=unknown[0])
+    tables = data.get("profiles")
+    if not isinstance(tables, dict) or not tables:
+        raise ProfileError("missing or empty table", path=path, field="profiles")
+    return {name: _profile_from_table(path, name, table) for name, table in tables.items()}
+
+
+def _profile_from_table(path: Path, name: str, table: Any) -> HumanProfile:
+    where = f"profiles.{name}"
+    if not isinstance(table, dict):
+        raise ProfileError("must be a table", path=path, field=where)
+    for key in sorted(table):
+        if key not in _PROFILE_KEYS:
+            raise ProfileError("unknown key", path=path, field=f"{where}.{key}")
+    for key in sorted(_PROFILE_KEYS):
+        if key not in table:
+            raise ProfileError("missing", path=path, field=f"{where}.{key}")
+    values = dict(table)
+    if isinstance(values["proximity_scale"], list):
+        values["proximity_scale"] = tuple(values["proximity_scale"])
+    try:
+        return HumanProfile(name=name, **values)
+    except ProfileError as exc:
+        raise ProfileError(exc.reason, path=path, field=f"{where}.{exc.field}") from None
+
+
+class ComfortZone(enum.Enum):
+    """Where the UAV is relative to the survivor's comfort radii."""
+
+    UNSAFE = "unsafe"  # closer than the unsafe radius
+    DISCOMFORT = "discomfort"  # between the unsafe and the safe radius
+    COMFORT = "comfort"  # at or beyond the safe radius
+
+
+Circle = tuple[float, float, float]
+Bounds = tuple[float, float, float, float]
+
+
+class Survivor:
+    """One survivor on the ground plane, updated once per control period.
+
+    ``enabled=False`` is the E1 mission (no human-centric factors): the survivor
+    keeps its position but never moves, fails or reports discomfort. Obstacles
+    are (x, y, radius) circles and bounds (xmin, xmax, ymin, ymax); a fleeing
+    survivor is kept ``clearance_m`` outside every circle and inside the bounds,
+    sliding along them.
+    """
+
+    __slots__ = (
+        "_profile",
+        "_enabled",
+        "_obstacles",
+        "_bounds",
+        "_clearance",
+        "_x0",
+        "_y0",
+        "_x",
+        "_y",
+        "_vx",
+        "_vy",
+        "_ex",
+        "_ey",
+        "_drift",
+        "_fleeing",
+        "_failed",
+        "_in_unsafe",
+        "_uav_distance",
+        "_uav_speed",
+    )
+
+    def __init__(
+        self,
+        profile: HumanProfile = PAPER_PROFILE,
+        *,
+        enabled: bool = True,
+        obstacles: Iterable[Sequence[float]] = (),
+        bounds: Sequence[float] | None = None,
+        clearance_m: float = 0.3,
+    ) -> None:
+        if clearance_m < 0.0:
+            raise ValueError(f"clearance_m must be >= 0, got {clearance_m}")
+        self._profile = profile
+        self._enabled = bool(enabled)
+        self._clearance = float(clearance_m)
+        self._obstacles: tuple[Circle, ...] = ()
+        self._bounds: Bounds | None = None
+        self._set_world(obstacles, bounds)
+        self.reset(0.0, 0.0)
+
+    def _set_world(
+        self, obstacles: Iterable[Sequence[float]] | None, bounds: Sequence[float] | None
+    ) -> None:
+        if obstacles is not None:
+            circles = tuple((float(x), float(y), float(r)) for x, y, r in obstacles)
+            if any(r < 0.0 for _, _, r in circles):
+                raise ValueError("obstacle radii must be >= 0")
+            self._obstacles = circles
+        if bounds is not None:
+            xmin, xmax, ymin, ymax = (float(b) for b in bounds)
+            if xmin > xmax or ymin > ymax:
+                raise ValueError(f"bounds must be (xmin, xmax, ymin, ymax), got {tuple(bounds)}")
+            self._bounds = (xmin, xmax, ymin, ymax)
+
+    def reset(
+        self,
+        x: float,
+        y: float,
+        *,
+        obstacles: Iterable[Sequence[float]] | None = None,
+        bounds: Sequence[float] | None = None,
+    ) -> None:
+        """Stand the survivor at (x, y) for a new episode; drift is measured from here.
+
+        ``obstacles`` and ``bounds`` replace the world's when given (a new episode
+        has new cylinders); None keeps the current ones.
+        """
+        self._set_world(obstacles, bounds)
+        self._x0 = self._x = float(x)
+        self._y0 = self._y = float(y)
+        self._vx = self._vy = 0.0
+        self._ex = self._ey = 0.0
+        self._drift = 0.0
+        self._fleeing = False
+        self._failed = False
+        self._in_unsafe = False
+        self._uav_distance = math.inf
+        self._uav_speed = 0.0
+
+    def update(
+        self, dt: float, uav_xy: Sequence[float], uav_vxy: Sequence[float]
+    ) -> list[EventKind]:
+        """Advance ``dt`` seconds against the UAV's horizontal position and velocity.
+
+        Returns the events that begin at this update, in the order
+        UNSAFE_PROXIMITY, SURVIVOR_FLEEING, HUMAN_FAILURE (the last at most once
+        per episode). The UAV is compared with the survivor where it stood at
+        the start of the period.
+        """
+        if not dt > 0.0:
+            raise ValueError(f"dt must be > 0, got {dt}")
+        ux, uy = uav_xy[0], uav_xy[1]
+        uvx, uvy = uav_vxy[0], uav_vxy[1]
+        x, y = self._x, self._y
+        dx, dy = x - ux, y - uy
+        d = math.hypot(dx, dy)
+        v = math.hypot(uvx, uvy)
+        self._uav_distance = d
+        self._uav_speed = v
+        if not self._enabled:
+            return []
+
+        p = self._profile
+        events: list[EventKind] = []
+        unsafe = d < p.unsafe_radius_m(v)
+        if unsafe and not self._in_unsafe:
+            events.append(EventKind.UNSAFE_PROXIMITY)
+        self._in_unsafe = unsafe
+
+        if self._fleeing:
+            fleeing = (
+                d <= p.reaction_range_m + p.flee_range_hysteresis_m
+                and v >= p.reaction_speed_mps - p.flee_speed_hysteresis_mps
+            )
+        else:
+            fleeing = d <= p.reaction_range_m and v >= p.reaction_speed_mps
+            if fleeing:
+                events.append(EventKind.SURVIVOR_FLEEING)
+        self._fleeing = fleeing
+
+        if fleeing:
+            if d > 0.0:
+                ex, ey = dx / d, dy / d
+            elif self._ex or self._ey:
+                ex, ey = self._ex, self._ey
+            elif v > 0.0:
+                ex, ey = uvx / v, uvy / v  # the UAV came from behind: away is ahead of it
+            else:
+                ex, ey = 1.0, 0.0
+            self._ex, self._ey = ex, ey
+            step = min(p.drift_gain * v, p.max_flee_speed_mps) * dt
+            nx, ny = self._constrain(x + ex * step, y + ey * step, x, y)
+            self._vx = (nx - x) / dt
+            self._vy = (ny - y) / dt
+            self._x, self._y = nx, ny
+            self._drift = math.hypot(nx - self._x0, ny - self._y0)
+        else:
+            self._vx = self._vy = 0.0
+
+        if not self._failed and (
+            self._drift > p.failure_drift_m
+            or (d <= p.failure_range_m and v > p.failure_approach_speed_mps)
+        ):
+            self._failed = True
+            events.append(EventKind.HUMAN_FAILURE)
+        return events
+
+    def _constrain(self, x: float, y: float, px: float, py: float) -> tuple[float, float]:
+        """Project (x, y) out of the circles and into the bounds; keep (px, py) if that fails."""
+        c = self._clearance
+        bounds = self._bounds
+        for _ in range(_CONSTRAIN_PASSES):
+            moved = False
+            for cx, cy, r in self._obstacles:
+                rr = r + c
+                ox, oy = x - cx, y - cy
+                dd = ox * ox + oy * oy
+                if dd < rr * rr:
+                    dist = math.sqrt(dd)
+                    if dist == 0.0:
+                        ox, oy = px - cx, py - cy
+                        dist = math.hypot(ox, oy)
+                        if dist == 0.0:
+                            ox, oy, dist = 1.0, 0.0, 1.0
+                    k = (rr + _PUSH_OUT_M) / dist
+                    x, y = cx + ox * k, cy + oy * k
+                    moved = True
+            if bounds is not None:
+                bx = min(max(x, bounds[0] + c), bounds[1] - c)
+                by = min(max(y, bounds[2] + c), bounds[3] - c)
+                if bx != x or by != y:
+                    x, y = bx, by
+                    moved = True
+            if not moved:
+                return x, y
+        if self._free(x, y):
+            return x, y
+        return px, py
+
+    def _free(self, x: float, y: float) -> bool:
+        c = self._clearance
+        for cx, cy, r in self._obstacles:
+            rr = r + c
+            if (x - cx) ** 2 + (y - cy) ** 2 < rr * rr:
+                return False
+        b = self._bounds
+        return b is None or (b[0] + c <= x <= b[1] - c and b[2] + c <= y <= b[3] - c)
+
+    @property
+    def profile(self) -> HumanProfile:
+        return self._profile
+
+    @property
+    def enabled(self) -> bool:
+        return self._enabled
+
+    @property
+    def position(self) -> tuple[float, float]:
+        """Horizontal position (x, y), m."""
+        return self._x, self._y
+
+    @property
+    def velocity(self) -> tuple[float, float]:
+        """Horizontal velocity over the last update (after obstacles), m/s."""
+        return self._vx, self._vy
+
+    @property
+    def speed(self) -> float:
+        return math.hypot(self._vx, self._vy)
+
+    @property
+    def origin(self) -> tuple[float, float]:
+        """Where the survivor stood at reset."""
+        return self._x0, self._y0
+
+    @property
+    def drift_m(self) -> float:
+        """Straight-line distance from the reset point, m."""
+        return self._drift
+
+    @property
+    def fleeing(self) -> bool:
+        return self._fleeing
+
+    @property
+    def failed(self) -> bool:
+        return self._failed
+
+    @property
+    def uav_distance_m(self) -> float:
+        """Horizontal UAV distance at the last update (inf before the first)."""
+        return self._uav_distance
+
+    @property
+    def unsafe_radius_m(self) -> float:
+        """Unsafe radius for the UAV speed of the last update."""
+        return self._profile.unsafe_radius_m(self._uav_speed)
+
+    @property
+    def safe_radius_m(self) -> float:
+        """Safe radius for the UAV speed of the last update."""
+        return self._profile.safe_radius_m(self._uav_speed)
+
+    @property
+    def zone(self) -> ComfortZone:
+        """The UAV's comfort zone at the last update; always COMFORT when disabled."""
+        if not self._enabled:
+            return ComfortZone.COMFORT
+        scale = self._profile.proximity_scale_at(self._uav_speed)
+        if self._uav_distance < self._profile.unsafe_proximity_m * scale:
+            return ComfortZone.UNSAFE
+        if self._uav_distance < self._profile.safe_proximity_m * scale:
+            return ComfortZone.DISCOMFORT
+        return ComfortZone.COMFORT
+
+    def state(self, z: float) -> SurvivorState:
+        """The survivor as ``SurvivorState``, standing at height ``z``."""
+        return SurvivorState(
+            position=(self._x, self._y, float(z)),
+            velocity=(self._vx, self._vy, 0.0),
+            drift_m=self._drift,
+            fleeing=self._fleeing,
+            failed=self._failed,
+            enabled=self._enabled,
+        )
