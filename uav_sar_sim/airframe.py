@@ -91,7 +91,11 @@ def load_airframe(name_or_path: str | Path) -> Airframe:
             raise ConfigError(f"{path}: [rotors] positions_m: {item!r} is not an [x, y] pair")
         positions.append((float(item[0]), float(item[1])))
     spin_raw = ro.raw("spin")
-    if not isinstance(spin_raw, list) or len(spin_raw) != 4 or any(s not in (1, -1) for s in spin_raw):
+    if (
+        not isinstance(spin_raw, list)
+        or len(spin_raw) != 4
+        or any(s not in (1, -1) for s in spin_raw)
+    ):
         raise ConfigError(f"{path}: [rotors] spin: expected four entries of 1 or -1")
     if sum(spin_raw) != 0:
         raise ConfigError(f"{path}: [rotors] spin: two rotors must spin each way")

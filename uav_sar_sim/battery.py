@@ -1,7 +1,9 @@
 """Battery and power: rotor shaft power grows with the cube of rotor speed.
 
-Electrical power P = k_p * sum(w_i^3) / efficiency + avionics. Hover costs what it
-costs to hold the weight, fast flight more (more tilt, more thrust against drag).
+Electrical power P = (k_p * sum(w_i^3) + F_drag . v) / efficiency + avionics: the
+rotors' induced and profile power (hover-like, cubic in rotor speed) plus the power
+they spend pushing the airframe through the air. Hover costs what it costs to hold
+the weight; fast flight more (more tilt and thrust, and drag power growing as v^3).
 The pack is an open-circuit voltage linear in state of charge with an internal
 resistance; charge is counted in ampere-hours.
 """
@@ -47,9 +49,10 @@ class Battery:
     def empty(self) -> bool:
         return self.soc <= 0.0
 
-    def drain(self, rotor_speed_cubes: float, dt: float, armed: bool) -> None:
+    def drain(self, rotor_speed_cubes: float, drag_power_w: float, dt: float, armed: bool) -> None:
         """Integrate one step of power draw; the pack sags under load."""
-        power = self.avionics + (self.k_p * rotor_speed_cubes / self.eff if armed else 0.0)
+        shaft = self.k_p * rotor_speed_cubes + drag_power_w
+        power = self.avionics + (shaft / self.eff if armed else 0.0)
         v_oc = self.open_circuit_v
         r = self.r_int
         disc = v_oc * v_oc - 4.0 * r * power

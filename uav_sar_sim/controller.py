@@ -35,6 +35,7 @@ class MulticopterController:
         self.w_max = af.max_rotor_speed
         self.drag_q = af.drag_quadratic
         self.drag_l = af.drag_linear
+        self.r_max = min(af.max_body_rates[2], af.max_yaw_rate)
         # Mixer: [T, tau_x, tau_y, tau_z] = A f, with f the four rotor thrusts.
         rows = [
             [1.0, 1.0, 1.0, 1.0],
@@ -90,6 +91,7 @@ class MulticopterController:
             s = self.max_speed / vh
             vx_sp *= s
             vy_sp *= s
+            vh = self.max_speed
         vz_sp = _clamp(vz_sp, -af.max_descent_mps, af.max_climb_mps)
 
         # --- velocity PID -> acceleration setpoint (derivative on measurement)
@@ -97,8 +99,10 @@ class MulticopterController:
             self.prev_vel = vel
         a = 0.2  # first-order filter on the differentiated velocity
         acc = self.accel_f
-        for i in range(3):
-            acc[i] += a * ((vel[i] - self.prev_vel[i]) / dt - acc[i])
+        pv = self.prev_vel
+        acc[0] += a * ((vel[0] - pv[0]) / dt - acc[0])
+        acc[1] += a * ((vel[1] - pv[1]) / dt - acc[1])
+        acc[2] += a * ((vel[2] - pv[2]) / dt - acc[2])
         self.prev_vel = vel
         kvp, kvi, kvd, ilim = af.velocity_p, af.velocity_i, af.velocity_d, af.velocity_i_limit
         ex, ey, ez = vx_sp - vel[0], vy_sp - vel[1], vz_sp - vel[2]
@@ -133,10 +137,13 @@ class MulticopterController:
             sat_h = True
         # anti-windup: integrate only while the loop is not saturated
         if not sat_h:
-            vi[0] = _clamp(vi[0] + kvi[0] * ex * dt, -ilim[0], ilim[0])
-            vi[1] = _clamp(vi[1] + kvi[1] * ey * dt, -ilim[1], ilim[1])
+            v0 = vi[0] + kvi[0] * ex * dt
+            v1 = vi[1] + kvi[1] * ey * dt
+            vi[0] = -ilim[0] if v0 < -ilim[0] else ilim[0] if v0 > ilim[0] else v0
+            vi[1] = -ilim[1] if v1 < -ilim[1] else ilim[1] if v1 > ilim[1] else v1
         if not sat_z:
-            vi[2] = _clamp(vi[2] + kvi[2] * ez * dt, -ilim[2], ilim[2])
+            v2 = vi[2] + kvi[2] * ez * dt
+            vi[2] = -ilim[2] if v2 < -ilim[2] else ilim[2] if v2 > ilim[2] else v2
         self.accel_sp = (ax, ay, az)
 
         # --- thrust vector + heading -> desired attitude (columns xd, yd, zd)
@@ -176,12 +183,15 @@ class MulticopterController:
         ez_r = 0.5 * (m10 - m01)
         kap = af.attitude_p
         mr = af.max_body_rates
-        p_sp = _clamp(-kap[0] * ex_r, -mr[0], mr[0])
-        q_sp = _clamp(-kap[1] * ey_r, -mr[1], mr[1])
+        p_sp = -kap[0] * ex_r
+        q_sp = -kap[1] * ey_r
+        p_sp = -mr[0] if p_sp < -mr[0] else mr[0] if p_sp > mr[0] else p_sp
+        q_sp = -mr[1] if q_sp < -mr[1] else mr[1] if q_sp > mr[1] else q_sp
         r_sp = -kap[2] * ez_r
         if sp.yaw != sp.yaw and sp.yaw_rate == sp.yaw_rate:
             r_sp += sp.yaw_rate
-        r_sp = _clamp(r_sp, -min(mr[2], af.max_yaw_rate), min(mr[2], af.max_yaw_rate))
+        rmax = self.r_max
+        r_sp = -rmax if r_sp < -rmax else rmax if r_sp > rmax else r_sp
         self.rate_sp = (p_sp, q_sp, r_sp)
 
         # --- rate PID -> angular acceleration -> torque (with gyroscopic term)
@@ -204,50 +214,64 @@ class MulticopterController:
         # --- mixer with desaturation: roll/pitch first, then thrust, then yaw
         f, clipped = self._mix_torques(thrust, tx, ty, tz)
         if not clipped:
-            ri[0] = _clamp(ri[0] + kri[0] * e0 * dt, -rlim[0], rlim[0])
-            ri[1] = _clamp(ri[1] + kri[1] * e1 * dt, -rlim[1], rlim[1])
-            ri[2] = _clamp(ri[2] + kri[2] * e2 * dt, -rlim[2], rlim[2])
+            i0 = ri[0] + kri[0] * e0 * dt
+            i1 = ri[1] + kri[1] * e1 * dt
+            i2 = ri[2] + kri[2] * e2 * dt
+            ri[0] = -rlim[0] if i0 < -rlim[0] else rlim[0] if i0 > rlim[0] else i0
+            ri[1] = -rlim[1] if i1 < -rlim[1] else rlim[1] if i1 > rlim[1] else i1
+            ri[2] = -rlim[2] if i2 < -rlim[2] else rlim[2] if i2 > rlim[2] else i2
         return f
 
     def _mix_torques(
         self, thrust: float, tx: float, ty: float, tz: float
     ) -> tuple[tuple[float, float, float, float], bool]:
-        """Rotor thrusts for the wrench, desaturated like PX4's mixer (airmode off)."""
-        m = self._mix
+        """Rotor thrusts for the wrench, desaturated like PX4's mixer (airmode off).
+
+        Roll and pitch come first: if they do not fit they are scaled down; then the
+        collective is shifted to bring every rotor inside [0, f_max]; yaw gets what
+        headroom is left. Unrolled: this runs at the physics rate.
+        """
+        (m0, m1, m2, m3) = self._mix
         fmax = self.f_max
-        base = [m[i][0] * thrust for i in range(4)]
-        rp = [m[i][1] * tx + m[i][2] * ty for i in range(4)]
-        yw = [m[i][3] * tz for i in range(4)]
-        f = [base[i] + rp[i] for i in range(4)]
-        lo, hi = min(f), max(f)
+        b0, b1, b2, b3 = m0[0] * thrust, m1[0] * thrust, m2[0] * thrust, m3[0] * thrust
+        r0 = m0[1] * tx + m0[2] * ty
+        r1 = m1[1] * tx + m1[2] * ty
+        r2 = m2[1] * tx + m2[2] * ty
+        r3 = m3[1] * tx + m3[2] * ty
+        f0, f1, f2, f3 = b0 + r0, b1 + r1, b2 + r2, b3 + r3
+        lo = min(f0, f1, f2, f3)
+        hi = max(f0, f1, f2, f3)
         clipped = False
         if lo < 0.0 or hi > fmax:
             clipped = True
-            spread = max(rp) - min(rp)
+            spread = max(r0, r1, r2, r3) - min(r0, r1, r2, r3)
             if spread > fmax:
-                # even with thrust shifted, roll/pitch does not fit: scale it down
                 s = fmax / spread
-                rp = [v * s for v in rp]
-                f = [base[i] + rp[i] for i in range(4)]
-                lo, hi = min(f), max(f)
-            # shift collective thrust to bring all rotors inside [0, fmax]
+                f0, f1, f2, f3 = b0 + r0 * s, b1 + r1 * s, b2 + r2 * s, b3 + r3 * s
+                lo = min(f0, f1, f2, f3)
+                hi = max(f0, f1, f2, f3)
             if lo < 0.0:
-                f = [v - lo for v in f]
+                f0, f1, f2, f3 = f0 - lo, f1 - lo, f2 - lo, f3 - lo
             elif hi > fmax:
-                f = [v - (hi - fmax) for v in f]
-        # yaw gets what headroom is left on every rotor
+                d = hi - fmax
+                f0, f1, f2, f3 = f0 - d, f1 - d, f2 - d, f3 - d
+        y0, y1, y2, y3 = m0[3] * tz, m1[3] * tz, m2[3] * tz, m3[3] * tz
         scale = 1.0
-        for i in range(4):
-            y = yw[i]
-            if y > 0.0 and f[i] + y > fmax:
-                scale = min(scale, (fmax - f[i]) / y if y else 1.0)
-            elif y < 0.0 and f[i] + y < 0.0:
-                scale = min(scale, -f[i] / y)
+        for f, y in ((f0, y0), (f1, y1), (f2, y2), (f3, y3)):
+            if y > 0.0 and f + y > fmax:
+                scale = min(scale, (fmax - f) / y)
+            elif y < 0.0 and f + y < 0.0:
+                scale = min(scale, -f / y)
         if scale < 1.0:
             clipped = True
             scale = max(scale, 0.0)
-        out = tuple(_clamp(f[i] + scale * yw[i], 0.0, fmax) for i in range(4))
-        return out, clipped  # type: ignore[return-value]
+        f0, f1, f2, f3 = f0 + scale * y0, f1 + scale * y1, f2 + scale * y2, f3 + scale * y3
+        return (
+            (f0 if f0 > 0.0 else 0.0) if f0 < fmax else fmax,
+            (f1 if f1 > 0.0 else 0.0) if f1 < fmax else fmax,
+            (f2 if f2 > 0.0 else 0.0) if f2 < fmax else fmax,
+            (f3 if f3 > 0.0 else 0.0) if f3 < fmax else fmax,
+        ), clipped
 
 
 def _inverse4(a: list[list[float]]) -> list[list[float]]:

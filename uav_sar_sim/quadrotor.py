@@ -41,7 +41,8 @@ class Quadrotor:
             radii=[0, 0] + [0.12] * 4,
             lengths=[0, 0] + [0.01] * 4,
             rgbaColors=[[0.8, 0.1, 0.1, 1], [0.8, 0.1, 0.1, 1]] + [[0.2, 0.2, 0.2, 0.8]] * 4,
-            visualFramePositions=[[0, 0, 0], [0, 0, 0]] + [[x, y, 0.03] for x, y, _ in self.positions],
+            visualFramePositions=[[0, 0, 0], [0, 0, 0]]
+            + [[x, y, 0.03] for x, y, _ in self.positions],
             physicsClientId=c,
         )
         orn = p.getQuaternionFromEuler([0.0, 0.0, yaw])
@@ -77,10 +78,11 @@ class Quadrotor:
         pos: tuple[float, float, float],
         vel: tuple[float, float, float],
         ang_vel: tuple[float, float, float],
-    ) -> float:
+    ) -> tuple[float, float]:
         """Advance the motors one step toward ``commands`` (rad/s) and apply the forces.
 
-        Returns the sum of cubed rotor speeds, which the battery model turns into power.
+        Returns the sum of cubed rotor speeds and the power the airframe loses to drag
+        (W), which the battery model turns into electrical power.
         """
         sp = self.speeds
         au, ad = self.alpha_up, self.alpha_down
@@ -97,11 +99,14 @@ class Quadrotor:
             f = kf * w * w
             cubes += w * w * w
             yaw_torque -= self.spin[i] * km * f
-            p.applyExternalForce(body, -1, (0.0, 0.0, f), self.positions[i], frame, physicsClientId=c)
+            p.applyExternalForce(
+                body, -1, (0.0, 0.0, f), self.positions[i], frame, physicsClientId=c
+            )
         # airframe drag on the centre of mass, world frame
         vx, vy, vz = vel
         speed = math.sqrt(vx * vx + vy * vy + vz * vz)
         k = self.af.drag_quadratic * speed + self.af.drag_linear
+        drag_power = k * speed * speed
         if k > 0.0:
             p.applyExternalForce(
                 body, -1, (-k * vx, -k * vy, -k * vz), pos, p.WORLD_FRAME, physicsClientId=c
@@ -112,4 +117,4 @@ class Quadrotor:
         ty = rot[5] * yaw_torque - kd * ang_vel[1]
         tz = rot[8] * yaw_torque - kd * ang_vel[2]
         p.applyExternalTorque(body, -1, (tx, ty, tz), p.WORLD_FRAME, physicsClientId=c)
-        return cubes
+        return cubes, drag_power

@@ -64,7 +64,9 @@ def top_down(
     cv2.putText(img, legend, (pad, h - 8), cv2.FONT_HERSHEY_SIMPLEX, 0.4, (60, 60, 60), 1)
     scale_px = int(20 * px_per_m)
     cv2.line(img, (w - pad - scale_px, h - 12), (w - pad, h - 12), (20, 20, 20), 2)
-    cv2.putText(img, "20 m", (w - pad - scale_px, h - 16), cv2.FONT_HERSHEY_SIMPLEX, 0.4, (20, 20, 20), 1)
+    cv2.putText(
+        img, "20 m", (w - pad - scale_px, h - 16), cv2.FONT_HERSHEY_SIMPLEX, 0.4, (20, 20, 20), 1
+    )
     return img
 
 

@@ -30,10 +30,19 @@ def fly(sim: Simulator, cruise_mps: float = 10.0, max_time_s: float = 120.0) -> 
     arrive_r = sim.mission.episode.arrival_radius_m
     sx, sy = lay.survivor
     start = lay.start
-    # stop short of the survivor, on the side the UAV comes from
-    d = math.dist(start, (sx, sy))
-    stand_off = 0.8 * arrive_r  # inside the safe distance, outside the unsafe zone
-    goal = (sx + (start[0] - sx) * stand_off / d, sy + (start[1] - sy) * stand_off / d)
+    # stop short of the survivor: inside the safe distance, outside the unsafe zone,
+    # on the most open side (nearest the start's direction among equals)
+    stand_off = 0.8 * arrive_r
+    toward = math.atan2(start[1] - sy, start[0] - sx)
+    sides = [toward + k * math.pi / 8 for k in range(16)]
+    best = max(
+        sides,
+        key=lambda a: (
+            min(lay.clearance(sx + stand_off * math.cos(a), sy + stand_off * math.sin(a)), 4.0),
+            math.cos(a - toward),
+        ),
+    )
+    goal = (sx + stand_off * math.cos(best), sy + stand_off * math.sin(best))
     route = plan_route(lay, start, goal, clearance_m=4.0)
     path = [(sim.state.position[0], sim.state.position[1])]
     survivor_path = [sim.survivor.position]

@@ -117,8 +117,9 @@ class Simulator:
         self.controller.reset(yaw)
         self.setpoint = Setpoint.hold(sx, sy, z0, yaw) if airborne else Setpoint()
         self.battery.reset(self.layout.start_battery)
-        self.survivor.reset(*self.layout.survivor, obstacles=self.layout.cylinders,
-                            bounds=self.layout.area)
+        self.survivor.reset(
+            *self.layout.survivor, obstacles=self.layout.cylinders, bounds=self.layout.area
+        )
         self.time_s = 0.0
         self.control_step = 0
         self.physics_step_count = 0
@@ -166,7 +167,7 @@ class Simulator:
 
     def step_physics(self) -> None:
         """Advance one physics step: control cascade, motors, forces, contacts, battery."""
-        c, b = self.client, self.body
+        c = self.client
         pos, vel, rot, ang = self.pos, self.vel, self.rot, self.ang_vel
         dt = self.physics_dt_s
         if self.armed and not self.battery.empty:
@@ -178,12 +179,20 @@ class Simulator:
             )
             thrusts = self.controller.update(self.setpoint, pos, vel, rot, rates, self.yaw, dt)
             kf, lo, hi = self._kf, self._w_min, self._w_max
-            cmds = tuple(min(max(math.sqrt(f / kf), lo), hi) for f in thrusts)
+            sqrt = math.sqrt
+            f0, f1, f2, f3 = thrusts
+            w0, w1, w2, w3 = sqrt(f0 / kf), sqrt(f1 / kf), sqrt(f2 / kf), sqrt(f3 / kf)
+            cmds = (
+                lo if w0 < lo else hi if w0 > hi else w0,
+                lo if w1 < lo else hi if w1 > hi else w1,
+                lo if w2 < lo else hi if w2 > hi else w2,
+                lo if w3 < lo else hi if w3 > hi else w3,
+            )
         else:
             cmds = (0.0, 0.0, 0.0, 0.0)
-        cubes = self.quad.apply(cmds, rot, pos, vel, ang)  # type: ignore[arg-type]
+        cubes, drag_power = self.quad.apply(cmds, rot, pos, vel, ang)  # type: ignore[arg-type]
         p.stepSimulation(physicsClientId=c)
-        self.battery.drain(cubes, dt, self.armed)
+        self.battery.drain(cubes, drag_power, dt, self.armed)
         self.physics_step_count += 1
         self.time_s = self.physics_step_count * dt
         self._contacts(vel)
@@ -208,8 +217,10 @@ class Simulator:
                 vz = -vel_before[2]
                 vh = math.hypot(vel_before[0], vel_before[1])
                 if vz > HARD_LANDING_MPS or vh > GROUND_SLIDE_MPS:
-                    self._emit(EventKind.COLLISION, f"hit the ground at {vz:.1f} m/s down, "
-                               f"{vh:.1f} m/s across")
+                    self._emit(
+                        EventKind.COLLISION,
+                        f"hit the ground at {vz:.1f} m/s down, {vh:.1f} m/s across",
+                    )
                 else:
                     self._emit(EventKind.LANDED, "touched down")
         if ground in self._in_contact and ground not in touching:

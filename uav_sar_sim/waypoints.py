@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import heapq
 import math
+from collections.abc import Callable
 
 from .layout import WorldLayout
 
@@ -35,8 +36,11 @@ def plan_route(
     def centre(c: tuple[int, int]) -> tuple[float, float]:
         return xmin + c[0] * cell_m, ymin + c[1] * cell_m
 
+    need = _required_clearance(layout, goal, clearance_m)
+
     def free(c: tuple[int, int]) -> bool:
-        return layout.clearance(*centre(c)) >= clearance_m
+        pt = centre(c)
+        return layout.clearance(*pt) >= need(pt)
 
     s, g = cell(start), cell(goal)
     steps = [(dx, dy) for dx in (-1, 0, 1) for dy in (-1, 0, 1) if dx or dy]
@@ -65,26 +69,46 @@ def plan_route(
         node = came[node]
     cells.reverse()
     points = [start] + [centre(c) for c in cells[1:-1]] + [goal]
-    return _shortcut(layout, points, clearance_m)
+    return _shortcut(layout, points, need)
 
 
-def _visible(layout: WorldLayout, a: tuple[float, float], b: tuple[float, float], clear: float) -> bool:
+def _required_clearance(
+    layout: WorldLayout, goal: tuple[float, float], clearance_m: float
+) -> Callable[[tuple[float, float]], float]:
+    """Full clearance everywhere but near a goal that is itself close to a cylinder."""
+    near_goal = min(clearance_m, max(0.8, layout.clearance(*goal) - 0.2))
+
+    def need(pt: tuple[float, float]) -> float:
+        return near_goal if math.dist(pt, goal) < 3.0 * clearance_m else clearance_m
+
+    return need
+
+
+def _visible(
+    layout: WorldLayout,
+    a: tuple[float, float],
+    b: tuple[float, float],
+    need: Callable[[tuple[float, float]], float],
+) -> bool:
     n = max(2, int(math.dist(a, b) / 0.5))
-    return all(
-        layout.clearance(a[0] + (b[0] - a[0]) * i / n, a[1] + (b[1] - a[1]) * i / n) >= clear
-        for i in range(n + 1)
-    )
+    for i in range(n + 1):
+        pt = (a[0] + (b[0] - a[0]) * i / n, a[1] + (b[1] - a[1]) * i / n)
+        if layout.clearance(*pt) < 0.9 * need(pt):
+            return False
+    return True
 
 
 def _shortcut(
-    layout: WorldLayout, points: list[tuple[float, float]], clear: float
+    layout: WorldLayout,
+    points: list[tuple[float, float]],
+    need: Callable[[tuple[float, float]], float],
 ) -> list[tuple[float, float]]:
     """Drop every waypoint the route can skip while keeping the clearance."""
     out = [points[0]]
     i = 0
     while i < len(points) - 1:
         j = len(points) - 1
-        while j > i + 1 and not _visible(layout, points[i], points[j], clear * 0.9):
+        while j > i + 1 and not _visible(layout, points[i], points[j], need):
             j -= 1
         out.append(points[j])
         i = j

@@ -1,0 +1,490 @@
+"""The survivor model: paper thresholds, events, obstacles, design profiles, profile files."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+from pathlib import Path
+
+import pytest
+
+from uav_sar_sim.events import EventKind
+from uav_sar_sim.state import SurvivorState
+from uav_sar_sim.survivor import (
+    DEFAULT_PROFILE_NAME,
+    DEFAULT_PROFILES_PATH,
+    DESIGN_NAMES,
+    PAPER_PROFILE,
+    SURVEY_SPEEDS_MPS,
+    ComfortZone,
+    HumanProfile,
+    ProfileError,
+    Survivor,
+    load_profiles,
+)
+
+DT = 0.1  # the simulator's 10 Hz control period
+KMH = 1.0 / 3.6
+PAPER_NUMBERS = {
+    "unsafe_proximity_m": 2.0,
+    "safe_proximity_m": 3.5,
+    "reaction_range_m": 20.0,
+    "reaction_speed_mps": 15.0,
+    "failure_drift_m": 20.0,
+    "failure_range_m": 20.0,
+    "failure_approach_speed_mps": 20.0,
+}
+FLEES = EventKind.SURVIVOR_FLEEING
+FAILS = EventKind.HUMAN_FAILURE
+UNSAFE = EventKind.UNSAFE_PROXIMITY
+
+
+@pytest.fixture(scope="module")
+def profiles() -> dict[str, HumanProfile]:
+    return load_profiles()
+
+
+def survivor(**kwargs: object) -> Survivor:
+    s = Survivor(PAPER_PROFILE, **kwargs)
+    s.reset(0.0, 0.0)
+    return s
+
+
+def test_paper_profile_is_the_default_and_has_the_papers_numbers(profiles) -> None:
+    assert DEFAULT_PROFILE_NAME == "paper"
+    assert Survivor().profile is PAPER_PROFILE
+    for key, value in PAPER_NUMBERS.items():
+        assert getattr(PAPER_PROFILE, key) == value
+    assert PAPER_PROFILE.proximity_scale == (1.0, 1.0, 1.0)
+    from_file = profiles["paper"]
+    same_text = dataclasses.replace(
+        PAPER_PROFILE, description=from_file.description, source=from_file.source
+    )
+    assert from_file == same_text
+    assert set(profiles) == {"paper", *DESIGN_NAMES}
+
+
+def test_no_drift_when_the_uav_is_far_or_slow() -> None:
+    far = survivor()
+    slow = survivor()
+    for _ in range(100):
+        assert far.update(DT, (30.0, 0.0), (-19.0, 0.0)) == []
+        assert slow.update(DT, (5.0, 0.0), (14.9, 0.0)) == []
+    for s in (far, slow):
+        assert s.position == (0.0, 0.0)
+        assert s.velocity == (0.0, 0.0)
+        assert s.drift_m == 0.0
+        assert not s.fleeing and not s.failed
+
+
+def test_flees_directly_away_at_the_proportional_speed() -> None:
+    s = survivor()
+    uav = (-6.0, -8.0)  # 10 m away, south-west of the survivor
+    events = s.update(DT, uav, (0.0, 16.0))  # flying north at 16 m/s, not toward the survivor
+    assert events == [FLEES]
+    assert s.fleeing
+    speed = 0.15 * 16.0
+    vx, vy = s.velocity
+    assert math.hypot(vx, vy) == pytest.approx(speed)
+    assert (vx / speed, vy / speed) == pytest.approx((0.6, 0.8))
+    assert s.position == pytest.approx((0.6 * speed * DT, 0.8 * speed * DT))
+    assert s.drift_m == pytest.approx(speed * DT)
+    assert s.update(DT, uav, (0.0, 16.0)) == []  # still fleeing: no new event
+
+
+def test_flee_speed_is_capped_by_max_flee_speed() -> None:
+    fast_gain = dataclasses.replace(PAPER_PROFILE, name="fast", drift_gain=0.5)
+    s = Survivor(fast_gain)
+    s.reset(0.0, 0.0)
+    s.update(DT, (-10.0, 0.0), (0.0, 18.0))
+    assert s.speed == pytest.approx(4.0)
+    assert fast_gain.flee_speed_mps(18.0) == 4.0
+
+
+@pytest.mark.parametrize(
+    ("distance", "speed", "flees"),
+    [
+        (20.0, 15.0, True),  # both exactly on the threshold: "within 20 m", "at 15 m/s"
+        (20.0 + 1e-9, 15.0, False),
+        (20.0, 15.0 - 1e-9, False),
+        (0.0, 15.0, True),
+    ],
+)
+def test_flee_trigger_boundaries(distance: float, speed: float, flees: bool) -> None:
+    s = survivor()
+    events = s.update(DT, (-distance, 0.0), (0.0, speed))
+    assert (FLEES in events) is flees
+    assert s.fleeing is flees
+
+
+@pytest.mark.parametrize(
+    ("distance", "speed", "fails"),
+    [
+        (20.0, 20.0 + 1e-9, True),  # "over 20 m/s within a 20 m proximity"
+        (20.0, 20.0, False),
+        (20.0 + 1e-9, 21.0, False),
+        (5.0, 22.0, True),
+    ],
+)
+def test_fast_approach_failure_boundaries(distance: float, speed: float, fails: bool) -> None:
+    s = survivor()
+    events = s.update(DT, (-distance, 0.0), (speed, 0.0))
+    assert (FAILS in events) is fails
+    assert s.failed is fails
+
+
+def chase(s: Survivor, speed: float, offset_m: float, steps: int) -> list[list[EventKind]]:
+    """Keep the UAV offset_m behind the survivor (from the west) at a ground speed."""
+    log = []
+    for _ in range(steps):
+        x, y = s.position
+        log.append(s.update(DT, (x - offset_m, y), (speed, 0.0)))
+    return log
+
+
+def test_failure_when_drift_exceeds_20_m_under_a_16_mps_chase() -> None:
+    s = survivor()
+    log = chase(s, 16.0, 10.0, 150)
+    flat = [e for events in log for e in events]
+    assert flat.count(FLEES) == 1
+    assert flat.count(FAILS) == 1
+    step = next(i for i, events in enumerate(log) if FAILS in events)
+    per_step = 0.15 * 16.0 * DT
+    assert step == math.floor(20.0 / per_step)  # the first update where the drift is > 20 m
+    assert s.failed
+    assert s.drift_m > 20.0
+    assert s.position[1] == 0.0 and s.position[0] > 20.0  # ran straight east, away
+
+
+def test_drift_exactly_20_m_is_not_a_failure() -> None:
+    profile = dataclasses.replace(PAPER_PROFILE, name="p", drift_gain=0.125)
+    s = Survivor(profile)
+    s.reset(0.0, 0.0)
+    dt = 0.125  # 2 m/s * 0.125 s = 0.25 m a step, exact in binary
+    log = [s.update(dt, (s.position[0] - 10.0, 0.0), (16.0, 0.0)) for _ in range(80)]
+    assert s.drift_m == 20.0
+    assert not s.failed and not any(FAILS in events for events in log)
+    assert s.update(dt, (s.position[0] - 10.0, 0.0), (16.0, 0.0)) == [FAILS]
+
+
+def test_failure_is_reported_once_and_stays() -> None:
+    s = survivor()
+    log = [s.update(DT, (-5.0, 0.0), (21.0, 0.0)) for _ in range(20)]
+    assert sum(events.count(FAILS) for events in log) == 1
+    assert FAILS in log[0]
+    s.update(DT, (100.0, 100.0), (0.0, 0.0))
+    assert s.failed
+    s.reset(0.0, 0.0)
+    assert not s.failed and not s.fleeing and s.drift_m == 0.0
+
+
+def test_fleeing_stops_when_the_trigger_lapses_beyond_the_hysteresis() -> None:
+    s = survivor()
+    assert s.update(DT, (-10.0, 0.0), (15.0, 0.0)) == [FLEES]
+    assert s.update(DT, (-10.0, 0.0), (14.0, 0.0)) == []  # within 1 m/s of the trigger
+    assert s.fleeing
+    assert s.update(DT, (-10.0, 0.0), (13.99, 0.0)) == []
+    assert not s.fleeing and s.velocity == (0.0, 0.0)
+    assert s.update(DT, (-10.0, 0.0), (15.0, 0.0)) == [FLEES]  # a new start is a new event
+    x = s.position[0]
+    s.update(DT, (x - 21.0, 0.0), (15.0, 0.0))  # 21 m: still inside the 1 m band
+    assert s.fleeing
+    s.update(DT, (s.position[0] - 21.01, 0.0), (15.0, 0.0))
+    assert not s.fleeing
+
+
+def test_unsafe_proximity_fires_on_entering_below_2_m_once() -> None:
+    s = survivor()
+    assert s.update(DT, (2.0, 0.0), (0.0, 0.0)) == []  # exactly 2 m is not "within"
+    assert s.zone is ComfortZone.DISCOMFORT
+    assert s.update(DT, (1.99, 0.0), (0.0, 0.0)) == [UNSAFE]
+    assert s.zone is ComfortZone.UNSAFE
+    assert s.update(DT, (1.0, 0.0), (0.5, 0.0)) == []
+    assert s.update(DT, (3.0, 0.0), (0.0, 0.0)) == []
+    assert s.update(DT, (3.5, 0.0), (0.0, 0.0)) == []
+    assert s.zone is ComfortZone.COMFORT
+    assert s.update(DT, (0.5, 0.0), (0.0, 0.0)) == [UNSAFE]  # re-entry is a new event
+    assert s.position == (0.0, 0.0)  # discomfort alone does not move the survivor
+
+
+def test_all_beginning_events_in_one_update_in_order() -> None:
+    s = survivor()
+    assert s.update(DT, (-1.0, 0.0), (21.0, 0.0)) == [UNSAFE, FLEES, FAILS]
+
+
+def test_disabled_survivor_never_moves_fails_or_complains() -> None:
+    s = Survivor(PAPER_PROFILE, enabled=False)
+    s.reset(5.0, -3.0)
+    for i in range(200):
+        assert s.update(DT, (5.0 - 10.0 + 0.1 * i, -3.0), (22.0, 0.0)) == []
+        assert s.update(DT, (5.5, -3.0), (0.0, 0.0)) == []
+    assert s.position == (5.0, -3.0)
+    assert s.velocity == (0.0, 0.0)
+    assert not s.fleeing and not s.failed and s.drift_m == 0.0
+    assert s.zone is ComfortZone.COMFORT
+    assert s.state(0.9) == SurvivorState(
+        position=(5.0, -3.0, 0.9),
+        velocity=(0.0, 0.0, 0.0),
+        drift_m=0.0,
+        fleeing=False,
+        failed=False,
+        enabled=False,
+    )
+
+
+def test_state_reports_the_model() -> None:
+    s = survivor()
+    s.update(DT, (-10.0, 0.0), (16.0, 0.0))
+    st = s.state(0.0)
+    assert isinstance(st, SurvivorState)
+    assert st.position == (*s.position, 0.0)
+    assert st.velocity == (*s.velocity, 0.0)
+    assert (st.drift_m, st.fleeing, st.failed, st.enabled) == (s.drift_m, True, False, True)
+    assert all(type(v) is float for v in (*st.position, *st.velocity, st.drift_m))
+
+
+def outside(s: Survivor, circles, clearance: float) -> bool:
+    x, y = s.position
+    return all(math.hypot(x - cx, y - cy) >= r + clearance for cx, cy, r in circles)
+
+
+def test_fleeing_survivor_slides_around_a_cylinder_and_never_enters_it() -> None:
+    circles = [(3.0, 0.2, 2.0)]  # right in the way, slightly off the flee line
+    s = Survivor(PAPER_PROFILE, obstacles=circles, clearance_m=0.3)
+    s.reset(0.0, 0.0)
+    for _ in range(120):
+        x, y = s.position
+        s.update(DT, (x - 10.0, 0.0), (18.0, 0.0))  # pushes straight east
+        assert outside(s, circles, 0.3)
+    assert s.position[1] < -0.2  # slid around the south side
+    assert s.position[0] > 5.3  # and got past it
+
+
+def test_fleeing_survivor_stays_inside_the_bounds_and_between_cylinders() -> None:
+    circles = [(8.0, 4.0, 3.0), (8.0, -4.0, 3.0), (20.0, 0.0, 1.0)]
+    bounds = (-50.0, 12.0, -10.0, 10.0)
+    s = Survivor(PAPER_PROFILE, obstacles=circles, bounds=bounds, clearance_m=0.3)
+    s.reset(0.0, 0.5)
+    for i in range(300):
+        x, y = s.position
+        angle = 0.05 * i
+        uav = (x - 8.0 * math.cos(angle), y - 8.0 * math.sin(angle))
+        s.update(DT, uav, (19.0, 0.0))
+        x, y = s.position
+        assert outside(s, circles, 0.3)
+        assert -50.0 + 0.3 <= x <= 12.0 - 0.3 and -10.0 + 0.3 <= y <= 10.0 - 0.3
+    assert s.drift_m > 5.0  # it did run, not only stand still
+
+
+def test_cornered_survivor_stays_out_of_a_notch_and_a_corner() -> None:
+    circles = [(2.0, 1.0, 1.5), (2.0, -1.0, 1.5), (-3.0, 3.0, 1.0)]
+    bounds = (-4.0, 6.0, -5.0, 4.0)
+    s = Survivor(PAPER_PROFILE, obstacles=circles, bounds=bounds, clearance_m=0.3)
+    s.reset(-0.5, 0.0)
+    for _ in range(100):  # driven into the notch between two overlapping cylinders
+        x, y = s.position
+        s.update(DT, (x - 10.0, y), (19.0, 0.0))
+        assert outside(s, circles, 0.3)
+    s.reset(-2.0, 2.0)
+    for _ in range(100):  # driven into the corner behind the third cylinder
+        x, y = s.position
+        s.update(DT, (x + 7.0, y - 7.0), (19.0, 0.0))
+        assert outside(s, circles, 0.3)
+        x, y = s.position
+        assert -4.0 + 0.3 <= x <= 6.0 - 0.3 and -5.0 + 0.3 <= y <= 4.0 - 0.3
+
+
+def test_reset_replaces_the_world() -> None:
+    s = Survivor(PAPER_PROFILE, obstacles=[(3.0, 0.0, 2.0)], bounds=(-100, 100, -100, 100))
+    s.reset(0.0, 0.0, obstacles=[], bounds=(-1.0, 1.0, -1.0, 1.0))
+    chase(s, 16.0, 10.0, 50)
+    assert s.position == pytest.approx((0.7, 0.0))
+    assert s.fleeing and not s.failed
+
+
+def test_update_is_cheap() -> None:
+    import time
+
+    s = Survivor(PAPER_PROFILE, obstacles=[(30.0 + 10 * i, 5.0, 3.0) for i in range(15)])
+    s.reset(0.0, 0.0, bounds=(-100.0, 100.0, -100.0, 100.0))
+    start = time.perf_counter()
+    for _ in range(10_000):
+        x, y = s.position
+        s.update(DT, (x - 10.0, y), (16.0, 0.0))
+    assert (time.perf_counter() - start) / 10_000 < 50e-6
+
+
+def test_c_is_the_most_lenient_at_every_speed(profiles) -> None:
+    c = profiles["C"]
+    others = [profiles[n] for n in DESIGN_NAMES if n != "C"]
+    assert all(c.reaction_speed_mps > o.reaction_speed_mps for o in others)
+    assert all(c.drift_gain < o.drift_gain for o in others)
+    for i in range(0, 221):
+        v = 0.1 * i
+        assert all(c.flee_speed_mps(v) <= o.flee_speed_mps(v) for o in others)
+        if v >= c.reaction_speed_mps:
+            assert all(c.flee_speed_mps(v) < o.flee_speed_mps(v) for o in others)
+
+
+def test_b_flees_most_at_high_speed(profiles) -> None:
+    b = profiles["B"]
+    others = [profiles[n] for n in DESIGN_NAMES if n != "B"]
+    assert all(b.reaction_speed_mps < o.reaction_speed_mps for o in others)
+    assert all(b.drift_gain > o.drift_gain for o in others)
+    for i in range(140, 221):
+        v = 0.1 * i
+        assert all(b.flee_speed_mps(v) > o.flee_speed_mps(v) for o in others)
+    high = SURVEY_SPEEDS_MPS[2]
+    assert all(b.unsafe_radius_m(high) > o.unsafe_radius_m(high) for o in others)
+
+
+def test_b_tolerates_close_at_low_speed(profiles) -> None:
+    low = SURVEY_SPEEDS_MPS[0]
+    assert profiles["B"].unsafe_radius_m(low) <= profiles["D2"].unsafe_radius_m(low)
+    assert profiles["B"].unsafe_radius_m(low) == PAPER_PROFILE.unsafe_proximity_m
+
+
+def test_d1_flees_less_than_d2_with_the_same_distances(profiles) -> None:
+    d1, d2 = profiles["D1"], profiles["D2"]
+    for i in range(0, 221):
+        v = 0.1 * i
+        assert d1.flee_speed_mps(v) <= d2.flee_speed_mps(v)
+    assert d1.flee_speed_mps(d2.reaction_speed_mps) < d2.flee_speed_mps(d2.reaction_speed_mps)
+    assert d1.proximity_scale == d2.proximity_scale
+    assert (d1.unsafe_proximity_m, d1.safe_proximity_m) == (
+        d2.unsafe_proximity_m,
+        d2.safe_proximity_m,
+    )
+
+
+def test_a_tolerates_closest_at_low_speed(profiles) -> None:
+    a = profiles["A"]
+    for v in (0.0, SURVEY_SPEEDS_MPS[0]):
+        for name in DESIGN_NAMES:
+            if name != "A":
+                assert a.unsafe_radius_m(v) < profiles[name].unsafe_radius_m(v)
+                assert a.safe_radius_m(v) < profiles[name].safe_radius_m(v)
+
+
+def test_distance_preference_grows_with_speed_most_at_50_kmh(profiles) -> None:
+    for name in DESIGN_NAMES:
+        s5, s20, s50 = profiles[name].proximity_scale
+        assert s5 < s20 < s50, name
+        assert s50 - s20 > s20 - s5, name
+
+
+def test_design_numbers_stay_near_the_papers(profiles) -> None:
+    for name in DESIGN_NAMES:
+        p = profiles[name]
+        assert 0.0 < p.reaction_speed_mps < p.failure_approach_speed_mps  # a fleeing band remains
+        assert abs(p.reaction_speed_mps - 15.0) <= 3.0
+        assert abs(p.drift_gain / PAPER_PROFILE.drift_gain - 1.0) <= 0.3 + 1e-9
+        assert all(0.7 <= s <= 1.5 for s in p.proximity_scale)
+        assert p.source.strip() and "ESTIMATE" in p.description
+        for key in ("failure_drift_m", "failure_range_m", "failure_approach_speed_mps"):
+            assert getattr(p, key) == PAPER_NUMBERS[key]
+
+
+def test_proximity_scale_interpolates_between_survey_speeds() -> None:
+    p = dataclasses.replace(PAPER_PROFILE, name="p", proximity_scale=(1.0, 2.0, 4.0))
+    v5, v20, v50 = SURVEY_SPEEDS_MPS
+    assert v5 == pytest.approx(5 * KMH) and v50 == pytest.approx(50 * KMH)
+    assert p.proximity_scale_at(0.0) == 1.0
+    assert p.proximity_scale_at((v5 + v20) / 2) == pytest.approx(1.5)
+    assert p.proximity_scale_at(v50) == pytest.approx(4.0)
+    assert p.proximity_scale_at(30.0) == 4.0
+    assert p.unsafe_radius_m(v20) == pytest.approx(4.0)
+
+
+def write(tmp_path: Path, text: str) -> Path:
+    path = tmp_path / "humans.toml"
+    path.write_text(text, encoding="utf-8")
+    return path
+
+
+def toml_value(value: object) -> str:
+    if isinstance(value, str):
+        return json.dumps(value)
+    if isinstance(value, tuple):
+        return "[" + ", ".join(repr(v) for v in value) + "]"
+    return repr(value)
+
+
+def paper_table(**changes: str | None) -> str:
+    """The paper profile as a TOML table ``profiles.x``; changes are raw TOML, None drops."""
+    lines = ["[profiles.x]"]
+    for f in dataclasses.fields(HumanProfile):
+        if f.name == "name":
+            continue
+        raw = changes.pop(f.name, toml_value(getattr(PAPER_PROFILE, f.name)))
+        if raw is not None:
+            lines.append(f"{f.name} = {raw}")
+    lines.extend(f"{key} = {raw}" for key, raw in changes.items())
+    return "\n".join(lines) + "\n"
+
+
+def test_a_well_formed_file_loads(tmp_path: Path) -> None:
+    loaded = load_profiles(write(tmp_path, paper_table(drift_gain="1")))
+    assert loaded["x"].drift_gain == 1.0 and type(loaded["x"].drift_gain) is float
+
+
+@pytest.mark.parametrize(
+    ("changes", "field"),
+    [
+        ({"drift_gain": "-0.1"}, "profiles.x.drift_gain"),
+        ({"reaction_speed_mps": "0.0"}, "profiles.x.reaction_speed_mps"),
+        ({"reaction_range_m": "'far'"}, "profiles.x.reaction_range_m"),
+        ({"failure_drift_m": "true"}, "profiles.x.failure_drift_m"),
+        ({"safe_proximity_m": "1.5"}, "profiles.x.safe_proximity_m"),
+        ({"proximity_scale": "[1.0, 1.2]"}, "profiles.x.proximity_scale"),
+        ({"proximity_scale": "1.0"}, "profiles.x.proximity_scale"),
+        ({"proximity_scale": "[1.0, -1.2, 1.3]"}, "profiles.x.proximity_scale"),
+        ({"proximity_scale": "[1.0, 'a', 1.3]"}, "profiles.x.proximity_scale"),
+        ({"max_flee_speed_mps": "nan"}, "profiles.x.max_flee_speed_mps"),
+        ({"description": "3"}, "profiles.x.description"),
+        ({"unsafe_proximity_m": None}, "profiles.x.unsafe_proximity_m"),
+        ({"flee_gain": "0.2"}, "profiles.x.flee_gain"),
+    ],
+)
+def test_bad_profile_names_file_and_field(tmp_path: Path, changes: dict, field: str) -> None:
+    path = write(tmp_path, paper_table(**changes))
+    with pytest.raises(ProfileError) as info:
+        load_profiles(path)
+    assert info.value.field == field
+    assert info.value.path == str(path)
+    assert str(path) in str(info.value) and field in str(info.value)
+    assert isinstance(info.value, ValueError)
+
+
+@pytest.mark.parametrize(
+    ("text", "field"),
+    [
+        ("title = 'x'\n", "title"),
+        ("[other]\n", "other"),
+        ("", "profiles"),
+        ("profiles = 3\n", "profiles"),
+        ("[profiles]\nx = 3\n", "profiles.x"),
+    ],
+)
+def test_bad_file_structure_names_the_field(tmp_path: Path, text: str, field: str) -> None:
+    path = write(tmp_path, text)
+    with pytest.raises(ProfileError) as info:
+        load_profiles(path)
+    assert info.value.field == field and str(path) in str(info.value)
+
+
+def test_unreadable_or_invalid_toml_names_the_file(tmp_path: Path) -> None:
+    missing = tmp_path / "absent.toml"
+    with pytest.raises(ProfileError, match="absent.toml"):
+        load_profiles(missing)
+    with pytest.raises(ProfileError, match="not valid TOML"):
+        load_profiles(write(tmp_path, "[profiles.x\n"))
+
+
+def test_direct_construction_is_validated() -> None:
+    with pytest.raises(ProfileError, match="drift_gain"):
+        HumanProfile(name="bad", drift_gain=-1.0)
+    with pytest.raises(ProfileError, match="name"):
+        HumanProfile(name="")
+    assert DEFAULT_PROFILES_PATH.is_file()
