@@ -22,8 +22,12 @@ def _clamp(v: float, lo: float, hi: float) -> float:
 class MulticopterController:
     """Cascaded PID controller with tilt limit, anti-windup and a desaturating mixer."""
 
-    def __init__(self, airframe: Airframe, max_horizontal_speed: float) -> None:
+    def __init__(
+        self, airframe: Airframe, max_horizontal_speed: float, outer_ratio: int = 1
+    ) -> None:
+        """``outer_ratio``: inner-loop steps per outer (position/velocity) step."""
         af = airframe
+        self.outer_ratio = outer_ratio
         self.af = af
         self.max_speed = max_horizontal_speed
         self.mass = af.mass_kg
@@ -58,6 +62,9 @@ class MulticopterController:
         self.thrust_sp = 0.0
         self.rate_sp = (0.0, 0.0, 0.0)
         self.accel_sp = (0.0, 0.0, 0.0)
+        self.force_sp = (0.0, 0.0, self.mass * G)
+        c, s = math.cos(yaw), math.sin(yaw)
+        self.att_sp = (c, s, 0.0, -s, c, 0.0, 0.0, 0.0, 1.0)
 
     def update(
         self,
@@ -68,12 +75,27 @@ class MulticopterController:
         rates: tuple[float, float, float],
         yaw: float,
         dt: float,
+        outer: bool = True,
     ) -> tuple[float, float, float, float]:
         """One cascade pass; returns the four rotor thrust commands in newtons.
 
         ``rot`` is the body-to-world rotation matrix, row-major (9 floats), as
-        PyBullet's getMatrixFromQuaternion gives it.
+        PyBullet's getMatrixFromQuaternion gives it. With ``outer=False`` only the
+        attitude and rate loops run, on the last position/velocity output: the
+        outer loops may run slower than the inner ones, as in PX4.
         """
+        if outer:
+            self.update_outer(sp, pos, vel, dt * self.outer_ratio)
+        return self.update_inner(sp, rot, rates, dt)
+
+    def update_outer(
+        self,
+        sp: Setpoint,
+        pos: tuple[float, float, float],
+        vel: tuple[float, float, float],
+        dt: float,
+    ) -> None:
+        """Position and velocity loops: store the desired force and attitude."""
         af = self.af
         # --- position -> velocity setpoint
         kp = af.position_p
@@ -164,6 +186,20 @@ class MulticopterController:
         yx, yy, yz = yx / yn, yy / yn, yz / yn
         xx, xy, xz = yy * zz - yz * zy, yz * zx - yx * zz, yx * zy - yy * zx
 
+        self.force_sp = (fx, fy, fz)
+        self.att_sp = (xx, xy, xz, yx, yy, yz, zx, zy, zz)
+
+    def update_inner(
+        self,
+        sp: Setpoint,
+        rot: tuple[float, ...],
+        rates: tuple[float, float, float],
+        dt: float,
+    ) -> tuple[float, float, float, float]:
+        """Attitude and rate loops and the mixer, at the physics rate."""
+        af = self.af
+        fx, fy, fz = self.force_sp
+        xx, xy, xz, yx, yy, yz, zx, zy, zz = self.att_sp
         # collective thrust: project the desired force on the current body z axis
         r00, r01, r02, r10, r11, r12, r20, r21, r22 = rot
         thrust = fx * r02 + fy * r12 + fz * r22

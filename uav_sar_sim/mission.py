@@ -42,6 +42,7 @@ class UavConfig:
 class SimConfig:
     physics_hz: int
     control_hz: int
+    position_loop_hz: int
 
     @property
     def substeps(self) -> int:
@@ -142,9 +143,12 @@ def load_mission(name_or_path: str | os.PathLike[str]) -> Mission:
     sim = SimConfig(
         physics_hz=s.integer("physics_hz", lo=60, hi=10000),
         control_hz=s.integer("control_hz", lo=1, hi=1000),
+        position_loop_hz=s.integer("position_loop_hz", 60, lo=1, hi=10000),
     )
     if sim.physics_hz % sim.control_hz:
         raise ConfigError(f"{path}: [sim] physics_hz must be a multiple of control_hz")
+    if sim.physics_hz % sim.position_loop_hz:
+        raise ConfigError(f"{path}: [sim] physics_hz must be a multiple of position_loop_hz")
     li = t["lidar"]
     lidar = LidarConfig(
         beams=li.integer("beams", lo=1, hi=2048),

@@ -66,7 +66,10 @@ class Simulator:
         af = mission.uav.airframe
         self.airframe = af
         self.quad = Quadrotor(self.client, af, self.physics_dt_s)
-        self.controller = MulticopterController(af, mission.uav.max_speed_mps)
+        self._outer_every = mission.sim.physics_hz // mission.sim.position_loop_hz
+        self.controller = MulticopterController(
+            af, mission.uav.max_speed_mps, outer_ratio=self._outer_every
+        )
         self.battery = Battery(af)
         self.profile = _profile_for(mission)
         self.survivor = Survivor(
@@ -177,7 +180,10 @@ class Simulator:
                 rot[1] * wx + rot[4] * wy + rot[7] * wz,
                 rot[2] * wx + rot[5] * wy + rot[8] * wz,
             )
-            thrusts = self.controller.update(self.setpoint, pos, vel, rot, rates, self.yaw, dt)
+            outer = self.physics_step_count % self._outer_every == 0
+            thrusts = self.controller.update(
+                self.setpoint, pos, vel, rot, rates, self.yaw, dt, outer
+            )
             kf, lo, hi = self._kf, self._w_min, self._w_max
             sqrt = math.sqrt
             f0, f1, f2, f3 = thrusts
