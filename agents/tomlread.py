@@ -1,0 +1,56 @@
+"""Small checked TOML reads for the agent's data files; errors name the file and field."""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from collections.abc import Iterable, Mapping
+from pathlib import Path
+from typing import Any
+
+from .config import ConfigError
+
+
+def read_toml(path: Path) -> dict[str, Any]:
+    """Parse a file; missing files and bad syntax become ConfigError."""
+    try:
+        with open(path, "rb") as fh:
+            return tomllib.load(fh)
+    except FileNotFoundError:
+        raise ConfigError(f"{path}: file not found") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{path}: not valid TOML: {exc}") from None
+
+
+def read_table(path: Path, name: str, required: bool = True) -> dict[str, Any]:
+    """One top-level table of a file (empty when optional and absent)."""
+    data = read_toml(path)
+    if name not in data:
+        if required:
+            raise ConfigError(f"{path}: missing table [{name}]")
+        return {}
+    table = data[name]
+    if not isinstance(table, dict):
+        raise ConfigError(f"{path}: [{name}] must be a table")
+    return table
+
+
+def require_numbers(
+    path: Path, table: Mapping[str, Any], names: Iterable[str], minimum: float = -math.inf
+) -> dict[str, float]:
+    """Exactly the named keys, each a finite number >= minimum."""
+    names = list(names)
+    unknown = sorted(set(table) - set(names))
+    if unknown:
+        raise ConfigError(f"{path}: unknown key(s): {', '.join(unknown)}")
+    out = {}
+    for key in names:
+        if key not in table:
+            raise ConfigError(f"{path}: {key}: missing")
+        value = table[key]
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ConfigError(f"{path}: {key}: expected a number, got {value!r}")
+        if not math.isfinite(value) or value < minimum:
+            raise ConfigError(f"{path}: {key}: {value!r} must be finite and >= {minimum}")
+        out[key] = float(value)
+    return out
