@@ -1,0 +1,469 @@
+"""Bad input over loopback UDP: the vehicle (a separate process) never crashes or blocks.
+
+Each case sends something wrong, then checks the vehicle refused it the right
+way (a COMMAND_ACK result, or silence) and still flies its last safe setpoint.
+One lockstep vehicle serves the module; every test starts from a world-control
+reset. The flood runs against a real-time vehicle of its own.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import random
+import struct
+import threading
+import time
+
+import pytest
+from pymavlink.dialects.v20 import common as mavlink
+from test_mavlink_vehicle import (
+    ARMED,
+    HOLD,
+    MASK_VELOCITY_ALT_YAW,
+    MASK_VELOCITY_YAW,
+    OFFBOARD,
+    PAUSE,
+    RESET,
+    ROOT,
+    STEP,
+    WORLD,
+    Gcs,
+    MemoryTransport,
+    vehicle_process,
+)
+
+from uav_sar_sim.mavlink import start_in_process
+
+NAN = math.nan
+ACCEPTED = mavlink.MAV_RESULT_ACCEPTED
+TEMPORARILY_REJECTED = mavlink.MAV_RESULT_TEMPORARILY_REJECTED
+DENIED = mavlink.MAV_RESULT_DENIED
+UNSUPPORTED = mavlink.MAV_RESULT_UNSUPPORTED
+
+pytestmark = pytest.mark.timeout(120)
+
+
+@pytest.fixture(scope="module")
+def open_field(tmp_path_factory) -> str:
+    """Mission E1 without cylinders, so fast flights meet nothing."""
+    text = (ROOT / "missions" / "e1.toml").read_text()
+    assert "cylinders = 15" in text
+    path = tmp_path_factory.mktemp("missions") / "open_field.toml"
+    path.write_text(text.replace("cylinders = 15", "cylinders = 0"))
+    return str(path)
+
+
+@pytest.fixture(scope="module")
+def lockstep_vehicle(open_field):
+    with vehicle_process("--lockstep", "--mission", open_field, "--seed", "1") as (gcs, proc):
+        gcs.t.read(20.0)
+        gcs.heartbeat()
+        gcs.connect()
+        yield gcs, proc
+
+
+@pytest.fixture
+def gcs(lockstep_vehicle):
+    """The module's ground station, after a reset to the ground, disarmed."""
+    g, proc = lockstep_vehicle
+    assert proc.poll() is None, "the vehicle process died"
+    g.poll()
+    g.reset(seed=1)
+    g.poll()
+    yield g
+    assert proc.poll() is None, "the vehicle process died"
+
+
+def airborne_offboard(g: Gcs, vn: float = 3.0):
+    """Reset airborne in OFFBOARD, flying ``vn`` m/s north at 10 m; return the last frame."""
+    g.reset(seed=1, airborne=True, offboard=True)
+    sp = g.setpoint_msg(MASK_VELOCITY_ALT_YAW, z=-10.0, vx=vn)
+    lp = None
+    for _ in range(80):
+        lp = g.step_setpoint(sp)
+    assert g.mode() == OFFBOARD and lp.vx == pytest.approx(vn, abs=0.6)
+    return lp
+
+
+def assert_alive(g: Gcs) -> None:
+    """The vehicle still answers a command and steps the clock."""
+    ack = g.command(mavlink.MAV_CMD_REQUEST_MESSAGE, mavlink.MAVLINK_MSG_ID_HEARTBEAT)
+    assert ack.result == ACCEPTED
+    before = g.get("LOCAL_POSITION_NED")
+    after = g.step(1)
+    if before is not None:
+        assert after.time_boot_ms >= before.time_boot_ms
+
+
+def assert_silence(g: Gcs, seconds: float = 0.3, name: str = "COMMAND_ACK") -> None:
+    got = [m for m in g.quiet(seconds) if m.get_type() == name]
+    assert not got, got
+
+
+def crafted_v2(msgid: int, payload: bytes, crc_extra: int | None = None) -> bytes:
+    """A MAVLink 2 packet built by hand (CRC with ``crc_extra``, or garbage when None)."""
+    header = struct.pack(
+        "<BBBBBBBHB", 0xFD, len(payload), 0, 0, 0, 255, 190, msgid & 0xFFFF, msgid >> 16
+    )
+    if crc_extra is None:
+        crc = 0x1234
+    else:
+        c = mavlink.x25crc(header[1:] + payload)
+        c.accumulate(bytes([crc_extra]))
+        crc = c.crc
+    return header + payload + struct.pack("<H", crc)
+
+
+# -- garbage on the wire -------------------------------------------------------------------
+
+
+def test_garbage_bytes_are_ignored(gcs):
+    rng = random.Random(5)
+    for _ in range(50):
+        junk = bytes(rng.randrange(256) for _ in range(rng.randrange(1, 600)))
+        gcs.t.write(junk + b"\xfd\xfe\xfd" + junk[:20])
+    assert_alive(gcs)
+
+
+def test_bad_crc_commands_are_dropped(gcs):
+    arm = bytearray(
+        gcs.pack(mavlink.MAVLink_command_long_message(1, 1, 400, 0, 1, 0, 0, 0, 0, 0, 0))
+    )
+    arm[-2] ^= 0x55
+    gcs.t.write(bytes(arm))
+    assert_silence(gcs)
+    gcs.step(1)
+    assert not gcs.armed()
+    assert gcs.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == ACCEPTED
+
+
+def test_unknown_message_ids_are_ignored(gcs):
+    for msgid in (9999, 42424, 0xFFFFFF):
+        gcs.t.write(crafted_v2(msgid, b"\x01\x02\x03\x04\x05"))
+    assert_alive(gcs)
+
+
+def test_truncated_packet_then_good_one_in_one_datagram(gcs):
+    half = gcs.pack(mavlink.MAVLink_command_long_message(1, 1, 400, 0, 1, 0, 0, 0, 0, 0, 0))[:15]
+    good = gcs.pack(
+        mavlink.MAVLink_command_long_message(
+            1,
+            1,
+            mavlink.MAV_CMD_REQUEST_MESSAGE,
+            0,
+            mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION,
+            0,
+            0,
+            0,
+            0,
+            0,
+            0,
+        )
+    )
+    gcs.t.write(half + good)
+    assert gcs.wait_type("AUTOPILOT_VERSION")
+    assert not gcs.armed()
+
+
+def test_empty_and_oversized_datagrams(gcs):
+    gcs.t.write(b"")
+    gcs.t.write(b"\xfd" * 60000)
+    gcs.t.write(os.urandom(65000))
+    assert_alive(gcs)
+
+
+def test_mavlink1_and_signed_packets_are_understood(gcs):
+    v1 = mavlink.MAVLink_command_long_message(
+        1,
+        1,
+        mavlink.MAV_CMD_REQUEST_MESSAGE,
+        0,
+        mavlink.MAVLINK_MSG_ID_HOME_POSITION,
+        0,
+        0,
+        0,
+        0,
+        0,
+        0,
+    ).pack(gcs.mav, force_mavlink1=True)
+    gcs.t.write(v1)
+    assert gcs.wait_type("COMMAND_ACK").result == ACCEPTED
+    signer = mavlink.MAVLink(None, 255, 190)
+    signer.signing.secret_key = b"k" * 32
+    signer.signing.sign_outgoing = True
+    signed = mavlink.MAVLink_command_long_message(
+        1,
+        1,
+        mavlink.MAV_CMD_REQUEST_MESSAGE,
+        0,
+        mavlink.MAVLINK_MSG_ID_HOME_POSITION,
+        0,
+        0,
+        0,
+        0,
+        0,
+        0,
+    ).pack(signer)
+    gcs.t.write(signed)
+    assert gcs.wait_type("COMMAND_ACK").result == ACCEPTED
+
+
+# -- wrong addressees ------------------------------------------------------------------
+
+
+def test_messages_for_another_system_are_ignored(gcs):
+    gcs.send(mavlink.MAVLink_command_long_message(42, 1, 400, 0, 1, 0, 0, 0, 0, 0, 0))
+    assert_silence(gcs)
+    before = gcs.step(1).time_boot_ms
+    gcs.send(gcs.setpoint_msg(MASK_VELOCITY_YAW, system=42))
+    assert_silence(gcs, name="LOCAL_POSITION_NED")  # no lockstep frame: nothing stepped
+    assert gcs.step(1).time_boot_ms == before + 100
+    assert not gcs.armed()
+
+
+def test_commands_for_other_components_are_ignored(gcs):
+    gcs.send(mavlink.MAVLink_command_long_message(1, 100, 400, 0, 1, 0, 0, 0, 0, 0, 0))
+    assert_silence(gcs)
+    ack = gcs.command(RESET, 1, comp=1)  # world control addressed to the autopilot
+    assert ack.result == UNSUPPORTED and ack._header.srcComponent == 1
+
+
+# -- setpoints the vehicle must refuse ----------------------------------------------------
+
+
+def _speed_north_after(gcs: Gcs, msg, steps: int = 5) -> float:
+    """North speed after ``steps`` copies of ``msg`` (each one lockstep period), then one good
+    setpoint so the stream stays fresh: refused setpoints do not count as a stream, and more
+    than COM_OF_LOSS_T of them is a setpoint loss."""
+    lp = None
+    for _ in range(steps):
+        lp = gcs.step_setpoint(msg)
+    gcs.step_setpoint(gcs.setpoint_msg(MASK_VELOCITY_ALT_YAW, z=-10.0, vx=3.0))
+    return lp.vx
+
+
+def test_nan_and_inf_setpoints_keep_the_last_safe_one(gcs):
+    airborne_offboard(gcs, vn=3.0)
+    bad_ones = (
+        gcs.setpoint_msg(MASK_VELOCITY_ALT_YAW, z=-10.0, vx=NAN),
+        gcs.setpoint_msg(MASK_VELOCITY_ALT_YAW, z=math.inf, vx=0.0),
+        gcs.setpoint_msg(MASK_VELOCITY_YAW, vx=0.0, yaw=NAN),
+        gcs.setpoint_msg(MASK_VELOCITY_YAW, vx=-math.inf),
+    )
+    for bad in bad_ones:
+        assert _speed_north_after(gcs, bad) == pytest.approx(3.0, abs=0.6)
+    assert gcs.mode() == OFFBOARD
+    assert gcs.get("LOCAL_POSITION_NED").z == pytest.approx(-10.0, abs=0.3)
+    for _ in range(15):
+        gcs.step_setpoint(bad_ones[0])
+    assert gcs.mode() == HOLD  # only refused setpoints for 1.5 s: the stream is lost
+    assert any("offboard setpoints lost" in t for _, _, t in gcs.texts)
+
+
+def test_huge_setpoints_are_clamped_or_refused(gcs):
+    airborne_offboard(gcs, vn=3.0)
+    huge_pos = gcs.setpoint_msg(0x09F8, x=1e12, y=0.0, z=-10.0)
+    assert _speed_north_after(gcs, huge_pos) == pytest.approx(3.0, abs=0.6)
+    fast = gcs.setpoint_msg(MASK_VELOCITY_ALT_YAW, z=-10.0, vx=1e9, vy=0.0)
+    lp = None
+    peak = 0.0
+    for _ in range(60):
+        lp = gcs.step_setpoint(fast)
+        peak = max(peak, math.hypot(lp.vx, lp.vy))
+    assert 15.0 < peak <= 22.0 * 1.05  # the mission's max_speed_mps
+
+
+def test_wrong_frames_and_type_masks_are_refused(gcs):
+    airborne_offboard(gcs, vn=3.0)
+    for bad in (
+        gcs.setpoint_msg(MASK_VELOCITY_YAW, vx=-5.0, frame=mavlink.MAV_FRAME_GLOBAL),
+        gcs.setpoint_msg(MASK_VELOCITY_YAW, vx=-5.0, frame=mavlink.MAV_FRAME_BODY_FRD),
+        gcs.setpoint_msg(MASK_VELOCITY_YAW, vx=-5.0, frame=200),
+        gcs.setpoint_msg(0x0C07, vx=-5.0),  # acceleration targets
+        gcs.setpoint_msg(MASK_VELOCITY_YAW | 512, vx=-5.0),  # force targets
+        gcs.setpoint_msg(0x0DFF, vx=-5.0),  # neither position nor velocity
+    ):
+        assert _speed_north_after(gcs, bad) == pytest.approx(3.0, abs=0.6)
+
+
+# -- commands out of order -----------------------------------------------------------------
+
+
+def test_takeoff_while_disarmed_is_rejected(gcs):
+    ack = gcs.command(mavlink.MAV_CMD_NAV_TAKEOFF, NAN, 0, 0, NAN, NAN, NAN, NAN)
+    assert ack.result == TEMPORARILY_REJECTED
+    assert any("Takeoff denied" in t for _, _, t in gcs.texts)
+    gcs.step(5)
+    assert gcs.mode() == HOLD and not gcs.armed()
+
+
+def test_offboard_without_setpoints_is_rejected(gcs):
+    assert gcs.set_mode(6).result == TEMPORARILY_REJECTED
+    gcs.send(mavlink.MAVLink_set_mode_message(1, 1, OFFBOARD))
+    assert gcs.wait_type("COMMAND_ACK").result == TEMPORARILY_REJECTED
+    gcs.step(1)
+    assert gcs.mode() == HOLD
+
+
+def test_disarm_in_the_air_needs_force(gcs):
+    gcs.reset(seed=1, airborne=True)
+    ack = gcs.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0)
+    assert ack.result == TEMPORARILY_REJECTED
+    gcs.step(1)
+    assert gcs.armed()
+    ack = gcs.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0, 21196)
+    assert ack.result == ACCEPTED and not gcs.armed()
+
+
+def test_arming_in_land_mode_and_odd_parameters(gcs):
+    assert gcs.command(mavlink.MAV_CMD_NAV_LAND).result == ACCEPTED
+    assert gcs.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == TEMPORARILY_REJECTED
+    assert gcs.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 5).result == DENIED
+    assert gcs.command(mavlink.MAV_CMD_DO_SET_MODE, 1, 99, 0).result == DENIED
+    assert gcs.command(mavlink.MAV_CMD_DO_SET_MODE, 0, 4, 3).result == DENIED  # no custom flag
+    assert gcs.set_mode(3).result == ACCEPTED  # POSCTL while disarmed: allowed ...
+    arm = gcs.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+    assert arm.result == TEMPORARILY_REJECTED  # ... but there is no stick to arm it with
+    ack = gcs.command(mavlink.MAV_CMD_NAV_TAKEOFF, NAN, 0, 0, NAN, NAN, NAN, 5.0)
+    assert ack.result == TEMPORARILY_REJECTED
+
+
+def test_takeoff_altitude_below_home_is_denied(gcs):
+    assert gcs.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == ACCEPTED
+    ack = gcs.command(mavlink.MAV_CMD_NAV_TAKEOFF, NAN, 0, 0, NAN, NAN, NAN, 10.0)  # not AMSL
+    assert ack.result == DENIED
+    ack = gcs.command_int(
+        mavlink.MAV_CMD_NAV_TAKEOFF, mavlink.MAV_FRAME_LOCAL_NED, NAN, 0, 0, NAN, z=10.0
+    )
+    assert ack.result == 9  # MAV_RESULT_COMMAND_UNSUPPORTED_MAV_FRAME
+
+
+def test_unknown_commands_are_unsupported(gcs):
+    assert gcs.command(31000).result == UNSUPPORTED
+    assert gcs.command(mavlink.MAV_CMD_DO_FLIGHTTERMINATION, 1).result == UNSUPPORTED
+    assert gcs.command_int(60001, mavlink.MAV_FRAME_GLOBAL_INT).result == UNSUPPORTED
+    ack = gcs.command(mavlink.MAV_CMD_USER_5, comp=WORLD)
+    assert ack.result == UNSUPPORTED and ack._header.srcComponent == WORLD
+
+
+def test_bad_world_control_requests(gcs):
+    assert gcs.command(STEP, 0.5, comp=WORLD).result == DENIED
+    assert gcs.command(STEP, -3, comp=WORLD).result == DENIED
+    assert gcs.command(STEP, 1e6, comp=WORLD).result == DENIED
+    assert gcs.command(RESET, -1, comp=WORLD).result == DENIED
+    assert gcs.command(RESET, 1, 2, comp=WORLD).result == DENIED
+    assert gcs.command(PAUSE, 7, comp=WORLD).result == DENIED
+    for name, result in (
+        (b"../../etc/passwd", mavlink.PARAM_ACK_VALUE_UNSUPPORTED),
+        (b"no_such_mission", mavlink.PARAM_ACK_FAILED),
+    ):
+        gcs.send(
+            mavlink.MAVLink_param_ext_set_message(
+                1, WORLD, b"MISSION", name, mavlink.MAV_PARAM_EXT_TYPE_CUSTOM
+            )
+        )
+        assert gcs.wait_type("PARAM_EXT_ACK", WORLD).param_result == result
+    gcs.send(mavlink.MAVLink_param_set_message(1, 1, b"COM_OF_LOSS_T", NAN, 9))
+    assert gcs.wait_type("PARAM_ERROR").error == mavlink.MAV_PARAM_ERROR_VALUE_OUT_OF_RANGE
+    assert_alive(gcs)
+
+
+# -- floods and failures -------------------------------------------------------------------
+
+
+@pytest.mark.timeout(120)
+def test_a_flood_does_not_starve_the_physics():
+    with vehicle_process("--realtime", "--airborne", "--seed", "4") as (gcs, proc):
+        gcs.connect()
+        start = gcs.wait_type("LOCAL_POSITION_NED")
+        t0 = time.monotonic()
+        stop = threading.Event()
+        sent = [0]
+        rng = random.Random(1)
+        packets = [
+            gcs.pack(gcs.setpoint_msg(MASK_VELOCITY_ALT_YAW, z=-10.0, vx=1.0)),
+            gcs.pack(mavlink.MAVLink_heartbeat_message(6, 8, 0, 0, 4, 3)),
+            gcs.pack(mavlink.MAVLink_command_long_message(1, 1, 31000, 0, 0, 0, 0, 0, 0, 0, 0)),
+            bytes(rng.randrange(256) for _ in range(300)),
+            crafted_v2(9999, b"\x00" * 40),
+        ]
+        sock, peer = gcs.t.sock, gcs.t.peer
+
+        def flood() -> None:
+            i = 0
+            while not stop.is_set():
+                try:
+                    sock.sendto(packets[i % len(packets)], peer)
+                except OSError:
+                    pass
+                i += 1
+            sent[0] = i
+
+        thread = threading.Thread(target=flood, daemon=True)
+        thread.start()
+        try:
+            deadline = time.monotonic() + 3.0
+            while time.monotonic() < deadline:
+                gcs.poll(0.05)
+        finally:
+            stop.set()
+            thread.join(timeout=5)
+        wall = time.monotonic() - t0
+        gcs.poll(0.2)
+        last = gcs.get("LOCAL_POSITION_NED")
+        sim = (last.time_boot_ms - start.time_boot_ms) / 1000.0
+        print(f"flood: {sent[0]} datagrams in {wall:.1f} s, simulation advanced {sim:.1f} s")
+        assert sent[0] > 10000
+        assert sim >= 0.6 * wall, (sim, wall, sent[0])
+        assert proc.poll() is None
+        for _ in range(100):  # drain the answers to the flood (its UNSUPPORTED acks)
+            if not any(m.get_type() == "COMMAND_ACK" for m in gcs.quiet(0.3)):
+                break
+        assert gcs.command(mavlink.MAV_CMD_REQUEST_MESSAGE, 0, timeout=10).result == ACCEPTED
+
+
+def test_a_failing_handler_or_step_does_not_stop_the_vehicle(monkeypatch):
+    vehicle, endpoint = start_in_process("train", seed=3, lockstep=True)
+    try:
+        g = Gcs(MemoryTransport(endpoint))
+        g.poll()
+        calls = {"n": 0}
+        handle = vehicle.commands.handle
+
+        def flaky(cmd):
+            calls["n"] += 1
+            if calls["n"] == 1:
+                raise RuntimeError("boom")
+            return handle(cmd)
+
+        monkeypatch.setattr(vehicle.commands, "handle", flaky)
+        first = g.pack(mavlink.MAVLink_command_long_message(1, 1, 400, 0, 1, 0, 0, 0, 0, 0, 0))
+        second = g.pack(mavlink.MAVLink_command_long_message(1, 1, 400, 0, 1, 0, 0, 0, 0, 0, 0))
+        g.t.write(first + second)  # one chunk: the second is handled after the first fails
+        acks = [m for m in g.poll() if m.get_type() == "COMMAND_ACK"]
+        assert len(acks) == 1 and acks[0].result == ACCEPTED
+        assert vehicle.autopilot.armed
+    finally:
+        vehicle.close()
+
+    vehicle, endpoint = start_in_process("train", seed=3, lockstep=False, airborne=True)
+    try:
+        g = Gcs(MemoryTransport(endpoint))
+        step = vehicle.sim.step
+        failures = {"n": 0}
+
+        def failing_step():
+            if failures["n"] < 3:
+                failures["n"] += 1
+                raise RuntimeError("physics hiccup")
+            return step()
+
+        vehicle.sim.step = failing_step
+        time.sleep(1.0)
+        g.poll()
+        lp = g.get("LOCAL_POSITION_NED")
+        assert failures["n"] == 3 and lp is not None and lp.time_boot_ms >= 300
+        assert g.get("HEARTBEAT").base_mode & ARMED
+    finally:
+        vehicle.close()

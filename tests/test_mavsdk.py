@@ -1,0 +1,137 @@
+"""MAVSDK (the native ``mavsdk`` 4.x binding) flies the vehicle as it would fly PX4 SITL.
+
+The vehicle runs in real time in its own process and sends to a UDP port on
+which MAVSDK listens (``udpin://0.0.0.0:PORT``), as PX4 SITL does to 14540.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+
+import pytest
+from test_mavlink_vehicle import ROOT, free_udp_port
+
+mavsdk = pytest.importorskip("mavsdk", minversion="4.0")
+from mavsdk import ComponentType, Configuration, Mavsdk  # noqa: E402
+from mavsdk.plugins.action import Action  # noqa: E402
+from mavsdk.plugins.offboard import Offboard, VelocityNedYaw  # noqa: E402
+from mavsdk.plugins.telemetry import FlightMode, LandedState, Telemetry  # noqa: E402
+
+pytestmark = pytest.mark.timeout(150)
+
+
+@contextlib.contextmanager
+def mavsdk_vehicle(*args: str):
+    """A real-time vehicle process and a MAVSDK instance listening for it; yields the system."""
+    port = free_udp_port()
+    log = tempfile.TemporaryFile(mode="w+")
+    env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "uav_sar_sim",
+            "--realtime",
+            "--mavlink",
+            f"udpout:127.0.0.1:{port}",
+            "--local-port",
+            "0",
+            "--log-level",
+            "INFO",
+            *args,
+        ],
+        stdout=log,
+        stderr=subprocess.STDOUT,
+        env=env,
+        cwd=ROOT,
+    )
+    sdk = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
+    try:
+        sdk.add_any_connection(f"udpin://0.0.0.0:{port}")
+        system = sdk.first_autopilot(30.0)
+        assert system is not None, "MAVSDK found no autopilot"
+        yield system
+    except BaseException:
+        log.seek(0)
+        print(log.read()[-4000:])
+        raise
+    finally:
+        sdk.destroy()
+        if proc.poll() is None:
+            proc.send_signal(signal.SIGTERM)
+            try:
+                proc.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait(timeout=5)
+        log.close()
+
+
+def wait_for(condition, timeout: float, what: str):
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        value = condition()
+        if value:
+            return value
+        time.sleep(0.1)
+    raise AssertionError(f"{what}: not within {timeout} s")
+
+
+def test_mavsdk_connects_arms_takes_off_and_flies_offboard():
+    with mavsdk_vehicle("--seed", "5") as system:
+        assert system.autopilot_type() == mavsdk.Autopilot.PX4
+        telemetry, action, offboard = Telemetry(system), Action(system), Offboard(system)
+
+        def healthy():
+            h = telemetry.health()
+            return (
+                h.is_local_position_ok
+                and h.is_global_position_ok
+                and h.is_home_position_ok
+                and h.is_armable
+                and h.is_gyrometer_calibration_ok
+                and h.is_accelerometer_calibration_ok
+            )
+
+        wait_for(healthy, 15.0, "a healthy vehicle")
+        assert telemetry.flight_mode() == FlightMode.HOLD
+        assert telemetry.landed_state() == LandedState.ON_GROUND
+
+        action.arm()
+        wait_for(telemetry.armed, 3.0, "armed")
+        action.takeoff()
+        wait_for(telemetry.in_air, 5.0, "in the air")
+        wait_for(lambda: telemetry.position().relative_altitude_m > 8.0, 30.0, "takeoff")
+
+        offboard.set_velocity_ned(VelocityNedYaw(3.0, 0.0, 0.0, 0.0))
+        offboard.start()
+        wait_for(lambda: telemetry.flight_mode() == FlightMode.OFFBOARD, 3.0, "OFFBOARD")
+        time.sleep(4.0)
+        velocity = telemetry.velocity_ned()
+        assert abs(velocity.north_m_s - 3.0) < 0.5 and abs(velocity.east_m_s) < 0.5
+        assert abs(velocity.down_m_s) < 0.5
+        assert telemetry.flight_mode() == FlightMode.OFFBOARD
+        yaw = telemetry.attitude_euler().yaw_deg
+        assert abs(yaw) < 10.0
+
+        offboard.stop()
+        wait_for(lambda: telemetry.flight_mode() == FlightMode.HOLD, 3.0, "HOLD")
+        action.land()
+        wait_for(lambda: telemetry.landed_state() == LandedState.LANDING, 3.0, "landing")
+
+
+def test_mavsdk_sees_an_ardupilot_vehicle_and_holds_with_brake():
+    with mavsdk_vehicle("--seed", "6", "--autopilot", "ardupilot") as system:
+        assert system.autopilot_type() == mavsdk.Autopilot.ARDUPILOT
+        telemetry, action = Telemetry(system), Action(system)
+        wait_for(lambda: telemetry.health().is_home_position_ok, 15.0, "home position")
+        action.hold()  # MAVSDK asks ArduCopter for BRAKE (17)
+        wait_for(lambda: telemetry.flight_mode() == FlightMode.HOLD, 3.0, "HOLD (BRAKE)")
+        action.arm()
+        wait_for(telemetry.armed, 3.0, "armed")

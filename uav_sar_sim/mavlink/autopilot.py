@@ -1,0 +1,499 @@
+"""The autopilot's flight logic over the Simulator API: modes, arming, setpoints, failsafes.
+
+It knows nothing of MAVLink packets: commands arrive as method calls that
+return a MAV_RESULT and a reason, and it speaks through ``notify(severity,
+text)`` (sent as STATUSTEXT). Every clock it uses is the simulation clock.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from typing import TYPE_CHECKING
+
+from pymavlink.dialects.v20 import common as mavlink
+
+from ..frames import enu_to_ned, ned_to_enu, yaw_enu_to_ned, yaw_ned_to_enu
+from ..state import Setpoint, VehicleState
+from .config import Limits
+from .flavour import Behaviour, Flavour, FlightMode
+
+if TYPE_CHECKING:
+    from ..sim import Simulator
+
+ACCEPTED = mavlink.MAV_RESULT_ACCEPTED
+DENIED = mavlink.MAV_RESULT_DENIED
+
+ON_GROUND = mavlink.MAV_LANDED_STATE_ON_GROUND
+IN_AIR = mavlink.MAV_LANDED_STATE_IN_AIR
+TAKEOFF = mavlink.MAV_LANDED_STATE_TAKEOFF
+LANDING = mavlink.MAV_LANDED_STATE_LANDING
+
+CRITICAL = mavlink.MAV_SEVERITY_CRITICAL
+WARNING = mavlink.MAV_SEVERITY_WARNING
+NOTICE = mavlink.MAV_SEVERITY_NOTICE
+INFO = mavlink.MAV_SEVERITY_INFO
+
+BATTERY_LOW = 0.15
+BATTERY_CRITICAL = 0.07
+BATTERY_EMERGENCY = 0.05
+"""State-of-charge thresholds (PX4's BAT_LOW_THR, BAT_CRIT_THR, BAT_EMERGEN_THR)."""
+
+RTL_ARRIVED_M = 1.0
+_RTL_POSITION_RANGE_M = 10.0
+_MIN_SPEED = 0.1
+
+Result = tuple[int, str]
+
+
+class Autopilot:
+    """PX4-like (or ArduCopter-like) mode logic driving one ``Simulator``.
+
+    ``settings`` is the live dict of SI settings behind the parameters
+    (``offboard_timeout_s``, ``takeoff_alt_m``, ...); PARAM_SET changes it.
+    """
+
+    def __init__(
+        self,
+        sim: Simulator,
+        flavour: Flavour,
+        settings: dict[str, float],
+        limits: Limits,
+        notify: Callable[[int, str], None],
+        origin_alt_m: float = 0.0,
+    ) -> None:
+        self.sim = sim
+        self.origin_alt_m = origin_alt_m
+        self.flavour = flavour
+        self.s = settings
+        self.limits = limits
+        self.notify = notify
+        self.mode: FlightMode = flavour.mode(flavour.boot_mode)
+        self.armed = False
+        self.failsafe = False
+        self.home_ned = (0.0, 0.0, 0.0)
+        self._applied: Setpoint | None = None
+        self._reset_flight_state()
+
+    # -- episode ----------------------------------------------------------------------
+    def _reset_flight_state(self) -> None:
+        self._hold: Setpoint | None = None
+        self._sp: Setpoint | None = None
+        self._sp_time = -math.inf
+        self._sp_velocity = False
+        self._sp_stopped = False
+        self._takeoff: Setpoint | None = None
+        self._land: tuple[float, float, float] | None = None
+        self._land_sp: Setpoint | None = None
+        self._rtl_phase = ""
+        self._rtl_z = 0.0
+        self._took_off = False
+        self._armed_at = 0.0
+        self._ground_since: float | None = None
+        self._battery_level = 0
+        self.failsafe = False
+        self._applied = None
+
+    def on_reset(self, offboard: bool = False) -> None:
+        """Take up a freshly reset episode: armed and hovering, or disarmed on the ground."""
+        self._reset_flight_state()
+        st = self.sim.state
+        x, y, _ = st.position
+        self.home_ned = enu_to_ned(x, y, 0.0)
+        self.armed = bool(self.sim.armed)
+        self._armed_at = st.time_s
+        f = self.flavour
+        if self.armed:
+            self._took_off = not st.on_ground
+            name = f.offboard_mode if offboard else f.hold_mode
+        else:
+            name = f.boot_mode
+        self._enter(f.mode(name))
+        if offboard and self.armed:
+            self._sp = self._hold_here(st)
+            self._sp_time = st.time_s
+        self._battery_level = self._battery_band(st.battery.remaining)
+
+    # -- what the vehicle reports -------------------------------------------------------
+    @property
+    def behaviour(self) -> Behaviour:
+        return self.mode.behaviour
+
+    @property
+    def landed_state(self) -> int:
+        """MAV_LANDED_STATE of the vehicle now."""
+        on_ground = self.sim.state.on_ground
+        if not self.armed:
+            return ON_GROUND if on_ground else IN_AIR
+        if self._takeoff is not None:
+            return TAKEOFF
+        b = self.mode.behaviour
+        if b is Behaviour.LAND or (b is Behaviour.RTL and self._rtl_phase == "land"):
+            return ON_GROUND if on_ground else LANDING
+        return ON_GROUND if on_ground else IN_AIR
+
+    @property
+    def system_status(self) -> int:
+        """MAV_STATE: STANDBY disarmed, ACTIVE armed, CRITICAL in a failsafe, EMERGENCY empty."""
+        remaining = self.sim.state.battery.remaining
+        if remaining <= 0.0:
+            return mavlink.MAV_STATE_EMERGENCY
+        if self.failsafe or (self.armed and remaining <= BATTERY_CRITICAL):
+            return mavlink.MAV_STATE_CRITICAL
+        return mavlink.MAV_STATE_ACTIVE if self.armed else mavlink.MAV_STATE_STANDBY
+
+    def arm_check(self) -> str:
+        """Why arming would be refused now ("" when it would be accepted)."""
+        if self.armed:
+            return ""
+        st = self.sim.state
+        if st.battery.remaining <= BATTERY_CRITICAL:
+            return "battery critical"
+        if not st.on_ground:
+            return "vehicle not on the ground"
+        b = self.mode.behaviour
+        if b is Behaviour.MANUAL:
+            return f"no manual control input in {self.mode.name}, switch to an autonomous mode"
+        if b in (Behaviour.LAND, Behaviour.RTL, Behaviour.MISSION):
+            return f"{self.mode.name} is not an armable mode"
+        if b is Behaviour.OFFBOARD and self.flavour.offboard_needs_setpoints:
+            if not self.setpoints_fresh():
+                return "no offboard setpoints"
+        return ""
+
+    def setpoints_fresh(self) -> bool:
+        """An offboard setpoint came within the setpoint timeout (COM_OF_LOSS_T / GUID_TIMEOUT)."""
+        return (
+            self._sp is not None and self.sim.time_s - self._sp_time <= self.s["offboard_timeout_s"]
+        )
+
+    # -- commands --------------------------------------------------------------------------
+    def arm(self, force: bool = False) -> Result:
+        """MAV_CMD_COMPONENT_ARM_DISARM(1); ``force`` skips the checks."""
+        if self.armed:
+            return ACCEPTED, ""
+        reason = "" if force else self.arm_check()
+        if reason:
+            return self._refuse(f"Arming denied: {reason}")
+        self.sim.arm()
+        self.armed = True
+        st = self.sim.state
+        self._armed_at = st.time_s
+        self._took_off = not st.on_ground
+        self._ground_since = None
+        b = self.mode.behaviour
+        if b is Behaviour.HOLD:
+            self._hold = self._hold_here(st)
+        elif b is Behaviour.TAKEOFF and self._takeoff is None:
+            self._start_takeoff(self.s["takeoff_alt_m"])
+        self.notify(INFO, "Armed by external command" + (" (forced)" if force else ""))
+        return ACCEPTED, ""
+
+    def disarm(self, force: bool = False, reason: str = "external command") -> Result:
+        """MAV_CMD_COMPONENT_ARM_DISARM(0): refused in the air unless forced."""
+        if not self.armed:
+            return ACCEPTED, ""
+        if not force and not self.sim.state.on_ground:
+            return self._refuse("Disarming denied: not landed")
+        self.sim.disarm()
+        self.armed = False
+        self._takeoff = None
+        self._ground_since = None
+        if self.mode.behaviour in (Behaviour.TAKEOFF, Behaviour.LAND, Behaviour.RTL):
+            self._enter(self.flavour.mode(self.flavour.hold_mode))
+        self.failsafe = False
+        self.notify(INFO, f"Disarmed by {reason}")
+        return ACCEPTED, ""
+
+    def set_mode(self, mode: FlightMode) -> Result:
+        """A client's mode change (DO_SET_MODE / SET_MODE)."""
+        b = mode.behaviour
+        if mode is self.mode:
+            self.failsafe = False
+            return ACCEPTED, ""
+        if b is Behaviour.MISSION:
+            return self._refuse(f"Switching to {mode.name} is not possible: no mission")
+        if b is Behaviour.MANUAL and self.armed:
+            return self._refuse(
+                f"Switching to {mode.name} is not possible: no manual control input"
+            )
+        if b is Behaviour.OFFBOARD and self.flavour.offboard_needs_setpoints:
+            if not self.setpoints_fresh():
+                return self._refuse(f"Switching to {mode.name} is not possible: no setpoints")
+        self.failsafe = False
+        self._enter(mode)
+        return ACCEPTED, ""
+
+    def takeoff(self, rel_alt_m: float) -> Result:
+        """MAV_CMD_NAV_TAKEOFF to ``rel_alt_m`` above home (NaN: the takeoff-altitude setting)."""
+        if not self.armed:
+            return self._refuse("Takeoff denied: disarmed, arm first")
+        f = self.flavour
+        if f.takeoff_only_in_offboard_mode:
+            if self.mode.behaviour is not Behaviour.OFFBOARD:
+                return self._refuse(
+                    f"Takeoff denied: {self.mode.name}, switch to {f.offboard_mode}"
+                )
+            if not self.sim.state.on_ground:
+                return self._refuse("Takeoff denied: already flying")
+        rel = rel_alt_m if rel_alt_m == rel_alt_m else self.s["takeoff_alt_m"]
+        if not 0.5 <= rel <= self.limits.max_altitude_m:
+            self.notify(CRITICAL, f"Takeoff denied: {rel:.1f} m above home is out of range")
+            return DENIED, "altitude out of range"
+        if f.takeoff_only_in_offboard_mode:
+            self._start_takeoff(rel)
+            self._sp, self._sp_time = None, -math.inf
+        else:
+            self._enter(f.mode(f.takeoff_mode), takeoff_alt=rel)
+        self.notify(INFO, f"Takeoff to {rel:.1f} m above home")
+        return ACCEPTED, ""
+
+    def land(self) -> Result:
+        """MAV_CMD_NAV_LAND: land where it is."""
+        mode = self.flavour.mode(self.flavour.land_mode)
+        if mode is not self.mode:
+            self._enter(mode)
+        self.failsafe = False
+        return ACCEPTED, ""
+
+    def return_to_launch(self) -> Result:
+        """MAV_CMD_NAV_RETURN_TO_LAUNCH."""
+        return self.set_mode(self.flavour.mode(self.flavour.rtl_mode))
+
+    def reposition(self, north: float, east: float, down: float, yaw_ned: float) -> Result:
+        """MAV_CMD_DO_REPOSITION: fly to and hold a point (NaN keeps that coordinate)."""
+        if not self.armed or self.sim.state.on_ground:
+            return self._refuse("Reposition denied: not flying")
+        st = self.sim.state
+        n0, e0, d0 = enu_to_ned(*st.position)
+        n = north if math.isfinite(north) else n0
+        e = east if math.isfinite(east) else e0
+        d = down if math.isfinite(down) else d0
+        if not self._in_range(n, e, d):
+            return DENIED, "position out of range"
+        yaw = yaw_ned if math.isfinite(yaw_ned) else yaw_enu_to_ned(st.euler[2])
+        x, y, z = ned_to_enu(n, e, d)
+        sp = Setpoint.hold(x, y, z, yaw_ned_to_enu(yaw))
+        f = self.flavour
+        if f.hold_on_setpoint_loss:
+            self._enter(f.mode(f.hold_mode))
+            self._hold = sp
+        else:
+            self._enter(f.mode(f.offboard_mode))
+            self._sp, self._sp_time, self._sp_velocity = sp, st.time_s, False
+        self.failsafe = False
+        return ACCEPTED, ""
+
+    def set_home(self, north: float, east: float, down: float) -> Result:
+        """MAV_CMD_DO_SET_HOME (NaN: the current position)."""
+        if not all(math.isfinite(v) for v in (north, east, down)):
+            x, y, z = self.sim.state.position
+            north, east, down = enu_to_ned(x, y, z)
+        if not self._in_range(north, east, down):
+            return DENIED, "position out of range"
+        self.home_ned = (north, east, down)
+        return ACCEPTED, ""
+
+    def home_amsl_m(self) -> float:
+        """Home altitude AMSL (the local origin is ``origin_alt_m`` AMSL)."""
+        return self.origin_alt_m - self.home_ned[2]
+
+    def offboard_setpoint(self, sp: Setpoint, velocity_only: bool) -> None:
+        """A checked setpoint from SET_POSITION_TARGET_*: flown in OFFBOARD/GUIDED."""
+        self._sp = sp
+        self._sp_time = self.sim.time_s
+        self._sp_velocity = velocity_only
+        self._sp_stopped = False
+
+    # -- the clock -------------------------------------------------------------------------
+    def before_step(self) -> None:
+        """Give the simulator the setpoint the current mode flies."""
+        if not self.armed:
+            return
+        sp = self._setpoint()
+        if sp is not None and sp is not self._applied:
+            self.sim.set_setpoint(sp)
+            self._applied = sp
+
+    def after_step(self, st: VehicleState) -> None:
+        """Mode transitions, failsafes and auto-disarm after one control period."""
+        if not self.armed:
+            return
+        t = st.time_s
+        on_ground = st.on_ground
+        if not on_ground:
+            self._took_off = True
+            self._ground_since = None
+        elif self._ground_since is None:
+            self._ground_since = t
+        self._check_battery(st.battery.remaining)
+        b = self.mode.behaviour
+        if self._takeoff is not None:
+            self._check_takeoff(st)
+        elif b is Behaviour.OFFBOARD:
+            self._check_setpoint_loss(st)
+        elif b is Behaviour.RTL:
+            self._rtl_progress(st)
+        if not on_ground or self._takeoff is not None or not self.armed:
+            return
+        b = self.mode.behaviour
+        landing = b is Behaviour.LAND or (b is Behaviour.RTL and self._rtl_phase == "land")
+        if landing and self.flavour.disarm_on_touchdown_in_land:
+            self.disarm(reason="landing")
+        elif landing or self._took_off:
+            limit = self.s["disarm_landed_s"]
+            if limit > 0 and t - self._ground_since >= limit:  # type: ignore[operator]
+                self.disarm(reason="landing")
+        else:
+            limit = self.s["disarm_preflight_s"]
+            if limit > 0 and t - self._armed_at >= limit:
+                self.disarm(reason="auto preflight disarming")
+
+    # -- internals -------------------------------------------------------------------------
+    def _refuse(self, text: str) -> Result:
+        self.notify(CRITICAL, text)
+        return self.flavour.refused, text
+
+    def _in_range(self, n: float, e: float, d: float) -> bool:
+        lim = self.limits
+        return (
+            abs(n) <= lim.max_position_m
+            and abs(e) <= lim.max_position_m
+            and abs(d) <= lim.max_altitude_m
+        )
+
+    @staticmethod
+    def _hold_here(st: VehicleState) -> Setpoint:
+        x, y, z = st.position
+        return Setpoint.hold(x, y, z, st.euler[2])
+
+    def _enter(self, mode: FlightMode, takeoff_alt: float | None = None) -> None:
+        st = self.sim.state
+        self.mode = mode
+        b = mode.behaviour
+        self._takeoff = None
+        self._land = None
+        self._land_sp = None
+        self._rtl_phase = ""
+        if b is Behaviour.HOLD:
+            self._hold = self._hold_here(st)
+        elif b is Behaviour.OFFBOARD:
+            if not self.flavour.offboard_needs_setpoints and not self.setpoints_fresh():
+                self._sp, self._sp_time, self._sp_velocity = self._hold_here(st), st.time_s, False
+        elif b is Behaviour.TAKEOFF:
+            if self.armed:
+                self._start_takeoff(self.s["takeoff_alt_m"] if takeoff_alt is None else takeoff_alt)
+        elif b is Behaviour.LAND:
+            x, y, _ = st.position
+            self._land = (x, y, st.euler[2])
+        elif b is Behaviour.RTL:
+            self._rtl_phase = "climb"
+            home_up = -self.home_ned[2]
+            self._rtl_z = max(st.position[2], home_up + self.s["rtl_alt_m"])
+            x, y, _ = st.position
+            self._land = (x, y, st.euler[2])
+        self.notify(INFO, f"Mode {mode.name}")
+
+    def _start_takeoff(self, rel_alt: float) -> None:
+        st = self.sim.state
+        x, y, z = st.position
+        target = max(-self.home_ned[2] + rel_alt, z)
+        self._takeoff = Setpoint.position(x, y, target, st.euler[2])
+
+    def _setpoint(self) -> Setpoint | None:
+        if self._takeoff is not None:
+            return self._takeoff
+        b = self.mode.behaviour
+        if b is Behaviour.OFFBOARD:
+            return self._sp if self._sp is not None else self._hold
+        if b is Behaviour.HOLD:
+            return self._hold
+        if b is Behaviour.LAND or (b is Behaviour.RTL and self._rtl_phase == "land"):
+            return self._land_setpoint()
+        if b is Behaviour.RTL:
+            return self._rtl_setpoint()
+        return None
+
+    def _land_setpoint(self) -> Setpoint:
+        x, y, yaw = self._land if self._land is not None else (*self.sim.state.position[:2], 0.0)
+        height = self.sim.state.position[2] + self.home_ned[2]
+        fast = height > self.s["land_slow_alt_m"]
+        speed = self.s["descent_speed_m_s"] if fast else self.s["land_speed_m_s"]
+        speed = max(speed, _MIN_SPEED)
+        sp = self._land_sp
+        if sp is None or sp.vz != -speed or sp.x != x or sp.y != y:
+            sp = self._land_sp = Setpoint(x=x, y=y, vz=-speed, yaw=yaw)
+        return sp
+
+    def _rtl_setpoint(self) -> Setpoint:
+        st = self.sim.state
+        x, y, z = st.position
+        _, _, yaw = self._land if self._land is not None else (0.0, 0.0, st.euler[2])
+        if self._rtl_phase == "climb":
+            lx, ly, _ = self._land if self._land is not None else (x, y, 0.0)
+            return Setpoint.position(lx, ly, self._rtl_z, yaw)
+        hx, hy, _ = ned_to_enu(*self.home_ned)
+        dx, dy = hx - x, hy - y
+        dist = math.hypot(dx, dy)
+        if dist <= _RTL_POSITION_RANGE_M:
+            return Setpoint.position(hx, hy, self._rtl_z, yaw)
+        v = max(self.s["cruise_speed_m_s"], _MIN_SPEED) / dist
+        return Setpoint(vx=dx * v, vy=dy * v, z=self._rtl_z, yaw=yaw)
+
+    def _rtl_progress(self, st: VehicleState) -> None:
+        x, y, z = st.position
+        if self._rtl_phase == "climb" and (
+            z >= self._rtl_z - self.limits.takeoff_tolerance_m or st.on_ground
+        ):
+            self._rtl_phase = "return"
+            self.notify(INFO, "RTL: return at %.0f m" % (self._rtl_z + self.home_ned[2]))
+        elif self._rtl_phase == "return":
+            hx, hy, _ = ned_to_enu(*self.home_ned)
+            if math.hypot(hx - x, hy - y) <= RTL_ARRIVED_M and st.horizontal_speed < 1.0:
+                self._rtl_phase = "land"
+                self._land = (hx, hy, st.euler[2])
+                self.notify(INFO, "RTL: landing")
+
+    def _check_takeoff(self, st: VehicleState) -> None:
+        sp = self._takeoff
+        if sp is None or st.position[2] < sp.z - self.limits.takeoff_tolerance_m:
+            return
+        self._takeoff = None
+        hold = Setpoint.hold(sp.x, sp.y, sp.z, sp.yaw)
+        f = self.flavour
+        self.notify(INFO, "Takeoff complete")
+        if f.mode_after_takeoff is not None and self.mode.behaviour is Behaviour.TAKEOFF:
+            self._enter(f.mode(f.mode_after_takeoff))
+            self._hold = hold
+        elif not self.setpoints_fresh():
+            self._sp, self._sp_time, self._sp_velocity = hold, st.time_s, False
+
+    def _check_setpoint_loss(self, st: VehicleState) -> None:
+        if self._sp is None or self.setpoints_fresh():
+            return
+        f = self.flavour
+        if f.hold_on_setpoint_loss:
+            self._enter(f.mode(f.hold_mode))
+            self.failsafe = True
+            self.notify(CRITICAL, "Failsafe: offboard setpoints lost, holding position")
+        elif self._sp_velocity and not self._sp_stopped:
+            self._sp = self._hold_here(st)
+            self._sp_stopped = True
+            self.notify(WARNING, f"{self.mode.name}: velocity setpoints timed out, stopping")
+
+    @staticmethod
+    def _battery_band(remaining: float) -> int:
+        if remaining <= BATTERY_EMERGENCY:
+            return 3
+        if remaining <= BATTERY_CRITICAL:
+            return 2
+        if remaining <= BATTERY_LOW:
+            return 1
+        return 0
+
+    def _check_battery(self, remaining: float) -> None:
+        band = self._battery_band(remaining)
+        if band > self._battery_level:
+            self._battery_level = band
+            text = ("", "Low battery level!", "Critical battery level!", "Emergency battery level!")
+            self.notify(WARNING if band == 1 else CRITICAL, text[band])

@@ -1,0 +1,137 @@
+"""``uav-sar-sim`` / ``python -m uav_sar_sim``: run the simulator as a MAVLink vehicle."""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import signal
+import sys
+import threading
+
+from ..sim import Simulator
+from .config import load_vehicle_config
+from .flavour import FLAVOURS
+from .link import UdpLink, parse_endpoint
+from .runner import run
+from .vehicle import Vehicle
+
+logger = logging.getLogger("uav_sar_sim.mavlink")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="uav-sar-sim",
+        description="Run the PyBullet quadrotor world as a PX4-like (or ArduCopter-like) "
+        "MAVLink vehicle.",
+    )
+    p.add_argument("--mission", default="train", help="mission name or TOML path (train)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the first episode (0)")
+    clock = p.add_mutually_exclusive_group()
+    clock.add_argument(
+        "--lockstep",
+        dest="lockstep",
+        action="store_true",
+        help="advance one control period per setpoint (or world-control STEP)",
+    )
+    clock.add_argument(
+        "--realtime",
+        dest="lockstep",
+        action="store_false",
+        help="run at wall-clock rate like a real vehicle (default)",
+    )
+    p.set_defaults(lockstep=False)
+    p.add_argument(
+        "--mavlink",
+        default=None,
+        metavar="ENDPOINT",
+        help="udpout:HOST:PORT (send there, take commands on --local-port) or "
+        "udpin:HOST:PORT (listen, answer the sender); default from missions/vehicle.toml "
+        "(udpout:127.0.0.1:14540)",
+    )
+    p.add_argument(
+        "--local-port",
+        type=int,
+        default=None,
+        help="udpout: the port it sends from and listens on (14580; 0 = any free port)",
+    )
+    p.add_argument("--autopilot", choices=sorted(FLAVOURS), default="px4")
+    p.add_argument("--sysid", type=int, default=None, help="MAVLink system id (1)")
+    p.add_argument("--airborne", action="store_true", help="start armed, hovering")
+    p.add_argument("--config", default=None, help="vehicle TOML (missions/vehicle.toml)")
+    p.add_argument("--gui", action="store_true", help="open the PyBullet GUI")
+    p.add_argument(
+        "--log-level",
+        default="INFO",
+        choices=["DEBUG", "INFO", "WARNING", "ERROR", "CRITICAL"],
+    )
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Parse arguments, start the vehicle, run until SIGINT/SIGTERM; 0 on a clean stop."""
+    args = build_parser().parse_args(argv)
+    logging.basicConfig(
+        level=getattr(logging, args.log_level),
+        format="%(asctime)s %(levelname)s %(name)s: %(message)s",
+        stream=sys.stderr,
+    )
+    try:
+        cfg = load_vehicle_config(args.config)
+        if args.sysid is not None:
+            cfg = cfg.with_system_id(args.sysid)
+        endpoint = args.mavlink or cfg.endpoint
+        parse_endpoint(endpoint)
+    except ValueError as exc:
+        print(f"uav-sar-sim: {exc}", file=sys.stderr)
+        return 2
+    local_port = cfg.udpout_local_port if args.local_port is None else args.local_port
+    stop = threading.Event()
+
+    def on_signal(signum, frame) -> None:
+        stop.set()
+
+    signal.signal(signal.SIGINT, on_signal)
+    signal.signal(signal.SIGTERM, on_signal)
+
+    try:
+        link = UdpLink(endpoint, local_port)
+    except OSError as exc:
+        print(f"uav-sar-sim: cannot open {endpoint}: {exc}", file=sys.stderr)
+        return 1
+    try:
+        sim = Simulator(args.mission, seed=args.seed, gui=args.gui)
+    except (ValueError, RuntimeError, OSError) as exc:
+        link.close()
+        print(f"uav-sar-sim: {exc}", file=sys.stderr)
+        return 2
+    try:
+        vehicle = Vehicle(
+            sim,
+            link,
+            autopilot=args.autopilot,
+            lockstep=args.lockstep,
+            config=cfg,
+            seed=args.seed,
+            airborne=args.airborne,
+        )
+    except Exception:
+        link.close()
+        sim.close()
+        raise
+    clock = "lockstep" if args.lockstep else "real time"
+    print(
+        f"uav-sar-sim: {vehicle.flavour.name} vehicle, system {vehicle.system_id}, "
+        f"mission {sim.mission.name}, seed {sim.seed}, {clock}",
+        flush=True,
+    )
+    print(f"uav-sar-sim: {link.describe()}", flush=True)
+    try:
+        run(vehicle, stop)
+    finally:
+        vehicle.close()
+        print("uav-sar-sim: stopped", flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,264 @@
+"""COMMAND_LONG / COMMAND_INT handling of the autopilot component, each answered by COMMAND_ACK.
+
+A command becomes a ``Command`` (both encodings alike), goes to its handler,
+and the ``Reply`` becomes the ACK. Handlers run the command; the ACK says
+ACCEPTED, or why not, with the result codes the flavour uses. Work that must
+follow the ACK on the wire (a requested message, a telemetry frame) is in
+``Reply.after``. Commands the vehicle does not know are UNSUPPORTED.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+from pymavlink.dialects.v20 import common as mavlink
+
+from .flavour import MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+
+if TYPE_CHECKING:
+    from .vehicle import Vehicle
+
+ACCEPTED = mavlink.MAV_RESULT_ACCEPTED
+DENIED = mavlink.MAV_RESULT_DENIED
+UNSUPPORTED = mavlink.MAV_RESULT_UNSUPPORTED
+TEMPORARILY_REJECTED = mavlink.MAV_RESULT_TEMPORARILY_REJECTED
+UNSUPPORTED_FRAME = 9  # MAV_RESULT_COMMAND_UNSUPPORTED_MAV_FRAME, newer than this pymavlink
+
+FORCE_MAGIC = 21196
+"""param2 of MAV_CMD_COMPONENT_ARM_DISARM that forces arming or disarming."""
+
+_GLOBAL_AMSL = {mavlink.MAV_FRAME_GLOBAL, mavlink.MAV_FRAME_GLOBAL_INT}
+_GLOBAL_RELATIVE = {
+    mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT,
+    mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+}
+
+
+@dataclass
+class Command:
+    """One command, whichever message carried it.
+
+    For COMMAND_INT, ``p5``/``p6`` are its ``x``/``y`` (degE7 for global
+    frames, scaled to degrees here) and ``p7`` its ``z``.
+    """
+
+    command: int
+    p1: float
+    p2: float
+    p3: float
+    p4: float
+    p5: float
+    p6: float
+    p7: float
+    frame: int
+    is_int: bool
+    src_system: int
+    src_component: int
+    target_component: int
+
+    @classmethod
+    def from_long(cls, msg) -> Command:
+        hdr = msg._header
+        return cls(
+            msg.command,
+            msg.param1,
+            msg.param2,
+            msg.param3,
+            msg.param4,
+            msg.param5,
+            msg.param6,
+            msg.param7,
+            mavlink.MAV_FRAME_GLOBAL,
+            False,
+            hdr.srcSystem,
+            hdr.srcComponent,
+            msg.target_component,
+        )
+
+    @classmethod
+    def from_int(cls, msg) -> Command:
+        hdr = msg._header
+        scale = 1e-7 if msg.frame in _GLOBAL_AMSL | _GLOBAL_RELATIVE else 1.0
+        return cls(
+            msg.command,
+            msg.param1,
+            msg.param2,
+            msg.param3,
+            msg.param4,
+            msg.x * scale,
+            msg.y * scale,
+            msg.z,
+            msg.frame,
+            True,
+            hdr.srcSystem,
+            hdr.srcComponent,
+            msg.target_component,
+        )
+
+
+@dataclass
+class Reply:
+    """A command's result, the reason when refused, and what to send after the ACK."""
+
+    result: int
+    text: str = ""
+    after: Callable[[], None] | None = None
+
+
+class CommandHandler:
+    """Runs the autopilot's commands."""
+
+    def __init__(self, vehicle: Vehicle) -> None:
+        self.v = vehicle
+        c = mavlink
+        self._handlers: dict[int, Callable[[Command], Reply]] = {
+            c.MAV_CMD_COMPONENT_ARM_DISARM: self._arm_disarm,
+            c.MAV_CMD_NAV_TAKEOFF: self._takeoff,
+            c.MAV_CMD_NAV_LAND: self._land,
+            c.MAV_CMD_NAV_RETURN_TO_LAUNCH: self._rtl,
+            c.MAV_CMD_DO_SET_MODE: self._set_mode,
+            c.MAV_CMD_DO_REPOSITION: self._reposition,
+            c.MAV_CMD_DO_SET_HOME: self._set_home,
+            c.MAV_CMD_DO_CHANGE_SPEED: self._change_speed,
+            c.MAV_CMD_REQUEST_MESSAGE: self._request_message,
+            c.MAV_CMD_SET_MESSAGE_INTERVAL: self._set_interval,
+            c.MAV_CMD_GET_MESSAGE_INTERVAL: self._get_interval,
+            c.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES: self._capabilities,
+            c.MAV_CMD_MISSION_START: self._mission_start,
+        }
+
+    def handle(self, cmd: Command) -> Reply:
+        """The reply to one command addressed to the autopilot."""
+        handler = self._handlers.get(cmd.command)
+        if handler is None:
+            return Reply(UNSUPPORTED, "unsupported command")
+        return handler(cmd)
+
+    # -- flight ------------------------------------------------------------------------
+    def _arm_disarm(self, cmd: Command) -> Reply:
+        force = math.isfinite(cmd.p2) and round(cmd.p2) == FORCE_MAGIC
+        ap = self.v.autopilot
+        if cmd.p1 == 1.0:
+            return Reply(*ap.arm(force))
+        if cmd.p1 == 0.0:
+            return Reply(*ap.disarm(force))
+        return Reply(DENIED, f"param1 {cmd.p1!r} is neither 0 (disarm) nor 1 (arm)")
+
+    def _takeoff(self, cmd: Command) -> Reply:
+        ap = self.v.autopilot
+        alt = cmd.p7
+        if cmd.is_int:
+            if cmd.frame in _GLOBAL_AMSL:
+                amsl = True
+            elif cmd.frame in _GLOBAL_RELATIVE:
+                amsl = False
+            else:
+                return Reply(UNSUPPORTED_FRAME, f"frame {cmd.frame} not supported for takeoff")
+        else:
+            amsl = ap.flavour.takeoff_altitude_amsl
+            if not amsl and math.isfinite(alt) and alt <= 0.0:
+                alt = math.nan
+        rel = alt - ap.home_amsl_m() if amsl else alt
+        return Reply(*ap.takeoff(rel))
+
+    def _land(self, cmd: Command) -> Reply:
+        return Reply(*self.v.autopilot.land())
+
+    def _rtl(self, cmd: Command) -> Reply:
+        return Reply(*self.v.autopilot.return_to_launch())
+
+    def _set_mode(self, cmd: Command) -> Reply:
+        ap = self.v.autopilot
+        if not math.isfinite(cmd.p1) or not int(cmd.p1) & MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
+            return Reply(DENIED, "only custom modes (base mode flag 1) are supported")
+        mode = ap.flavour.mode_from_command(cmd.p2, cmd.p3)
+        if mode is None:
+            return Reply(DENIED, f"no mode {cmd.p2:g}/{cmd.p3:g} in {ap.flavour.name}")
+        return Reply(*ap.set_mode(mode))
+
+    def _reposition(self, cmd: Command) -> Reply:
+        v = self.v
+        frame = cmd.frame
+        if cmd.is_int and frame not in _GLOBAL_AMSL | _GLOBAL_RELATIVE:
+            return Reply(UNSUPPORTED_FRAME, f"frame {frame} not supported for reposition")
+        lat, lon, alt = cmd.p5, cmd.p6, cmd.p7
+        n = e = d = math.nan
+        if math.isfinite(lat) and math.isfinite(lon):
+            if not (-90 <= lat <= 90 and -180 <= lon <= 180):
+                return Reply(DENIED, "latitude or longitude out of range")
+            n, e, _ = v.geo.to_local(lat, lon, v.geo.alt_m)
+        if math.isfinite(alt):
+            relative = cmd.is_int and frame in _GLOBAL_RELATIVE
+            d = v.autopilot.home_ned[2] - alt if relative else v.geo.alt_m - alt
+        if cmd.p1 > 0 and math.isfinite(cmd.p1):
+            v.autopilot.s["cruise_speed_m_s"] = cmd.p1
+        yaw = math.radians(cmd.p4) if math.isfinite(cmd.p4) else math.nan
+        return Reply(*v.autopilot.reposition(n, e, d, yaw))
+
+    def _set_home(self, cmd: Command) -> Reply:
+        v = self.v
+        if cmd.p1 == 1.0:
+            return Reply(*v.autopilot.set_home(math.nan, math.nan, math.nan))
+        if not all(math.isfinite(x) for x in (cmd.p5, cmd.p6, cmd.p7)):
+            return Reply(DENIED, "DO_SET_HOME needs latitude, longitude and altitude")
+        n, e, d = v.geo.to_local(cmd.p5, cmd.p6, cmd.p7)
+        return Reply(*v.autopilot.set_home(n, e, d))
+
+    def _change_speed(self, cmd: Command) -> Reply:
+        speed = cmd.p2
+        if not math.isfinite(speed) or speed == -1.0:
+            return Reply(ACCEPTED)
+        if not 0.0 < speed <= self.v.autopilot.s["max_speed_m_s"]:
+            return Reply(DENIED, f"speed {speed!r} out of range")
+        self.v.autopilot.s["cruise_speed_m_s"] = speed
+        return Reply(ACCEPTED)
+
+    def _mission_start(self, cmd: Command) -> Reply:
+        self.v.autopilot.notify(mavlink.MAV_SEVERITY_CRITICAL, "Mission start denied: no mission")
+        return Reply(DENIED, "no mission")
+
+    # -- messages ----------------------------------------------------------------------
+    def _msg_id(self, value: float) -> int:
+        if not math.isfinite(value) or value < 0 or value > 0xFFFFFF or value != int(value):
+            return -1
+        return int(value)
+
+    def _request_message(self, cmd: Command) -> Reply:
+        msg_id = self._msg_id(cmd.p1)
+        v = self.v
+        if msg_id == mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION:
+            return Reply(ACCEPTED, after=v.send_autopilot_version)
+        if msg_id == mavlink.MAVLINK_MSG_ID_MESSAGE_INTERVAL:
+            wanted = self._msg_id(cmd.p2)
+            if wanted < 0 or wanted > 0xFFFF:
+                return Reply(DENIED, f"message id {cmd.p2!r} invalid")
+            return Reply(ACCEPTED, after=lambda: v.telemetry.send_interval(wanted))
+        stream = v.telemetry.by_id.get(msg_id)
+        if stream is None:
+            return Reply(DENIED, f"message {cmd.p1:g} cannot be requested")
+        return Reply(ACCEPTED, after=stream.send)
+
+    def _set_interval(self, cmd: Command) -> Reply:
+        v = self.v
+        msg_id = self._msg_id(cmd.p1)
+        if msg_id not in v.telemetry.by_id:
+            return Reply(DENIED, f"message {cmd.p1:g} is not a stream of this vehicle")
+        if v.lockstep and msg_id == v.telemetry.FRAME_MARKER and cmd.p2 != 0:
+            return Reply(DENIED, "LOCAL_POSITION_NED closes every lockstep frame")
+        if not v.telemetry.set_interval(msg_id, cmd.p2):
+            return Reply(DENIED, f"interval {cmd.p2!r} invalid")
+        return Reply(ACCEPTED)
+
+    def _get_interval(self, cmd: Command) -> Reply:
+        msg_id = self._msg_id(cmd.p1)
+        if msg_id < 0 or msg_id > 0xFFFF:
+            return Reply(DENIED, f"message id {cmd.p1!r} invalid")
+        return Reply(ACCEPTED, after=lambda: self.v.telemetry.send_interval(msg_id))
+
+    def _capabilities(self, cmd: Command) -> Reply:
+        if cmd.p1 != 1.0:
+            return Reply(ACCEPTED)
+        return Reply(ACCEPTED, after=self.v.send_autopilot_version)

@@ -1,0 +1,252 @@
+"""How the vehicle presents itself: PX4 or ArduCopter modes, numbers, results, parameters.
+
+The flight logic is one state machine; a flavour says which mode numbers it
+shows in HEARTBEAT, what each mode does (its ``Behaviour``), how commands are
+answered when refused, and the names and units of its parameters.
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+from dataclasses import dataclass
+
+from pymavlink.dialects.v20 import common as mavlink
+
+MAV_MODE_FLAG_CUSTOM_MODE_ENABLED = 1
+MAV_MODE_FLAG_AUTO_ENABLED = 4
+MAV_MODE_FLAG_GUIDED_ENABLED = 8
+MAV_MODE_FLAG_STABILIZE_ENABLED = 16
+MAV_MODE_FLAG_MANUAL_INPUT_ENABLED = 64
+MAV_MODE_FLAG_SAFETY_ARMED = 128
+
+_AUTO = MAV_MODE_FLAG_AUTO_ENABLED | MAV_MODE_FLAG_GUIDED_ENABLED | MAV_MODE_FLAG_STABILIZE_ENABLED
+_MANUAL = MAV_MODE_FLAG_MANUAL_INPUT_ENABLED | MAV_MODE_FLAG_STABILIZE_ENABLED
+_AP_BASE = MAV_MODE_FLAG_MANUAL_INPUT_ENABLED | MAV_MODE_FLAG_STABILIZE_ENABLED
+_AP_GUIDED = _AP_BASE | MAV_MODE_FLAG_GUIDED_ENABLED
+
+
+class Behaviour(enum.Enum):
+    """What a flight mode makes the vehicle do."""
+
+    HOLD = "hold"  # hold the position where the mode was entered
+    OFFBOARD = "offboard"  # fly the client's setpoints (PX4 OFFBOARD, ArduCopter GUIDED)
+    TAKEOFF = "takeoff"  # climb to the takeoff altitude, then hold
+    LAND = "land"  # descend where it is, disarm on the ground
+    RTL = "rtl"  # climb, fly home, land
+    MISSION = "mission"  # fly the uploaded mission: there never is one
+    MANUAL = "manual"  # needs stick input, which no client gives: only while disarmed
+
+
+@dataclass(frozen=True)
+class FlightMode:
+    """One mode: its name, HEARTBEAT custom_mode, behaviour and extra base_mode flags."""
+
+    name: str
+    custom_mode: int
+    behaviour: Behaviour
+    base_flags: int
+
+
+@dataclass(frozen=True)
+class ParamSpec:
+    """A parameter: its name, the settings it drives, ``setting = value * scale``.
+
+    ``mission_default`` names a mission quantity ("altitude", "max_speed") used
+    when the configuration gives no value.
+    """
+
+    name: str
+    keys: tuple[str, ...]
+    scale: float = 1.0
+    read_only: bool = False
+    mission_default: str | None = None
+
+
+@dataclass(frozen=True)
+class Flavour:
+    """An autopilot flavour (see module docstring)."""
+
+    name: str
+    autopilot: int
+    modes: tuple[FlightMode, ...]
+    boot_mode: str
+    hold_mode: str
+    offboard_mode: str
+    takeoff_mode: str
+    land_mode: str
+    rtl_mode: str
+    offboard_needs_setpoints: bool  # PX4: OFFBOARD only while setpoints stream
+    hold_on_setpoint_loss: bool  # PX4: loss -> HOLD; ArduCopter: stop, stay in GUIDED
+    takeoff_only_in_offboard_mode: bool  # ArduCopter: MAV_CMD_NAV_TAKEOFF only in GUIDED
+    mode_after_takeoff: str | None  # PX4: HOLD; ArduCopter: stays in GUIDED
+    takeoff_altitude_amsl: bool  # PX4: param7 is AMSL; ArduCopter: relative to home
+    disarm_on_touchdown_in_land: bool  # ArduCopter disarms as LAND touches down
+    refused: int  # MAV_RESULT of a command that cannot run now
+    set_mode_ack_command: int  # COMMAND_ACK.command answering a SET_MODE message
+    flight_sw_version: int
+    capabilities: int
+    params: tuple[ParamSpec, ...]
+
+    def mode(self, name: str) -> FlightMode:
+        """The mode called ``name`` (KeyError if the flavour has none)."""
+        for m in self.modes:
+            if m.name == name:
+                return m
+        raise KeyError(name)
+
+    def mode_from_custom(self, custom_mode: int) -> FlightMode | None:
+        """The mode a HEARTBEAT/SET_MODE ``custom_mode`` word names, or None."""
+        if self.autopilot == mavlink.MAV_AUTOPILOT_PX4:
+            main = (custom_mode >> 16) & 0xFF
+            sub = (custom_mode >> 24) & 0xFF
+            if main != PX4_MAIN_AUTO:
+                sub = 0
+            custom_mode = px4_custom_mode(main, sub)
+        for m in self.modes:
+            if m.custom_mode == custom_mode:
+                return m
+        return None
+
+    def mode_from_command(self, param2: float, param3: float) -> FlightMode | None:
+        """The mode MAV_CMD_DO_SET_MODE asks for (param2 main/mode, param3 PX4 sub mode)."""
+        if not (math.isfinite(param2) and 0 <= param2 < 256):
+            return None
+        if self.autopilot == mavlink.MAV_AUTOPILOT_PX4:
+            sub = param3 if math.isfinite(param3) and 0 <= param3 < 256 else 0
+            return self.mode_from_custom(px4_custom_mode(int(param2), int(sub)))
+        return self.mode_from_custom(int(param2))
+
+
+PX4_MAIN_AUTO = 4
+
+
+def px4_custom_mode(main: int, sub: int = 0) -> int:
+    """PX4's ``custom_mode`` word: ``main << 16 | sub << 24``."""
+    return (main & 0xFF) << 16 | (sub & 0xFF) << 24
+
+
+_PX4_MODES = (
+    FlightMode("MANUAL", px4_custom_mode(1), Behaviour.MANUAL, _MANUAL),
+    FlightMode("ALTCTL", px4_custom_mode(2), Behaviour.MANUAL, _MANUAL),
+    FlightMode(
+        "POSCTL", px4_custom_mode(3), Behaviour.MANUAL, _MANUAL | MAV_MODE_FLAG_GUIDED_ENABLED
+    ),
+    FlightMode("ACRO", px4_custom_mode(5), Behaviour.MANUAL, MAV_MODE_FLAG_MANUAL_INPUT_ENABLED),
+    FlightMode("OFFBOARD", px4_custom_mode(6), Behaviour.OFFBOARD, _AUTO),
+    FlightMode("STABILIZED", px4_custom_mode(7), Behaviour.MANUAL, _MANUAL),
+    FlightMode("AUTO.TAKEOFF", px4_custom_mode(4, 2), Behaviour.TAKEOFF, _AUTO),
+    FlightMode("AUTO.LOITER", px4_custom_mode(4, 3), Behaviour.HOLD, _AUTO),
+    FlightMode("AUTO.MISSION", px4_custom_mode(4, 4), Behaviour.MISSION, _AUTO),
+    FlightMode("AUTO.RTL", px4_custom_mode(4, 5), Behaviour.RTL, _AUTO),
+    FlightMode("AUTO.LAND", px4_custom_mode(4, 6), Behaviour.LAND, _AUTO),
+)
+
+_ARDUCOPTER_MODES = (
+    FlightMode("STABILIZE", 0, Behaviour.MANUAL, _AP_BASE),
+    FlightMode("ACRO", 1, Behaviour.MANUAL, MAV_MODE_FLAG_MANUAL_INPUT_ENABLED),
+    FlightMode("ALT_HOLD", 2, Behaviour.MANUAL, _AP_BASE),
+    FlightMode("AUTO", 3, Behaviour.MISSION, _AP_GUIDED),
+    FlightMode("GUIDED", 4, Behaviour.OFFBOARD, _AP_GUIDED),
+    FlightMode("LOITER", 5, Behaviour.HOLD, _AP_GUIDED),
+    FlightMode("RTL", 6, Behaviour.RTL, _AP_GUIDED),
+    FlightMode("LAND", 9, Behaviour.LAND, _AP_BASE),
+    FlightMode("SPORT", 13, Behaviour.MANUAL, _AP_BASE),
+    FlightMode("POSHOLD", 16, Behaviour.HOLD, _AP_GUIDED),
+    FlightMode("BRAKE", 17, Behaviour.HOLD, _AP_GUIDED),
+    FlightMode("SMART_RTL", 21, Behaviour.RTL, _AP_GUIDED),
+)
+
+_CAPS = (
+    mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2
+    | mavlink.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
+    | mavlink.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_GLOBAL_INT
+    | mavlink.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
+    | mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
+    | mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_INT
+)
+
+_CM = 0.01
+_DEG = math.pi / 180.0
+
+PX4 = Flavour(
+    name="px4",
+    autopilot=mavlink.MAV_AUTOPILOT_PX4,
+    modes=_PX4_MODES,
+    boot_mode="AUTO.LOITER",
+    hold_mode="AUTO.LOITER",
+    offboard_mode="OFFBOARD",
+    takeoff_mode="AUTO.TAKEOFF",
+    land_mode="AUTO.LAND",
+    rtl_mode="AUTO.RTL",
+    offboard_needs_setpoints=True,
+    hold_on_setpoint_loss=True,
+    takeoff_only_in_offboard_mode=False,
+    mode_after_takeoff="AUTO.LOITER",
+    takeoff_altitude_amsl=True,
+    disarm_on_touchdown_in_land=False,
+    refused=mavlink.MAV_RESULT_TEMPORARILY_REJECTED,
+    set_mode_ack_command=mavlink.MAV_CMD_DO_SET_MODE,
+    flight_sw_version=0x010F00FF,  # v1.15.0, official release
+    capabilities=_CAPS | mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE,
+    params=(
+        ParamSpec("COM_OF_LOSS_T", ("offboard_timeout_s",)),
+        ParamSpec("COM_DISARM_LAND", ("disarm_landed_s",)),
+        ParamSpec("COM_DISARM_PRFLT", ("disarm_preflight_s",)),
+        ParamSpec("MIS_TAKEOFF_ALT", ("takeoff_alt_m",), mission_default="altitude"),
+        ParamSpec("MPC_LAND_SPEED", ("land_speed_m_s",)),
+        ParamSpec("MPC_Z_V_AUTO_DN", ("descent_speed_m_s",)),
+        ParamSpec("MPC_LAND_ALT2", ("land_slow_alt_m",)),
+        ParamSpec("MPC_XY_CRUISE", ("cruise_speed_m_s",)),
+        ParamSpec("MPC_XY_VEL_MAX", ("max_speed_m_s",), mission_default="max_speed"),
+        ParamSpec("MPC_Z_VEL_MAX_UP", ("max_climb_m_s",)),
+        ParamSpec("MPC_Z_VEL_MAX_DN", ("max_descent_m_s",)),
+        ParamSpec("MC_YAWRATE_MAX", ("max_yaw_rate_rad_s",), scale=_DEG),
+        ParamSpec("RTL_RETURN_ALT", ("rtl_alt_m",)),
+        ParamSpec("MAV_SYS_ID", ("system_id",), read_only=True),
+    ),
+)
+
+ARDUPILOT = Flavour(
+    name="ardupilot",
+    autopilot=mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA,
+    modes=_ARDUCOPTER_MODES,
+    boot_mode="STABILIZE",
+    hold_mode="BRAKE",
+    offboard_mode="GUIDED",
+    takeoff_mode="GUIDED",
+    land_mode="LAND",
+    rtl_mode="RTL",
+    offboard_needs_setpoints=False,
+    hold_on_setpoint_loss=False,
+    takeoff_only_in_offboard_mode=True,
+    mode_after_takeoff=None,
+    takeoff_altitude_amsl=False,
+    disarm_on_touchdown_in_land=True,
+    refused=mavlink.MAV_RESULT_FAILED,
+    set_mode_ack_command=mavlink.MAVLINK_MSG_ID_SET_MODE,
+    flight_sw_version=0x040500FF,  # Copter 4.5.0, official release
+    capabilities=_CAPS | mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_C_CAST,
+    params=(
+        ParamSpec("GUID_TIMEOUT", ("offboard_timeout_s",)),
+        ParamSpec("DISARM_DELAY", ("disarm_landed_s", "disarm_preflight_s")),
+        ParamSpec("PILOT_TKOFF_ALT", ("takeoff_alt_m",), scale=_CM, mission_default="altitude"),
+        ParamSpec("LAND_SPEED", ("land_speed_m_s",), scale=_CM),
+        ParamSpec("WPNAV_SPEED_DN", ("descent_speed_m_s", "max_descent_m_s"), scale=_CM),
+        ParamSpec("LAND_ALT_LOW", ("land_slow_alt_m",), scale=_CM),
+        ParamSpec("WPNAV_SPEED", ("cruise_speed_m_s",), scale=_CM),
+        ParamSpec("WPNAV_SPEED_UP", ("max_climb_m_s",), scale=_CM),
+        ParamSpec("RTL_ALT", ("rtl_alt_m",), scale=_CM),
+        ParamSpec("SYSID_THISMAV", ("system_id",), read_only=True),
+    ),
+)
+
+FLAVOURS = {"px4": PX4, "ardupilot": ARDUPILOT}
+
+
+def flavour(name: str) -> Flavour:
+    """The flavour called ``px4`` or ``ardupilot``."""
+    try:
+        return FLAVOURS[name.lower()]
+    except KeyError:
+        raise ValueError(f"autopilot {name!r}: use one of {', '.join(FLAVOURS)}") from None

@@ -1,0 +1,212 @@
+"""Offboard setpoints: SET_POSITION_TARGET_LOCAL_NED / _GLOBAL_INT -> the simulator's Setpoint.
+
+Checks what PX4 checks (frame, type_mask, finite values) and a little more
+(position range, no acceleration or force targets, which the simulator's
+controller does not take), clamps velocities to the vehicle's limits, and
+converts NED to the simulator's ENU through ``frames``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from pymavlink.dialects.v20 import common as mavlink
+
+from ..frames import flu_to_frd, ned_to_enu, yaw_ned_to_enu
+from ..state import Setpoint
+from .geo import GeoOrigin
+
+IGNORE_X, IGNORE_Y, IGNORE_Z = 1, 2, 4
+IGNORE_VX, IGNORE_VY, IGNORE_VZ = 8, 16, 32
+IGNORE_ACCEL = 64 | 128 | 256
+FORCE_SET = 512
+IGNORE_YAW, IGNORE_YAW_RATE = 1024, 2048
+IGNORE_POSITION = IGNORE_X | IGNORE_Y | IGNORE_Z
+IGNORE_VELOCITY = IGNORE_VX | IGNORE_VY | IGNORE_VZ
+
+LOCAL_FRAMES = {
+    mavlink.MAV_FRAME_LOCAL_NED: "LOCAL_NED",
+    mavlink.MAV_FRAME_LOCAL_OFFSET_NED: "LOCAL_OFFSET_NED",
+    mavlink.MAV_FRAME_BODY_NED: "BODY_NED",
+    mavlink.MAV_FRAME_BODY_OFFSET_NED: "BODY_OFFSET_NED",
+}
+_OFFSET_FRAMES = {mavlink.MAV_FRAME_LOCAL_OFFSET_NED, mavlink.MAV_FRAME_BODY_OFFSET_NED}
+_BODY_FRAMES = {mavlink.MAV_FRAME_BODY_NED, mavlink.MAV_FRAME_BODY_OFFSET_NED}
+
+# altitude reference of each frame SET_POSITION_TARGET_GLOBAL_INT accepts
+GLOBAL_FRAMES = {
+    mavlink.MAV_FRAME_GLOBAL: "amsl",
+    mavlink.MAV_FRAME_GLOBAL_INT: "amsl",
+    mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT: "home",
+    mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT: "home",
+    mavlink.MAV_FRAME_GLOBAL_TERRAIN_ALT: "terrain",
+    mavlink.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT: "terrain",
+}
+
+
+class SetpointError(ValueError):
+    """A setpoint the vehicle refuses; the message says why."""
+
+
+@dataclass
+class SetpointLimits:
+    """Clamps and ranges for offboard setpoints (SI; vertical speeds positive)."""
+
+    max_speed_m_s: float
+    max_climb_m_s: float
+    max_descent_m_s: float
+    max_yaw_rate_rad_s: float
+    max_position_m: float
+    max_altitude_m: float
+
+
+def _check_mask(mask: int) -> None:
+    if mask & FORCE_SET:
+        raise SetpointError("force setpoints (type_mask bit 512) are not supported")
+    if mask & IGNORE_ACCEL != IGNORE_ACCEL:
+        raise SetpointError("acceleration setpoints are not supported")
+    if mask & IGNORE_POSITION == IGNORE_POSITION and mask & IGNORE_VELOCITY == IGNORE_VELOCITY:
+        raise SetpointError("type_mask gives neither a position nor a velocity")
+
+
+def _finite(name: str, value: float) -> float:
+    if not math.isfinite(value):
+        raise SetpointError(f"{name} is {value!r}")
+    return value
+
+
+def _clamp_velocity(
+    vn: float, ve: float, vd: float, limits: SetpointLimits
+) -> tuple[float, float, float]:
+    h_n = 0.0 if vn != vn else vn
+    h_e = 0.0 if ve != ve else ve
+    big = max(abs(h_n), abs(h_e))
+    if big > 0.0:
+        norm = math.hypot(h_n / big, h_e / big) * big
+        vmax = limits.max_speed_m_s
+        if norm > vmax:
+            k = vmax / norm
+            vn = vn * k if vn == vn else vn
+            ve = ve * k if ve == ve else ve
+    if vd == vd:
+        vd = min(max(vd, -limits.max_climb_m_s), limits.max_descent_m_s)
+    return vn, ve, vd
+
+
+def _finish(
+    mask: int,
+    n: float,
+    e: float,
+    d: float,
+    vn: float,
+    ve: float,
+    vd: float,
+    yaw: float,
+    yaw_rate: float,
+    limits: SetpointLimits,
+) -> tuple[Setpoint, bool]:
+    lim = limits
+    if (n == n and abs(n) > lim.max_position_m) or (e == e and abs(e) > lim.max_position_m):
+        raise SetpointError("position out of range")
+    if d == d and abs(d) > lim.max_altitude_m:
+        raise SetpointError("altitude out of range")
+    vn, ve, vd = _clamp_velocity(vn, ve, vd, lim)
+    if n != n and vn != vn:
+        vn = 0.0
+    if e != e and ve != ve:
+        ve = 0.0
+    if d != d and vd != vd:
+        vd = 0.0
+    if not mask & IGNORE_YAW:
+        yaw_enu = yaw_ned_to_enu(_finite("yaw", yaw))
+        rate_enu = math.nan
+    elif not mask & IGNORE_YAW_RATE:
+        r = min(max(_finite("yaw_rate", yaw_rate), -lim.max_yaw_rate_rad_s), lim.max_yaw_rate_rad_s)
+        yaw_enu = math.nan
+        rate_enu = flu_to_frd(0.0, 0.0, r)[2]
+    else:
+        yaw_enu, rate_enu = math.nan, 0.0
+    x, y, z = ned_to_enu(n, e, d)
+    vx, vy, vz = ned_to_enu(vn, ve, vd)
+    sp = Setpoint(x=x, y=y, z=z, vx=vx, vy=vy, vz=vz, yaw=yaw_enu, yaw_rate=rate_enu)
+    return sp, n != n and e != e
+
+
+def decode_local_ned(
+    msg: mavlink.MAVLink_set_position_target_local_ned_message,
+    position_ned: tuple[float, float, float],
+    yaw_ned: float,
+    limits: SetpointLimits,
+) -> tuple[Setpoint, bool]:
+    """SET_POSITION_TARGET_LOCAL_NED -> (ENU Setpoint, horizontal velocity only).
+
+    Offset frames add the vehicle's current position; body frames rotate by its
+    heading. Raises ``SetpointError`` for what the vehicle refuses.
+    """
+    mask = msg.type_mask
+    _check_mask(mask)
+    frame = msg.coordinate_frame
+    if frame not in LOCAL_FRAMES:
+        raise SetpointError(f"coordinate frame {frame} is not supported")
+    nan = math.nan
+    n = _finite("x", msg.x) if not mask & IGNORE_X else nan
+    e = _finite("y", msg.y) if not mask & IGNORE_Y else nan
+    d = _finite("z", msg.z) if not mask & IGNORE_Z else nan
+    vn = _finite("vx", msg.vx) if not mask & IGNORE_VX else nan
+    ve = _finite("vy", msg.vy) if not mask & IGNORE_VY else nan
+    vd = _finite("vz", msg.vz) if not mask & IGNORE_VZ else nan
+    if frame != mavlink.MAV_FRAME_LOCAL_NED:
+        c, s = math.cos(yaw_ned), math.sin(yaw_ned)
+        if frame in _BODY_FRAMES and (vn == vn or ve == ve):
+            f, r = (0.0 if vn != vn else vn), (0.0 if ve != ve else ve)
+            vn, ve = f * c - r * s, f * s + r * c
+        if frame in _OFFSET_FRAMES:
+            if n == n or e == e:
+                f, r = (0.0 if n != n else n), (0.0 if e != e else e)
+                if frame in _BODY_FRAMES:
+                    f, r = f * c - r * s, f * s + r * c
+                n, e = position_ned[0] + f, position_ned[1] + r
+            if d == d:
+                d = position_ned[2] + d
+    return _finish(mask, n, e, d, vn, ve, vd, msg.yaw, msg.yaw_rate, limits)
+
+
+def decode_global_int(
+    msg: mavlink.MAVLink_set_position_target_global_int_message,
+    geo: GeoOrigin,
+    home_down_m: float,
+    limits: SetpointLimits,
+) -> tuple[Setpoint, bool]:
+    """SET_POSITION_TARGET_GLOBAL_INT -> (ENU Setpoint, horizontal velocity only).
+
+    Latitude and longitude go together; the altitude is AMSL, above home or
+    above the (flat) terrain as the frame says.
+    """
+    mask = msg.type_mask
+    _check_mask(mask)
+    frame = msg.coordinate_frame
+    ref = GLOBAL_FRAMES.get(frame)
+    if ref is None:
+        raise SetpointError(f"coordinate frame {frame} is not supported")
+    nan = math.nan
+    if (mask & IGNORE_X) != (mask & IGNORE_Y) >> 1:
+        raise SetpointError("latitude and longitude must be given together")
+    n = e = d = nan
+    if not mask & IGNORE_X:
+        lat, lon = msg.lat_int * 1e-7, msg.lon_int * 1e-7
+        if not (-90.0 <= lat <= 90.0 and -180.0 <= lon <= 180.0):
+            raise SetpointError("latitude or longitude out of range")
+        n, e, _ = geo.to_local(lat, lon, geo.alt_m)
+    if not mask & IGNORE_Z:
+        alt = _finite("alt", msg.alt)
+        if ref == "amsl":
+            d = geo.alt_m - alt
+        elif ref == "home":
+            d = home_down_m - alt
+        else:
+            d = -alt
+    vn = _finite("vx", msg.vx) if not mask & IGNORE_VX else nan
+    ve = _finite("vy", msg.vy) if not mask & IGNORE_VY else nan
+    vd = _finite("vz", msg.vz) if not mask & IGNORE_VZ else nan
+    return _finish(mask, n, e, d, vn, ve, vd, msg.yaw, msg.yaw_rate, limits)

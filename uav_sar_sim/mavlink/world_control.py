@@ -1,0 +1,226 @@
+"""The world-control component: what only a simulator has, on standard common-dialect messages.
+
+It is its own MAVLink component (``MAV_COMP_ID_USER1`` = 25 by default), so a
+real autopilot would never answer it and a client flies without it:
+
+- COMMAND_LONG to this component: MAV_CMD_USER_1 reset an episode, USER_2
+  pause / resume, USER_3 step N control periods, USER_4 report the episode;
+  each answered by COMMAND_ACK from this component.
+- PARAM_EXT_SET "MISSION" (a string) chooses the mission the next reset loads.
+- Events of the simulation (collision, arrival, human failure, battery empty,
+  ...) go out as NAMED_VALUE_INT (machine-readable: name, value = control step,
+  time_boot_ms = event time) and STATUSTEXT (for people) from this component.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING
+
+from pymavlink.dialects.v20 import common as mavlink
+
+from ..events import Event, EventKind
+from ..mission import Mission, load_mission
+from ..tomlconfig import ConfigError
+from .commands import Command, Reply
+
+if TYPE_CHECKING:
+    from .vehicle import Vehicle
+
+RESET = mavlink.MAV_CMD_USER_1
+PAUSE = mavlink.MAV_CMD_USER_2
+STEP = mavlink.MAV_CMD_USER_3
+STATUS = mavlink.MAV_CMD_USER_4
+
+MAX_STEPS_PER_REQUEST = 10000
+MAX_SEED = 1 << 24
+"""Seeds go in a float32 parameter: integers up to 2**24 are exact."""
+
+EVENT_NAMES = {
+    EventKind.COLLISION: "collision",
+    EventKind.ARRIVAL: "arrival",
+    EventKind.HUMAN_FAILURE: "human_fail",
+    EventKind.BATTERY_EMPTY: "batt_empty",
+    EventKind.OUT_OF_AREA: "out_area",
+    EventKind.UNSAFE_PROXIMITY: "unsafe",
+    EventKind.SURVIVOR_FLEEING: "fleeing",
+    EventKind.LANDED: "landed",
+    EventKind.TAKEN_OFF: "taken_off",
+}
+"""NAMED_VALUE_INT.name (at most 10 characters) of each event kind."""
+
+_SEVERITY = {
+    EventKind.COLLISION: mavlink.MAV_SEVERITY_CRITICAL,
+    EventKind.HUMAN_FAILURE: mavlink.MAV_SEVERITY_CRITICAL,
+    EventKind.BATTERY_EMPTY: mavlink.MAV_SEVERITY_CRITICAL,
+    EventKind.OUT_OF_AREA: mavlink.MAV_SEVERITY_WARNING,
+    EventKind.ARRIVAL: mavlink.MAV_SEVERITY_NOTICE,
+}
+
+PARAM_MISSION = "MISSION"
+
+
+def _is_count(value: float, lo: int, hi: int) -> bool:
+    return math.isfinite(value) and value == int(value) and lo <= value <= hi
+
+
+class WorldControl:
+    """Reset, pause, step and event reports of the simulated world."""
+
+    def __init__(self, vehicle: Vehicle) -> None:
+        self.v = vehicle
+        self.component = vehicle.cfg.world_control_component
+        self.next_mission: Mission | None = None
+        self._step_limit_reported = False
+
+    # -- commands --------------------------------------------------------------------------
+    def handle(self, cmd: Command) -> Reply:
+        """A COMMAND_LONG / COMMAND_INT addressed to this component."""
+        if cmd.command == RESET:
+            return self._reset(cmd)
+        if cmd.command == PAUSE:
+            return self._pause(cmd)
+        if cmd.command == STEP:
+            return self._step(cmd)
+        if cmd.command == STATUS:
+            return Reply(mavlink.MAV_RESULT_ACCEPTED, after=self.send_status)
+        return Reply(mavlink.MAV_RESULT_UNSUPPORTED, "unsupported world-control command")
+
+    def _reset(self, cmd: Command) -> Reply:
+        seed: int | None = None
+        if not math.isnan(cmd.p1):
+            if not _is_count(cmd.p1, 0, MAX_SEED):
+                return Reply(mavlink.MAV_RESULT_DENIED, f"seed {cmd.p1!r} not an integer 0..2**24")
+            seed = int(cmd.p1)
+        airborne = cmd.p2 == 1.0
+        offboard = cmd.p3 == 1.0
+        if cmd.p2 not in (0.0, 1.0) or cmd.p3 not in (0.0, 1.0):
+            return Reply(mavlink.MAV_RESULT_DENIED, "param2 and param3 must be 0 or 1")
+        mission = self.next_mission
+        self.next_mission = None
+        self.v.reset_episode(seed=seed, mission=mission, airborne=airborne, offboard=offboard)
+        self._step_limit_reported = False
+        return Reply(mavlink.MAV_RESULT_ACCEPTED, after=self.v.after_reset)
+
+    def _pause(self, cmd: Command) -> Reply:
+        if cmd.p1 not in (0.0, 1.0):
+            return Reply(mavlink.MAV_RESULT_DENIED, "param1 must be 1 (pause) or 0 (resume)")
+        self.v.paused = cmd.p1 == 1.0
+        return Reply(mavlink.MAV_RESULT_ACCEPTED)
+
+    def _step(self, cmd: Command) -> Reply:
+        n = cmd.p1 if cmd.p1 != 0.0 else 1.0
+        if not _is_count(n, 1, MAX_STEPS_PER_REQUEST):
+            return Reply(
+                mavlink.MAV_RESULT_DENIED, f"steps {cmd.p1!r} not in 1..{MAX_STEPS_PER_REQUEST}"
+            )
+        v = self.v
+        if not v.lockstep and not v.paused:
+            return Reply(mavlink.MAV_RESULT_TEMPORARILY_REJECTED, "pause before stepping")
+        count = int(n)
+        return Reply(mavlink.MAV_RESULT_ACCEPTED, after=lambda: v.advance(count))
+
+    # -- mission choice (PARAM_EXT) ------------------------------------------------------
+    def _send_mission_value(self) -> None:
+        name = self.next_mission.name if self.next_mission is not None else self.v.sim.mission.name
+        self.v.send(
+            mavlink.MAVLink_param_ext_value_message(
+                PARAM_MISSION.encode(), name.encode()[:128], mavlink.MAV_PARAM_EXT_TYPE_CUSTOM, 1, 0
+            ),
+            self.component,
+        )
+
+    def param_ext_request_list(self, msg: mavlink.MAVLink_message) -> str:
+        self._send_mission_value()
+        return ""
+
+    def param_ext_request_read(self, msg: mavlink.MAVLink_message) -> str:
+        name = _text(msg.param_id)
+        if name != PARAM_MISSION and msg.param_index not in (0,):
+            return f"no world-control parameter {name!r}"
+        self._send_mission_value()
+        return ""
+
+    def param_ext_set(self, msg: mavlink.MAVLink_message) -> str:
+        name = _text(msg.param_id)
+        value = _text(msg.param_value)
+        result = mavlink.PARAM_ACK_ACCEPTED
+        why = ""
+        if name != PARAM_MISSION:
+            result, why = (
+                mavlink.PARAM_ACK_VALUE_UNSUPPORTED,
+                f"no world-control parameter {name!r}",
+            )
+        elif not value or any(c in value for c in "/\\.") or not value.isprintable():
+            result, why = mavlink.PARAM_ACK_VALUE_UNSUPPORTED, f"mission name {value!r} refused"
+        else:
+            try:
+                self.next_mission = load_mission(value)
+            except (ConfigError, OSError) as exc:
+                result, why = mavlink.PARAM_ACK_FAILED, f"mission {value!r}: {exc}"
+        current = self.next_mission.name if self.next_mission is not None else value
+        self.v.send(
+            mavlink.MAVLink_param_ext_ack_message(
+                PARAM_MISSION.encode(),
+                (current if result == mavlink.PARAM_ACK_ACCEPTED else value).encode()[:128],
+                mavlink.MAV_PARAM_EXT_TYPE_CUSTOM,
+                result,
+            ),
+            self.component,
+        )
+        return why
+
+    # -- reports ---------------------------------------------------------------------------
+    def _named_value(self, name: str, value: int, time_s: float) -> None:
+        value = max(-(2**31), min(2**31 - 1, int(value)))
+        time_ms = max(0, min(2**32 - 1, int(round(time_s * 1000.0))))
+        msg = mavlink.MAVLink_named_value_int_message(time_ms, name.encode()[:10], value)
+        self.v.send(msg, self.component)
+
+    def report(self, events: tuple[Event, ...], control_step: int) -> None:
+        """NAMED_VALUE_INT and STATUSTEXT for each event of the last control period."""
+        v = self.v
+        for ev in events:
+            name = EVENT_NAMES.get(ev.kind, ev.kind.value[:10])
+            self._named_value(name, control_step, ev.time_s)
+            severity = _SEVERITY.get(ev.kind, mavlink.MAV_SEVERITY_INFO)
+            text = f"{ev.kind.value}: {ev.detail}" if ev.detail else ev.kind.value
+            v.statustext(severity, text, self.component)
+        max_steps = v.sim.mission.episode.max_steps
+        if control_step >= max_steps and not self._step_limit_reported:
+            self._step_limit_reported = True
+            self._named_value("step_limit", control_step, v.sim.time_s)
+            v.statustext(
+                mavlink.MAV_SEVERITY_NOTICE, f"step_limit: {max_steps} steps", self.component
+            )
+
+    def report_reset(self) -> None:
+        """NAMED_VALUE_INT "reset" (value = seed) and a STATUSTEXT naming mission and seed."""
+        sim = self.v.sim
+        self._named_value("reset", sim.seed, sim.time_s)
+        self.v.statustext(
+            mavlink.MAV_SEVERITY_INFO,
+            f"reset: mission {sim.mission.name} seed {sim.seed}",
+            self.component,
+        )
+
+    def send_status(self) -> None:
+        """The episode as NAMED_VALUE_INT: seed, step, max_steps, paused."""
+        v = self.v
+        sim = v.sim
+        t = sim.time_s
+        self._named_value("seed", sim.seed, t)
+        self._named_value("step", sim.control_step, t)
+        self._named_value("max_steps", sim.mission.episode.max_steps, t)
+        self._named_value("paused", int(v.paused), t)
+        v.statustext(
+            mavlink.MAV_SEVERITY_INFO,
+            f"episode: mission {sim.mission.name} seed {sim.seed} step {sim.control_step}",
+            self.component,
+        )
+
+
+def _text(raw: bytes | str) -> str:
+    if isinstance(raw, bytes):
+        raw = raw.split(b"\x00", 1)[0].decode("ascii", "replace")
+    return raw.strip("\x00")
