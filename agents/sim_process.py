@@ -1,0 +1,106 @@
+"""Start this project's simulator as a separate process on loopback, for tools and tests.
+
+It runs ``python -m uav_sar_sim ... --mavlink udpout:127.0.0.1:PORT`` and so
+imports nothing of the simulator here: the agent meets it only on MAVLink.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+from pathlib import Path
+
+REPO_ROOT = Path(__file__).resolve().parent.parent
+
+
+class SimProcess:
+    """The simulator as a child process sending to ``127.0.0.1:port`` (a context manager).
+
+    The client listens there (``udpin:127.0.0.1:PORT``); the simulator takes
+    commands on the port it sends from. Output goes to ``log_path`` (or is
+    discarded).
+    """
+
+    def __init__(
+        self,
+        port: int,
+        mission: str = "e2",
+        seed: int = 0,
+        lockstep: bool = True,
+        autopilot: str = "px4",
+        airborne: bool = False,
+        log_path: str | os.PathLike[str] | None = None,
+        extra_args: tuple[str, ...] = (),
+    ) -> None:
+        self.port = port
+        self.args = [
+            sys.executable,
+            "-m",
+            "uav_sar_sim",
+            "--mission",
+            mission,
+            "--seed",
+            str(seed),
+            "--lockstep" if lockstep else "--realtime",
+            "--mavlink",
+            f"udpout:127.0.0.1:{port}",
+            "--local-port",
+            "0",
+            "--autopilot",
+            autopilot,
+            "--log-level",
+            "WARNING",
+            *(["--airborne"] if airborne else []),
+            *extra_args,
+        ]
+        self.log_path = Path(log_path) if log_path is not None else None
+        self.proc: subprocess.Popen | None = None
+
+    @property
+    def client_endpoint(self) -> str:
+        """The endpoint string a client listens on."""
+        return f"udpin:127.0.0.1:{self.port}"
+
+    def start(self) -> SimProcess:
+        env = dict(os.environ)
+        env["PYTHONPATH"] = os.pathsep.join(
+            p for p in (str(REPO_ROOT), env.get("PYTHONPATH", "")) if p
+        )
+        if self.log_path is not None:
+            self.log_path.parent.mkdir(parents=True, exist_ok=True)
+            out = open(self.log_path, "wb")
+        else:
+            out = subprocess.DEVNULL
+        try:
+            self.proc = subprocess.Popen(
+                self.args, cwd=REPO_ROOT, env=env, stdout=out, stderr=subprocess.STDOUT
+            )
+        finally:
+            if out is not subprocess.DEVNULL:
+                out.close()
+        return self
+
+    def running(self) -> bool:
+        return self.proc is not None and self.proc.poll() is None
+
+    def stop(self, timeout_s: float = 5.0) -> int | None:
+        """SIGTERM, then SIGKILL after ``timeout_s``; returns the exit code."""
+        proc = self.proc
+        if proc is None:
+            return None
+        if proc.poll() is None:
+            proc.send_signal(signal.SIGTERM)
+            try:
+                proc.wait(timeout_s)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait(timeout_s)
+        return proc.returncode
+
+    def __enter__(self) -> SimProcess:
+        return self.start()
+
+    def __exit__(self, *exc: object) -> None:
+        self.stop()

@@ -1,0 +1,486 @@
+"""MAVLink client: protocol units against a scripted in-memory autopilot, then loopback
+flights against the simulator's vehicle in a separate process."""
+
+from __future__ import annotations
+
+import json
+import math
+import socket
+import subprocess
+import sys
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
+
+import pytest
+from pymavlink.dialects.v20 import common as mavlink
+
+from agents.mavlink_client import (
+    MAV_CMD_COMPONENT_ARM_DISARM,
+    MAV_CMD_DO_SET_MODE,
+    MAV_CMD_NAV_TAKEOFF,
+    TYPE_MASK_VELOCITY_YAW,
+    CommandRejected,
+    CommandTimeout,
+    HeartbeatTimeout,
+    MavlinkClient,
+    VelocitySetpoint,
+)
+from agents.mavlink_modes import (
+    Autopilot,
+    custom_mode_for,
+    is_mode,
+    mode_name,
+    px4_custom_mode,
+    set_mode_params,
+)
+from agents.scripted import ScriptedPolicy
+from agents.sim_process import SimProcess
+from agents.sim_world import SimWorldControl
+from agents.telemetry import (
+    MAV_FRAME_BODY_FRD,
+    MSG_ATTITUDE,
+    TelemetryDecoder,
+    decode_obstacle_distance,
+)
+from uav_sar_sim.mavlink import start_in_process
+
+MAV_CMD_MISSION_START = 300
+
+# -- a scripted autopilot on an in-memory link -----------------------------------------
+
+
+class FakeAutopilot:
+    """Answers commands from a table; sends a HEARTBEAT on each read while it has nothing."""
+
+    def __init__(self, autopilot: int = 12, results: dict[int, int] | None = None) -> None:
+        self.mav = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
+        self.rx = mavlink.MAVLink(None)
+        self.rx.robust_parsing = True
+        self.autopilot = autopilot
+        self.results = results or {}
+        self.drop_first = set()
+        self.received: list = []
+        self.out = bytearray()
+        self.custom_mode = px4_custom_mode(4, 3) if autopilot == 12 else 5
+        self.armed = False
+
+    def _send(self, msg) -> None:
+        self.out += msg.pack(self.mav)
+        self.mav.seq = (self.mav.seq + 1) & 0xFF
+
+    def heartbeat(self) -> None:
+        base = 1 | (128 if self.armed else 0)
+        self._send(
+            mavlink.MAVLink_heartbeat_message(2, self.autopilot, base, self.custom_mode, 4, 3)
+        )
+
+    def write(self, data: bytes) -> None:
+        for msg in self.rx.parse_buffer(data) or []:
+            self.received.append(msg)
+            if msg.get_type() != "COMMAND_LONG":
+                continue
+            if msg.command in self.drop_first:
+                self.drop_first.discard(msg.command)
+                continue
+            result = self.results.get(msg.command, 0)
+            if result == 0 and msg.command == MAV_CMD_COMPONENT_ARM_DISARM:
+                self.armed = msg.param1 == 1.0
+            if result == 0 and msg.command == MAV_CMD_DO_SET_MODE:
+                if self.autopilot == 12:
+                    self.custom_mode = px4_custom_mode(int(msg.param2), int(msg.param3))
+                else:
+                    self.custom_mode = int(msg.param2)
+            if result == 2:
+                self._send(mavlink.MAVLink_statustext_message(4, b"Arming denied: test"))
+            self._send(mavlink.MAVLink_command_ack_message(msg.command, result, 0, 0, 255, 190))
+            self.heartbeat()
+
+    def read(self) -> bytes:
+        if not self.out:
+            self.heartbeat()
+        data = bytes(self.out)
+        self.out.clear()
+        return data
+
+
+def _fake_client(**kw) -> tuple[MavlinkClient, FakeAutopilot]:
+    fake = FakeAutopilot(**kw)
+    client = MavlinkClient(fake, command_timeout_s=0.05)
+    client.connect(timeout_s=1.0)
+    return client, fake
+
+
+# -- protocol units ---------------------------------------------------------------------
+
+
+def test_px4_mode_numbers():
+    assert px4_custom_mode(6) == 6 << 16
+    assert custom_mode_for(Autopilot.PX4, "OFFBOARD") == 0x00060000
+    assert custom_mode_for(Autopilot.PX4, "HOLD") == 4 << 16 | 3 << 24
+    assert custom_mode_for(Autopilot.PX4, "TAKEOFF") == 4 << 16 | 2 << 24
+    assert custom_mode_for(Autopilot.PX4, "LAND") == 4 << 16 | 6 << 24
+    assert set_mode_params(Autopilot.PX4, "HOLD") == (4.0, 3.0)
+    assert mode_name(Autopilot.PX4, 4 << 16 | 3 << 24) == "AUTO.LOITER"
+    assert mode_name(Autopilot.PX4, 6 << 16) == "OFFBOARD"
+    assert is_mode(Autopilot.PX4, 4 << 16 | 6 << 24, "LAND")
+    assert not is_mode(Autopilot.PX4, 4 << 16 | 3 << 24, "LAND")
+
+
+def test_ardupilot_mode_numbers():
+    assert custom_mode_for(Autopilot.ARDUPILOT, "OFFBOARD") == 4
+    assert custom_mode_for(Autopilot.ARDUPILOT, "GUIDED") == 4
+    assert custom_mode_for(Autopilot.ARDUPILOT, "LAND") == 9
+    assert custom_mode_for(Autopilot.ARDUPILOT, "HOLD") == 17
+    assert custom_mode_for(Autopilot.ARDUPILOT, "LOITER") == 5
+    assert set_mode_params(Autopilot.ARDUPILOT, "LAND") == (9.0, 0.0)
+    assert mode_name(Autopilot.ARDUPILOT, 17) == "BRAKE"
+    assert Autopilot.from_heartbeat(3) is Autopilot.ARDUPILOT
+    assert Autopilot.from_heartbeat(12) is Autopilot.PX4
+    assert Autopilot.from_heartbeat(0) is Autopilot.GENERIC
+
+
+def test_velocity_yaw_type_mask():
+    assert TYPE_MASK_VELOCITY_YAW == 0x09C7
+    assert VelocitySetpoint(1.0, 2.0, 0.0, 0.5).type_mask() == 0x09C7
+    assert VelocitySetpoint(1.0, 2.0, math.nan, 0.5, down=-10.0).type_mask() == 0x09E3
+
+
+def _packed_obstacle_distance(distances, **kw) -> bytes:
+    mav = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
+    msg = mavlink.MAVLink_obstacle_distance_message(
+        kw.get("time_usec", 123),
+        0,
+        distances,
+        kw.get("increment", 5),
+        kw.get("min_distance", 20),
+        kw.get("max_distance", 3000),
+        kw.get("increment_f", 0.0),
+        kw.get("angle_offset", 0.0),
+        kw.get("frame", MAV_FRAME_BODY_FRD),
+    )
+    return msg.pack(mav)
+
+
+def test_obstacle_distance_units_and_sentinels():
+    d = [3001] * 72
+    d[0] = 250  # 2.5 m dead ahead
+    d[18] = 0xFFFF  # unknown beam
+    d[36] = 1000
+    rx = mavlink.MAVLink(None)
+    (msg,) = rx.parse_buffer(_packed_obstacle_distance(d))
+    dec = TelemetryDecoder(1)
+    assert dec.handle(msg)
+    t = dec.telemetry
+    assert len(t.lidar_ranges_m) == 72
+    assert t.lidar_ranges_m[0] == pytest.approx(2.5)
+    assert math.isnan(t.lidar_ranges_m[18])
+    assert t.lidar_ranges_m[36] == pytest.approx(10.0)
+    assert math.isinf(t.lidar_ranges_m[1])
+    assert t.lidar_max_m == pytest.approx(30.0) and t.lidar_min_m == pytest.approx(0.2)
+    assert t.lidar_angles_rad[18] == pytest.approx(math.radians(90.0))
+    assert t.lidar_min_range_m() == pytest.approx(2.5)
+    t.attitude = (0.0, 0.0, math.radians(90.0))
+    assert t.lidar_bearings_ned()[0] == pytest.approx(math.radians(90.0))
+
+
+def test_obstacle_distance_increment_f_offset_and_trailing_unknown():
+    d = [500] * 36 + [0xFFFF] * 36
+    ranges, angles = decode_obstacle_distance(d, 10, 10.0, -180.0, 3000)
+    assert len(ranges) == 36
+    assert angles[0] == pytest.approx(-math.pi)
+    assert angles[1] == pytest.approx(math.radians(-170.0))
+    ranges, angles = decode_obstacle_distance([100, 200, 300], 5, 2.5, 0.0, 3000)
+    assert angles[2] == pytest.approx(math.radians(5.0))
+    assert ranges == pytest.approx((1.0, 2.0, 3.0))
+
+
+def test_telemetry_decoding_units():
+    mav = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
+    buf = b"".join(
+        m.pack(mav)
+        for m in (
+            mavlink.MAVLink_local_position_ned_message(1500, 1.0, 2.0, -10.0, 3.0, -4.0, 0.5),
+            mavlink.MAVLink_attitude_message(1600, 0.1, -0.2, 1.0, 0.0, 0.0, 0.3),
+            mavlink.MAVLink_global_position_int_message(
+                1600, 496116000, 61319000, 310000, 10000, 0, 0, 0, 0
+            ),
+            mavlink.MAVLink_sys_status_message(0, 0, 0, 0, 15800, 1250, 87, 0, 0, 0, 0, 0, 0),
+            mavlink.MAVLink_extended_sys_state_message(0, 2),
+            mavlink.MAVLink_heartbeat_message(2, 12, 129, 6 << 16, 4, 3),
+        )
+    )
+    dec = TelemetryDecoder(1)
+    for m in mavlink.MAVLink(None).parse_buffer(buf):
+        dec.handle(m)
+    t = dec.telemetry
+    assert t.position_ned == (1.0, 2.0, -10.0)
+    assert t.altitude_m == 10.0
+    assert t.time_boot_ms == 1600 and t.time_s == pytest.approx(1.6)
+    assert t.yaw == pytest.approx(1.0)
+    assert t.lat_deg == pytest.approx(49.6116) and t.alt_amsl_m == pytest.approx(310.0)
+    assert t.home_alt_amsl_m == pytest.approx(300.0)
+    assert t.battery_remaining == pytest.approx(0.87)
+    assert t.battery_voltage_v == pytest.approx(15.8)
+    assert t.in_air and t.armed and t.mode == "OFFBOARD"
+
+
+def test_messages_from_other_systems_are_ignored():
+    mav = mavlink.MAVLink(None, srcSystem=7, srcComponent=1)
+    buf = mavlink.MAVLink_local_position_ned_message(1, 5.0, 5.0, 5.0, 0, 0, 0).pack(mav)
+    dec = TelemetryDecoder(1)
+    (msg,) = mavlink.MAVLink(None).parse_buffer(buf)
+    assert not dec.handle(msg)
+    assert math.isnan(dec.telemetry.position_ned[0])
+
+
+def test_discovery_and_flavour_on_fake_px4_and_ardupilot():
+    client, fake = _fake_client(autopilot=12)
+    assert client.autopilot is Autopilot.PX4 and client.target_system == 1
+    client.close()
+    client, fake = _fake_client(autopilot=3)
+    assert client.autopilot is Autopilot.ARDUPILOT
+    client.set_mode("HOLD")
+    (cmd,) = [m for m in fake.received if m.get_type() == "COMMAND_LONG"]
+    assert cmd.command == MAV_CMD_DO_SET_MODE and cmd.param2 == 17.0
+    client.close()
+
+
+def test_gcs_heartbeat_is_sent():
+    client, fake = _fake_client()
+    hb = [m for m in fake.received if m.get_type() == "HEARTBEAT"]
+    assert hb and hb[0].type == 6 and hb[0].autopilot == 8
+    client.close()
+
+
+def test_command_denied_raises_with_names():
+    client, _ = _fake_client(results={MAV_CMD_COMPONENT_ARM_DISARM: 2})
+    with pytest.raises(CommandRejected) as err:
+        client.arm()
+    text = str(err.value)
+    assert "MAV_CMD_COMPONENT_ARM_DISARM" in text and "MAV_RESULT_DENIED" in text
+    assert "Arming denied" in text
+    client.close()
+
+
+@pytest.mark.parametrize("result,name", [(3, "MAV_RESULT_UNSUPPORTED"), (4, "MAV_RESULT_FAILED")])
+def test_command_unsupported_and_failed(result, name):
+    client, _ = _fake_client(results={MAV_CMD_NAV_TAKEOFF: result})
+    with pytest.raises(CommandRejected, match=f"MAV_CMD_NAV_TAKEOFF rejected: {name}"):
+        client.command_long(MAV_CMD_NAV_TAKEOFF)
+    client.close()
+
+
+def test_command_retries_after_lost_ack():
+    client, fake = _fake_client()
+    fake.drop_first.add(MAV_CMD_COMPONENT_ARM_DISARM)
+    client.arm()
+    sent = [m for m in fake.received if m.get_type() == "COMMAND_LONG"]
+    assert [m.confirmation for m in sent] == [0, 1]
+    client.close()
+
+
+def test_command_timeout_names_command():
+    client, fake = _fake_client()
+    fake.results[MAV_CMD_NAV_TAKEOFF] = 0
+    fake.drop_first.add(MAV_CMD_NAV_TAKEOFF)
+    client.command_retries = 0
+    with pytest.raises(CommandTimeout, match="MAV_CMD_NAV_TAKEOFF"):
+        client.command_long(MAV_CMD_NAV_TAKEOFF)
+    client.close()
+
+
+def _free_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_heartbeat_timeout_error_is_clear():
+    spec = f"udpin:127.0.0.1:{_free_port()}"
+    with MavlinkClient(spec) as client:
+        with pytest.raises(HeartbeatTimeout) as err:
+            client.connect(timeout_s=0.3)
+    assert spec in str(err.value) and "0.3 s" in str(err.value)
+    assert isinstance(err.value, TimeoutError)
+
+
+# -- loopback flights against the simulator in a separate process --------------------------
+
+REPO = Path(__file__).resolve().parent.parent
+
+
+@contextmanager
+def vehicle_process(**kw) -> Iterator[tuple[MavlinkClient, SimProcess]]:
+    """The simulator as a child process and a connected client; both gone afterwards."""
+    client = MavlinkClient("udpin:127.0.0.1:0", lockstep=kw.get("lockstep", True))
+    sim = SimProcess(client.local_address[1], **kw)
+    try:
+        sim.start()
+        client.connect(timeout_s=30.0)
+        yield client, sim
+    finally:
+        client.close()
+        code = sim.stop()
+        assert code is not None and not sim.running()
+
+
+def _clear_goal(t, distance_m: float) -> tuple[float, float]:
+    """A point ``distance_m`` away along a bearing whose lidar beams and neighbours see nothing."""
+    r = t.lidar_ranges_m
+    n = len(r)
+    clear = [
+        i for i in range(n) if all(math.isinf(r[(i + k) % n]) for k in (-3, -2, -1, 0, 1, 2, 3))
+    ]
+    assert clear, "no clear direction in the lidar scan"
+    b = t.lidar_bearings_ned()[clear[0]]
+    return t.position_ned[0] + distance_m * math.cos(b), t.position_ned[1] + distance_m * math.sin(
+        b
+    )
+
+
+def _toward(t, goal_ne: tuple[float, float], alt_m: float, vmax: float = 4.0) -> VelocitySetpoint:
+    dn = goal_ne[0] - t.position_ned[0]
+    de = goal_ne[1] - t.position_ned[1]
+    d = math.hypot(dn, de)
+    v = min(vmax, 0.8 * d)
+    k = v / d if d > 1e-6 else 0.0
+    vd = max(-2.0, min(2.0, -alt_m - t.position_ned[2]))
+    return VelocitySetpoint(dn * k, de * k, vd, t.yaw)
+
+
+@pytest.mark.timeout(120)
+def test_px4_realtime_flight_hold_on_setpoint_loss_land_disarm():
+    with vehicle_process(mission="e1", seed=2, lockstep=False) as (c, _):
+        assert c.autopilot is Autopilot.PX4 and c.target_component == 1
+        results = c.request_default_streams()
+        assert results[MSG_ATTITUDE] == "MAV_RESULT_ACCEPTED"
+        c.poll(0.3)
+        t = c.telemetry
+        assert t.survivor_known and math.isfinite(t.origin_lat_deg)
+        assert t.on_ground and not t.armed and t.mode == "AUTO.LOITER"
+        c.arm()
+        c.takeoff(5.0, timeout_s=30.0)
+        t = c.telemetry
+        assert t.in_air and t.altitude_m > 4.4
+        goal = _clear_goal(t, 10.0)
+        c.start_offboard(VelocitySetpoint(0.0, 0.0, 0.0, t.yaw))
+        c.wait_until(lambda t: c.in_mode("OFFBOARD"), 3.0, "OFFBOARD")
+        for _ in range(150):
+            t = c.step(_toward(t, goal, 5.0))
+            if math.hypot(goal[0] - t.position_ned[0], goal[1] - t.position_ned[1]) < 0.5:
+                break
+        assert math.hypot(goal[0] - t.position_ned[0], goal[1] - t.position_ned[1]) < 0.5
+        assert abs(t.altitude_m - 5.0) < 0.5
+        c.wait_until(lambda t: c.in_mode("HOLD"), 5.0, "HOLD after setpoint loss")
+        assert any("setpoints lost" in text for _, text in c.statustexts)
+        c.land(timeout_s=40.0)
+        assert c.telemetry.on_ground
+        c.disarm()
+        c.wait_until(lambda t: not t.armed, 3.0, "disarmed")
+
+
+@pytest.mark.timeout(60)
+def test_ardupilot_flavour_guided_takeoff_flight_land():
+    with vehicle_process(mission="e1", seed=3, autopilot="ardupilot") as (c, _):
+        assert c.autopilot is Autopilot.ARDUPILOT
+        hover = VelocitySetpoint(0.0, 0.0, 0.0, c.telemetry.yaw)
+        c.takeoff(8.0)
+        t = c.telemetry
+        assert c.in_mode("GUIDED") and t.armed and t.altitude_m > 7.4
+        goal = _clear_goal(t, 8.0)
+        c.start_offboard(hover)
+        for _ in range(100):
+            t = c.step(_toward(t, goal, 8.0))
+        assert math.hypot(goal[0] - t.position_ned[0], goal[1] - t.position_ned[1]) < 0.5
+        c.land()
+        c.wait_until(lambda t: not t.armed, 5.0, "disarm on touchdown")
+
+
+def _scripted_episode(c: MavlinkClient, steps: int) -> list:
+    """Arm, take off, OFFBOARD, then the scripted policy: every frame's snapshot."""
+    frames = []
+    hover = VelocitySetpoint(0.0, 0.0, 0.0, c.telemetry.yaw)
+
+    def tick() -> None:
+        frames.append(c.step(hover))
+
+    c.arm()
+    c.takeoff(10.0, tick=tick)
+    c.start_offboard(hover)
+    policy = ScriptedPolicy()
+    t = c.telemetry
+    for _ in range(steps):
+        t = c.step(policy(t))
+        frames.append(t)
+    return frames
+
+
+@pytest.mark.timeout(120)
+def test_lockstep_is_deterministic_and_memory_link_matches_udp():
+    runs = []
+    for _ in range(2):
+        with vehicle_process(mission="e2", seed=11) as (c, _):
+            runs.append(_scripted_episode(c, 80))
+    vehicle, endpoint = start_in_process("e2", 11, lockstep=True, autopilot="px4")
+    try:
+        c = MavlinkClient(endpoint, lockstep=True)
+        c.connect(timeout_s=5.0)
+        memory = _scripted_episode(c, 80)
+        c.close()
+    finally:
+        vehicle.close()
+    assert len(runs[0]) > 100
+    assert runs[0] == runs[1]
+    assert [f.position_ned for f in memory] == [f.position_ned for f in runs[0]]
+    assert [f.velocity_ned for f in memory] == [f.velocity_ned for f in runs[0]]
+    assert memory == runs[0]
+    assert runs[0][-1].time_s > runs[0][0].time_s
+
+
+@pytest.mark.timeout(60)
+def test_vehicle_refusals_raise_named_errors():
+    with vehicle_process(mission="e1", seed=0) as (c, _):
+        with pytest.raises(
+            CommandRejected, match="MAV_CMD_MISSION_START rejected: MAV_RESULT_DENIED"
+        ):
+            c.command_long(MAV_CMD_MISSION_START)
+        with pytest.raises(CommandRejected) as err:
+            c.takeoff(0.1, wait=False)
+        assert err.value.result_name == "MAV_RESULT_DENIED"
+        assert "MAV_CMD_NAV_TAKEOFF" in str(err.value)
+        with pytest.raises(CommandRejected, match="MAV_CMD_DO_SET_MODE.*no setpoints"):
+            c.set_mode("OFFBOARD")
+
+
+@pytest.mark.timeout(60)
+def test_world_control_reset_step_events():
+    with vehicle_process(mission="e2", seed=0) as (c, _):
+        world = SimWorldControl(c)
+        t = world.reset(seed=5, airborne=True, offboard=True)
+        assert t.armed and t.altitude_m == pytest.approx(10.0, abs=0.2)
+        assert [e.name for e in world.pop_events()] == ["reset"]
+        assert world.status()["seed"] == 5
+        t1 = world.step(3)
+        assert t1.time_s == pytest.approx(t.time_s + 0.3)
+        t2 = world.reset(seed=5, airborne=True, offboard=True)
+        assert t2.position_ned == t.position_ned
+        assert t2.survivor_position_ned == t.survivor_position_ned
+        assert c.in_mode("OFFBOARD")
+
+
+@pytest.mark.timeout(120)
+def test_scripted_agent_reaches_survivor_in_lockstep():
+    out = subprocess.run(
+        [sys.executable, str(REPO / "tools" / "fly_mission.py"), "--mission", "e2", "--seed", "0"],
+        capture_output=True,
+        text=True,
+        timeout=100,
+        cwd=REPO,
+    )
+    assert out.returncode == 0, out.stderr
+    result = json.loads(out.stdout.strip().splitlines()[-1])
+    assert result["outcome"] == "arrived", result
+    assert result["final_distance_m"] < 3.5
+    assert 0 < result["path_length_m"] < 300 and result["flight_time_s"] > 0
+    assert Path(result["log"]).is_file()

@@ -1,0 +1,175 @@
+"""Fly one mission to the survivor: the simulator in its own process, the scripted agent here.
+
+    python tools/fly_mission.py --mission e2 --seed 0 --lockstep
+
+Starts ``python -m uav_sar_sim`` on loopback, then over MAVLink only: arm,
+take off, enter OFFBOARD, fly ``agents.scripted.ScriptedPolicy`` (go to the
+survivor, avoid what the lidar sees, slow down near the survivor) until the
+simulator reports an episode end or the time runs out. Prints one JSON object:
+outcome (arrived / collision / human_failure / battery_empty / out_of_area /
+timeout), flight time, path length and the per-step log (JSON lines).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+from agents.mavlink_client import MavlinkClient, MavlinkError, VelocitySetpoint  # noqa: E402
+from agents.scripted import ScriptedConfig, ScriptedPolicy  # noqa: E402
+from agents.sim_process import REPO_ROOT, SimProcess  # noqa: E402
+from agents.sim_world import SimWorldControl  # noqa: E402
+from agents.telemetry import Telemetry  # noqa: E402
+
+OUTCOMES = {
+    "arrival": "arrived",
+    "collision": "collision",
+    "human_fail": "human_failure",
+    "batt_empty": "battery_empty",
+    "out_area": "out_of_area",
+}
+ARRIVAL_RADIUS_M = 3.5
+ARRIVAL_SPEED_MPS = 3.0
+
+
+def _log_line(t: Telemetry, sp: VelocitySetpoint) -> str:
+    n, e, d = t.position_ned
+    vn, ve, vd = t.velocity_ned
+    return json.dumps(
+        {
+            "t": t.time_s,
+            "pos_ned": [n, e, d],
+            "vel_ned": [vn, ve, vd],
+            "yaw": t.yaw,
+            "cmd": [sp.vn, sp.ve, sp.vd, sp.yaw],
+            "lidar_min_m": _finite_or_none(t.lidar_min_range_m()),
+            "survivor_ned": list(t.survivor_position_ned[:2]),
+            "survivor_m": _finite_or_none(t.survivor_distance_m()),
+            "battery": t.battery_remaining,
+            "mode": t.mode,
+        }
+    )
+
+
+def _finite_or_none(x: float) -> float | None:
+    return x if math.isfinite(x) else None
+
+
+def fly(
+    client: MavlinkClient,
+    world: SimWorldControl | None,
+    altitude_m: float,
+    max_time_s: float,
+    log_path: Path,
+) -> dict:
+    """Take off, fly the scripted policy to the survivor; the outcome as a dict."""
+    if not client.lockstep:
+        client.request_default_streams()
+    client.takeoff(altitude_m, timeout_s=60.0)
+    client.start_offboard(VelocitySetpoint(0.0, 0.0, 0.0, client.telemetry.yaw))
+    if world is not None:
+        world.pop_events()
+    policy = ScriptedPolicy(ScriptedConfig(altitude_m=altitude_m))
+    t = client.telemetry
+    t0 = t.time_s
+    path = 0.0
+    prev = t.position_ned
+    steps = 0
+    min_lidar = math.inf
+    outcome, event = "timeout", None
+    log_path.parent.mkdir(parents=True, exist_ok=True)
+    with open(log_path, "w") as log:
+        while t.time_s - t0 < max_time_s:
+            sp = policy(t)
+            t = client.step(sp, timeout_s=5.0)
+            steps += 1
+            log.write(_log_line(t, sp) + "\n")
+            p = t.position_ned
+            path += math.hypot(p[0] - prev[0], p[1] - prev[1])
+            prev = p
+            min_lidar = min(min_lidar, t.lidar_min_range_m())
+            ev = world.terminal_event() if world is not None else None
+            if ev is not None:
+                event = ev.name
+                outcome = OUTCOMES.get(ev.name, ev.name)
+                break
+            if world is None and t.survivor_known:
+                if (
+                    t.survivor_distance_m() < ARRIVAL_RADIUS_M
+                    and t.horizontal_speed < ARRIVAL_SPEED_MPS
+                ):
+                    outcome = "arrived"
+                    break
+    if not client.lockstep:
+        try:
+            client.hold()
+        except MavlinkError:
+            pass
+    return {
+        "outcome": outcome,
+        "event": event,
+        "flight_time_s": round(t.time_s - t0, 3),
+        "path_length_m": round(path, 3),
+        "steps": steps,
+        "final_distance_m": _finite_or_none(round(t.survivor_distance_m(), 3)),
+        "min_lidar_m": _finite_or_none(min_lidar),
+        "log": str(log_path),
+    }
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--mission", default="e2")
+    p.add_argument("--seed", type=int, default=0)
+    clock = p.add_mutually_exclusive_group()
+    clock.add_argument("--lockstep", dest="lockstep", action="store_true", default=True)
+    clock.add_argument("--realtime", dest="lockstep", action="store_false")
+    p.add_argument("--port", type=int, default=0, help="UDP port the agent listens on (0: free)")
+    p.add_argument("--autopilot", choices=("px4", "ardupilot"), default="px4")
+    p.add_argument("--altitude", type=float, default=10.0, help="flight altitude above home, m")
+    p.add_argument("--max-time", type=float, default=90.0, help="simulated seconds in OFFBOARD")
+    p.add_argument("--log", default=None, help="per-step log (JSON lines)")
+    args = p.parse_args(argv)
+
+    clock_name = "lockstep" if args.lockstep else "realtime"
+    out_dir = REPO_ROOT / "out" / "fly_mission"
+    stem = f"{args.mission}_seed{args.seed}_{args.autopilot}_{clock_name}"
+    log_path = Path(args.log) if args.log else out_dir / f"{stem}.jsonl"
+    wall0 = time.monotonic()
+    client = MavlinkClient(f"udpin:127.0.0.1:{args.port}", lockstep=args.lockstep)
+    port = client.local_address[1]
+    sim = SimProcess(
+        port,
+        mission=args.mission,
+        seed=args.seed,
+        lockstep=args.lockstep,
+        autopilot=args.autopilot,
+        log_path=out_dir / f"{stem}.sim.log",
+    )
+    result: dict = {"mission": args.mission, "seed": args.seed, "clock": clock_name}
+    code = 0
+    try:
+        sim.start()
+        client.connect(timeout_s=30.0)
+        world = SimWorldControl(client)
+        result.update(fly(client, world, args.altitude, args.max_time, log_path))
+    except MavlinkError as exc:
+        result.update(outcome="error", error=str(exc))
+        code = 1
+    finally:
+        client.close()
+        sim.stop()
+    result["autopilot"] = args.autopilot
+    result["wall_time_s"] = round(time.monotonic() - wall0, 3)
+    print(json.dumps(result))
+    return code
+
+
+if __name__ == "__main__":
+    sys.exit(main())
