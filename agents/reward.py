@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from .ahp import AHPWeights, CategoryThresholds
+from .ahp import AHPWeights, CategoryThresholds, categorize
 from .config import ConfigError, missions_dir
 from .tomlread import read_table, require_numbers
 
@@ -129,12 +129,7 @@ class Reward:
 
     def label(self, min_obstacle_m: float, survivor_distance_m: float) -> int:
         """The state's category l1..l4 as 0..3 (paper section III-B-2)."""
-        t = self.thresholds
-        near_obstacle = min_obstacle_m < t.obstacle_near_m
-        near_survivor = survivor_distance_m < t.survivor_near_m
-        if near_obstacle:
-            return 1 if near_survivor else 3
-        return 2 if near_survivor else 0
+        return int(categorize(min_obstacle_m, survivor_distance_m, self.thresholds))
 
     def objectives(self, o: StepOutcome) -> tuple[float, float, float, float]:
         """R_t, R_e, R_o, R_h for one step, each about [-1, 0] (more negative is worse)."""

@@ -10,6 +10,7 @@ from .airframe import Airframe, load_airframe
 from .tomlconfig import ConfigError, Table, read_toml, resolve
 
 _TABLES = ("mission", "world", "placement", "uav", "sim", "lidar", "human", "episode", "home")
+_AGENT_TABLES = frozenset({"reward"})  # read and checked by the agent (agents/mission_info.py)
 
 
 @dataclass(frozen=True)
@@ -102,7 +103,7 @@ def load_mission(name_or_path: str | os.PathLike[str]) -> Mission:
     """Read a mission by name (``"e2"`` -> missions/e2.toml) or path, validating every field."""
     path = resolve(name_or_path)
     data = read_toml(path)
-    unknown = set(data) - set(_TABLES)
+    unknown = set(data) - set(_TABLES) - _AGENT_TABLES
     if unknown:
         raise ConfigError(f"{path}: unknown table(s): {', '.join(sorted(unknown))}")
     t = {name: Table.root(path, data, name, required=name != "home") for name in _TABLES}
