@@ -793,19 +793,10 @@ def test_ardupilot_flavour_over_udp():
 
 
 @pytest.mark.timeout(180)
-def test_udp_lockstep_keeps_up_with_the_simulator():
-    from uav_sar_sim.sim import Simulator
-    from uav_sar_sim.state import Setpoint
-
+def test_udp_lockstep_answers_each_setpoint_with_one_frame():
+    """A lean client's loop (send, read until the frame closes) advances exactly one period
+    per setpoint; its speed is measured by tools/bench_mavlink.py, not here."""
     n = 300
-    sim = Simulator("train", seed=9)
-    sim.reset(seed=9, airborne=True)
-    sim.set_setpoint(Setpoint.velocity(4.0, 2.0, 10.0, 0.0))
-    t = time.perf_counter()
-    for _ in range(n):
-        sim.step()
-    raw = n / (time.perf_counter() - t)
-    sim.close()
     with vehicle_process("--lockstep", "--airborne", "--seed", "9") as (gcs, proc):
         gcs.t.read(20.0)
         gcs.heartbeat()
@@ -817,17 +808,18 @@ def test_udp_lockstep_keeps_up_with_the_simulator():
         packet = gcs.pack(sp)
         sock, peer, rx = gcs.t.sock, gcs.t.peer, gcs.rx
         marker = mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED
-        t = time.perf_counter()
-        for _ in range(n):  # what a lean client does: send, read until the frame closes
+        stamps = []
+        for _ in range(n):
             sock.sendto(packet, peer)
             done = False
             while not done:
                 select.select([sock], [], [], 2.0)
                 for msg in rx.parse_buffer(sock.recv(65535)) or []:
-                    done = done or msg._header.msgId == marker
-        udp = n / (time.perf_counter() - t)
-    print(f"simulator {raw:.0f} steps/s, lockstep over UDP {udp:.0f} steps/s")
-    assert udp >= 0.5 * raw
+                    if msg._header.msgId == marker:
+                        stamps.append(msg.time_boot_ms)
+                        done = True
+    steps = [b - a for a, b in zip(stamps, stamps[1:], strict=False)]
+    assert len(stamps) == n and set(steps) == {100}
 
 
 @pytest.mark.timeout(60)

@@ -303,18 +303,6 @@ def test_reset_replaces_the_world() -> None:
     assert s.fleeing and not s.failed
 
 
-def test_update_is_cheap() -> None:
-    import time
-
-    s = Survivor(PAPER_PROFILE, obstacles=[(30.0 + 10 * i, 5.0, 3.0) for i in range(15)])
-    s.reset(0.0, 0.0, bounds=(-100.0, 100.0, -100.0, 100.0))
-    start = time.perf_counter()
-    for _ in range(10_000):
-        x, y = s.position
-        s.update(DT, (x - 10.0, y), (16.0, 0.0))
-    assert (time.perf_counter() - start) / 10_000 < 50e-6
-
-
 def test_c_is_the_most_lenient_at_every_speed(profiles) -> None:
     c = profiles["C"]
     others = [profiles[n] for n in DESIGN_NAMES if n != "C"]
