@@ -329,10 +329,11 @@ def test_arming_in_land_mode_and_odd_parameters(gcs):
     assert ack.result == TEMPORARILY_REJECTED
 
 
-def test_takeoff_altitude_below_home_is_denied(gcs):
+def test_takeoff_altitude_below_home_takes_the_default_as_px4_does(gcs):
     assert gcs.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == ACCEPTED
-    ack = gcs.command(mavlink.MAV_CMD_NAV_TAKEOFF, NAN, 0, 0, NAN, NAN, NAN, 10.0)  # not AMSL
-    assert ack.result == DENIED
+    # 10 "m" meant relative (ArduPilot style) is far below the 300 m AMSL home
+    ack = gcs.command(mavlink.MAV_CMD_NAV_TAKEOFF, NAN, 0, 0, NAN, NAN, NAN, 10.0)
+    assert ack.result == ACCEPTED
     ack = gcs.command_int(
         mavlink.MAV_CMD_NAV_TAKEOFF, mavlink.MAV_FRAME_LOCAL_NED, NAN, 0, 0, NAN, z=10.0
     )

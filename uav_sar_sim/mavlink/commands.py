@@ -162,6 +162,10 @@ class CommandHandler:
             if not amsl and math.isfinite(alt) and alt <= 0.0:
                 alt = math.nan
         rel = alt - ap.home_amsl_m() if amsl else alt
+        if amsl and math.isfinite(rel) and rel < 0.5:
+            # PX4 takes an AMSL altitude at or below home (as ground stations written for
+            # ArduPilot's relative altitude send) as "use the default takeoff altitude"
+            rel = math.nan
         return Reply(*ap.takeoff(rel))
 
     def _land(self, cmd: Command) -> Reply:

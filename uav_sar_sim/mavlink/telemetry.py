@@ -44,6 +44,8 @@ CONTROLLERS = (
 )
 PREARM = mavlink.MAV_SYS_STATUS_PREARM_CHECK
 BATTERY = mavlink.MAV_SYS_STATUS_SENSOR_BATTERY
+GEOFENCE = mavlink.MAV_SYS_STATUS_GEOFENCE
+"""The mission area is a geofence: unhealthy while the vehicle is outside it."""
 
 FOLLOW_TARGET_POS = 1
 FOLLOW_TARGET_VEL = 2
@@ -256,11 +258,15 @@ class Telemetry:
         v = self.v
         ap = v.autopilot
         bat = v.sim.state.battery
-        present = SENSORS | CONTROLLERS | PREARM
-        enabled = SENSORS | PREARM | (CONTROLLERS if ap.armed else 0)
-        health = SENSORS | CONTROLLERS
+        present = SENSORS | CONTROLLERS | PREARM | GEOFENCE
+        enabled = SENSORS | PREARM | GEOFENCE | (CONTROLLERS if ap.armed else 0)
+        health = SENSORS | CONTROLLERS | GEOFENCE
         if bat.remaining <= 0.0:
             health &= ~BATTERY
+        x, y, _ = v.sim.state.position
+        xmin, xmax, ymin, ymax = v.sim.layout.area
+        if not (xmin <= x <= xmax and ymin <= y <= ymax):
+            health &= ~GEOFENCE
         if not ap.arm_check():
             health |= PREARM
         m = self._sys_status
