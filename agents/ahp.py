@@ -40,6 +40,8 @@ from typing import Any
 
 import numpy as np
 
+from .config import missions_dir
+
 CRITERIA = ("time_efficiency", "energy_efficiency", "obstacle_avoidance", "human_preference")
 CATEGORIES = ("l1", "l2", "l3", "l4")
 CATEGORY_MEANING = {
@@ -51,7 +53,6 @@ CATEGORY_MEANING = {
 L4_VARIANTS = {"table1": "l4", "consistent": "l4_consistent"}
 MATRIX_TABLES = ("l1", "l2", "l3", "l4", "l4_consistent")
 AHP_FILE = "ahp.toml"
-MISSIONS_ENV_VAR = "UAV_SAR_MISSIONS"
 
 PAPER_TABLE1 = {
     "l1": (0.417, 0.417, 0.083, 0.083),
@@ -88,21 +89,6 @@ _TOP_KEYS = {"criteria", "categories", *MATRIX_TABLES}
 
 class AHPError(ValueError):
     """An AHP file or matrix is missing, malformed, off Saaty's scale or too inconsistent."""
-
-
-def missions_dir() -> Path:
-    """The folder holding mission data files.
-
-    ``UAV_SAR_MISSIONS`` wins; then ``missions/`` beside the ``agents`` package (a source
-    checkout); then the installed copy under ``<sys.prefix>/share/uav-sar-sim/missions``.
-    """
-    env = os.environ.get(MISSIONS_ENV_VAR)
-    if env:
-        return Path(env).expanduser()
-    repo = Path(__file__).resolve().parents[1] / "missions"
-    if repo.is_dir():
-        return repo
-    return Path(sys.prefix) / "share" / "uav-sar-sim" / "missions"
 
 
 @dataclass(frozen=True)
