@@ -123,6 +123,16 @@ def sb3(data: dict[str, np.ndarray]) -> Callable[[int], None]:
     return run
 
 
+def timed_rate(run: Callable[[int], None], n: int, max_seconds: float) -> float:
+    """Updates per second of n updates, in chunks of 10, stopping early after max_seconds
+    (with both cores busy elsewhere a multi-threaded update can stall for minutes)."""
+    done, t0 = 0, time.perf_counter()
+    while done < n and time.perf_counter() - t0 < max_seconds:
+        run(10)
+        done += 10
+    return done / (time.perf_counter() - t0)
+
+
 def main() -> None:
     """Measure every variant for 1 and 2 threads; print medians (and raw rates) as JSON."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -130,6 +140,7 @@ def main() -> None:
     ap.add_argument("--updates", type=int, default=200, help="updates per timed run")
     ap.add_argument("--transitions", type=int, default=20_000, help="pre-filled buffer size")
     ap.add_argument("--threads", type=int, nargs="+", default=[1, 2])
+    ap.add_argument("--max-seconds", type=float, default=10.0, help="cap on one timed run")
     ap.add_argument(
         "--warmup",
         type=int,
@@ -171,9 +182,7 @@ def main() -> None:
             run(20)
         for _ in range(args.rounds):
             for name, run in variants.items():
-                t0 = time.perf_counter()
-                run(args.updates)
-                rates[name].append(args.updates / (time.perf_counter() - t0))
+                rates[name].append(timed_rate(run, args.updates, args.max_seconds))
         key = f"{threads}_thread" + ("s" if threads > 1 else "")
         out["median_updates_per_s"][key] = {
             k: round(statistics.median(v), 1) for k, v in rates.items()
