@@ -17,7 +17,7 @@ import logging
 import os
 import time
 from collections import deque
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
@@ -77,7 +77,6 @@ class TrainConfig:
     threads: int = 2
     l4_variant: str = "table1"
     progress: bool = True
-    extra: dict[str, Any] = field(default_factory=dict)
 
 
 def _write_csv_rows(path: Path, fields: tuple[str, ...], rows: list[dict[str, Any]]) -> None:
