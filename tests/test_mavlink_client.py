@@ -446,7 +446,7 @@ def test_vehicle_refusals_raise_named_errors():
         ):
             c.command_long(MAV_CMD_MISSION_START)
         with pytest.raises(CommandRejected) as err:
-            c.takeoff(0.1, wait=False)
+            c.takeoff(1000.0, wait=False)  # above the 500 m ceiling
         assert err.value.result_name == "MAV_RESULT_DENIED"
         assert "MAV_CMD_NAV_TAKEOFF" in str(err.value)
         with pytest.raises(CommandRejected, match="MAV_CMD_DO_SET_MODE.*no setpoints"):
