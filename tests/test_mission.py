@@ -20,6 +20,7 @@ SHIPPED = Path(__file__).resolve().parents[1] / "missions"
         ("e1", 15, False, "random"),
         ("e2", 15, True, "random"),
         ("e3", 15, True, "near_obstacle"),
+        ("open", 0, False, "random"),
     ],
 )
 def test_shipped_missions(name: str, cylinders: int, human: bool, placement: str) -> None:
