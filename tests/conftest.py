@@ -22,3 +22,17 @@ def open_field(name: str = "e1", **world: object) -> Mission:
 @pytest.fixture
 def root() -> Path:
     return ROOT
+
+
+def stop_process(proc, timeout_s: float = 10.0) -> None:
+    """SIGTERM a child process, SIGKILL it if it does not exit in time."""
+    import signal
+    import subprocess
+
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGTERM)
+        try:
+            proc.wait(timeout=timeout_s)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait(timeout=5)

@@ -23,6 +23,7 @@ import time
 from pathlib import Path
 
 import pytest
+from conftest import stop_process
 from pymavlink.dialects.v20 import common as mavlink
 
 from uav_sar_sim.frames import enu_to_ned, euler_enu_to_ned, ned_to_enu
@@ -329,13 +330,7 @@ def vehicle_process(*args: str, log_level: str = "WARNING"):
         gcs.proc_log = log
         yield gcs, proc
     finally:
-        if proc.poll() is None:
-            proc.send_signal(signal.SIGTERM)
-            try:
-                proc.wait(timeout=10)
-            except subprocess.TimeoutExpired:
-                proc.kill()
-                proc.wait(timeout=5)
+        stop_process(proc)
         transport.close()
         log.close()
 

@@ -8,13 +8,13 @@ from __future__ import annotations
 
 import contextlib
 import os
-import signal
 import subprocess
 import sys
 import tempfile
 import time
 
 import pytest
+from conftest import stop_process
 from test_mavlink_vehicle import ROOT, free_udp_port
 
 mavsdk = pytest.importorskip("mavsdk", minversion="4.0")
@@ -63,13 +63,7 @@ def mavsdk_vehicle(*args: str):
         raise
     finally:
         sdk.destroy()
-        if proc.poll() is None:
-            proc.send_signal(signal.SIGTERM)
-            try:
-                proc.wait(timeout=10)
-            except subprocess.TimeoutExpired:
-                proc.kill()
-                proc.wait(timeout=5)
+        stop_process(proc)
         log.close()
 
 
