@@ -28,6 +28,16 @@ HARD_LANDING_MPS = 2.0  # vertical speed above which touching the ground is a cr
 GROUND_SLIDE_MPS = 1.5  # horizontal speed above which touching the ground is a crash
 
 
+def _body_rates(rot: tuple[float, ...], ang: tuple[float, float, float]) -> tuple[float, ...]:
+    """World-frame angular velocity -> body rates (R^T w), R row-major as PyBullet gives it."""
+    wx, wy, wz = ang
+    return (
+        rot[0] * wx + rot[3] * wy + rot[6] * wz,
+        rot[1] * wx + rot[4] * wy + rot[7] * wz,
+        rot[2] * wx + rot[5] * wy + rot[8] * wz,
+    )
+
+
 def _profile_for(mission: Mission) -> HumanProfile:
     path = missions_dir() / "humans.toml"
     profiles = load_profiles(path)
@@ -174,12 +184,7 @@ class Simulator:
         pos, vel, rot, ang = self.pos, self.vel, self.rot, self.ang_vel
         dt = self.physics_dt_s
         if self.armed and not self.battery.empty:
-            wx, wy, wz = ang
-            rates = (
-                rot[0] * wx + rot[3] * wy + rot[6] * wz,
-                rot[1] * wx + rot[4] * wy + rot[7] * wz,
-                rot[2] * wx + rot[5] * wy + rot[8] * wz,
-            )
+            rates = _body_rates(rot, ang)
             outer = self.physics_step_count % self._outer_every == 0
             thrusts = self.controller.update(
                 self.setpoint, pos, vel, rot, rates, self.yaw, dt, outer
@@ -283,13 +288,7 @@ class Simulator:
         return self._state
 
     def _build_state(self) -> VehicleState:
-        rot, ang = self.rot, self.ang_vel
-        wx, wy, wz = ang
-        rates = (
-            rot[0] * wx + rot[3] * wy + rot[6] * wz,
-            rot[1] * wx + rot[4] * wy + rot[7] * wz,
-            rot[2] * wx + rot[5] * wy + rot[8] * wz,
-        )
+        rates = _body_rates(self.rot, self.ang_vel)
         return VehicleState(
             time_s=self.time_s,
             control_step=self.control_step,
