@@ -57,7 +57,11 @@ class SarEnv(gym.Env):
         self.max_turn = math.radians(max_turn_deg)
         weights = load_ahp(l4_variant=l4_variant) if ahp else None
         self.reward_fn = Reward(
-            load_reward_config(), self.info.thresholds, weights, self.info.human_factors
+            load_reward_config(),
+            self.info.thresholds,
+            weights,
+            self.info.human_factors,
+            (self.info.arrival_radius_m, self.info.arrival_speed_mps),
         )
         self.vehicle = None
         if endpoint is None:
@@ -144,6 +148,7 @@ class SarEnv(gym.Env):
             previous_survivor_distance_m=self._distance,
             survivor_speed_mps=survivor_speed,
             uav_speed_mps=tel.horizontal_speed,
+            previous_uav_speed_mps=prev.horizontal_speed,
             max_speed_mps=info_m.max_speed_mps,
             arrived="arrival" in events,
             collided="collision" in events,

@@ -1,6 +1,6 @@
 """The agent's observation (paper eq. 1) from a telemetry snapshot, scaled to [-1, 1].
 
-Layout (88 values for a 72-beam lidar), NED on the wire as MAVLink carries it:
+Layout (90 values for a 72-beam lidar), NED on the wire as MAVLink carries it:
 
 | index | value | scale |
 |---|---|---|
@@ -13,12 +13,14 @@ Layout (88 values for a 72-beam lidar), NED on the wire as MAVLink carries it:
 | 11, 12 | survivor relative to the UAV, forward and right of its heading | / area side |
 | 13 | horizontal distance to the survivor | / area diagonal |
 | 14, 15 | survivor forward and right again, near field | / 20 m, clipped |
-| 16.. | lidar ranges, beam 0 forward then clockwise | / lidar range |
+| 16, 17 | velocity forward and right of the heading | / max speed |
+| 18.. | lidar ranges, beam 0 forward then clockwise | / lidar range |
 
-Indices 11-15 are not in eq. 1; they are the same information (positions and
+Indices 11-17 are not in eq. 1; they are the same information (positions and
 heading) put where a small network finds it. 14-15 repeat 11-12 at a 20 m scale:
 at the 200 m scale the last metres of an approach (arrival is within 3.5 m) differ
-by about 0.01, too little for the policy to resolve.
+by about 0.01, too little for the policy to resolve. 16-17 are the velocity in
+the frame the action steers in, so braking toward the survivor is one product away.
 """
 
 from __future__ import annotations
@@ -31,7 +33,7 @@ from .mission_info import MissionInfo
 from .telemetry import Telemetry
 
 SURVIVOR_SPEED_SCALE_MPS = 4.0
-BASE_SIZE = 16
+BASE_SIZE = 18
 NEAR_FIELD_M = 20.0
 
 
@@ -87,6 +89,8 @@ def observe(tel: Telemetry, info: MissionInfo, ranges: np.ndarray | None = None)
             math.hypot(dn, de) / diag,
             fwd / NEAR_FIELD_M,
             right / NEAR_FIELD_M,
+            (c * vn + s * ve) / vmax,
+            (-s * vn + c * ve) / vmax,
         ]
     )
     if ranges is None:

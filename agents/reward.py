@@ -1,7 +1,7 @@
 """The multi-objective reward of eq. 2 with AHP weights chosen by the state's category.
 
 Pure arithmetic on what the agent can know from telemetry: no simulator here. The
-four objectives follow what section III-A's text means (see docs/REWARD.md); the
+four objectives follow what section III-A's text means (see docs/ENVIRONMENT.md); the
 progress and terminal terms are what learning needs to find the survivor at all.
 """
 
@@ -38,6 +38,8 @@ class RewardConfig:
     comfort_speed_mps: float
     failure_speed_mps: float
     progress_weight: float
+    brake_decel_mps2: float
+    overspeed_weight_s: float
     arrival_bonus: float
     collision_penalty: float
     human_failure_penalty: float
@@ -73,6 +75,7 @@ class StepOutcome:
     previous_survivor_distance_m: float
     survivor_speed_mps: float
     uav_speed_mps: float
+    previous_uav_speed_mps: float
     max_speed_mps: float
     arrived: bool = False
     collided: bool = False
@@ -121,8 +124,11 @@ class Reward:
         thresholds: CategoryThresholds,
         ahp: AHPWeights | None = None,
         human_factors: bool = True,
+        arrival: tuple[float, float] = (3.5, 3.0),
     ) -> None:
+        """``arrival``: the mission's arrival radius (m) and speed (m/s)."""
         self.cfg = config
+        self.arrival_radius_m, self.arrival_speed_mps = arrival
         self.thresholds = thresholds
         self.ahp = ahp
         self.human_factors = human_factors
@@ -130,6 +136,24 @@ class Reward:
     def label(self, min_obstacle_m: float, survivor_distance_m: float) -> int:
         """The state's category l1..l4 as 0..3 (paper section III-B-2)."""
         return int(categorize(min_obstacle_m, survivor_distance_m, self.thresholds))
+
+    def overspeed(self, distance_m: float, speed_mps: float) -> float:
+        """How much faster than it could brake to an arrival the UAV flies (m/s, >= 0).
+
+        The braking envelope is the speed from which a constant deceleration
+        ``brake_decel_mps2`` ends at the arrival speed on the arrival radius.
+        """
+        room = max(distance_m - self.arrival_radius_m, 0.0)
+        envelope = self.arrival_speed_mps + math.sqrt(2.0 * self.cfg.brake_decel_mps2 * room)
+        return max(speed_mps - envelope, 0.0)
+
+    def approach_potential(self, distance_m: float, speed_mps: float) -> float:
+        """Minus the distance to the survivor and the overspeed (in metres per m/s).
+
+        Its change is the progress term: metres gained, less speed the UAV could not
+        shed before the survivor, so the approach is rewarded for slowing in time.
+        """
+        return -(distance_m + self.cfg.overspeed_weight_s * self.overspeed(distance_m, speed_mps))
 
     def objectives(self, o: StepOutcome) -> tuple[float, float, float, float]:
         """R_t, R_e, R_o, R_h for one step, each about [-1, 0] (more negative is worse)."""
@@ -156,8 +180,10 @@ class Reward:
         weighted = self.cfg.scale * float(sum(wi * ri for wi, ri in zip(w, objs, strict=True)))
         c = self.cfg
         step_max = max(o.max_speed_mps * o.dt_s, 1e-9)
-        progress = c.progress_weight * (o.previous_survivor_distance_m - o.survivor_distance_m)
-        progress /= step_max
+        before = self.approach_potential(o.previous_survivor_distance_m, o.previous_uav_speed_mps)
+        progress = c.progress_weight * (self.approach_potential(
+            o.survivor_distance_m, o.uav_speed_mps
+        ) - before) / step_max
         terminal = 0.0
         if o.arrived:
             terminal += c.arrival_bonus

@@ -32,7 +32,7 @@ def test_env_checker_passes_without_warnings(env: SarEnv) -> None:
 def test_registered_ids_make_the_env() -> None:
     e = gym.make("UavSar-v0", mission="e3")
     obs, _ = e.reset(seed=0)
-    assert obs.shape == e.observation_space.shape == (88,)
+    assert obs.shape == e.observation_space.shape == (90,)
     assert e.unwrapped.info.name == "e3"
     e.close()
 

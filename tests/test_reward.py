@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import math
 from pathlib import Path
 
 import numpy as np
@@ -22,6 +23,7 @@ BASE = StepOutcome(
     previous_survivor_distance_m=80.0,
     survivor_speed_mps=0.0,
     uav_speed_mps=10.0,
+    previous_uav_speed_mps=10.0,
     max_speed_mps=22.0,
 )
 
@@ -90,6 +92,13 @@ def test_progress_and_terminal_terms() -> None:
     away = r(dataclasses.replace(BASE, previous_survivor_distance_m=77.8))
     assert closer.progress == pytest.approx(1.0) and away.progress == pytest.approx(-1.0)
     assert r(dataclasses.replace(BASE, arrived=True)).terminal == CFG.arrival_bonus
+    # inside the braking envelope speed costs nothing; above it, shedding speed is progress
+    assert r.overspeed(80.0, 22.0) == 0.0
+    assert r.overspeed(10.0, 22.0) == pytest.approx(22.0 - 3.0 - math.sqrt(8.0 * 6.5))
+    near = dataclasses.replace(BASE, survivor_distance_m=10.0, previous_survivor_distance_m=10.0)
+    braking = r(dataclasses.replace(near, previous_uav_speed_mps=20.0, uav_speed_mps=16.0))
+    holding = r(dataclasses.replace(near, previous_uav_speed_mps=20.0, uav_speed_mps=20.0))
+    assert braking.progress == pytest.approx(2.0 * 4.0 / 2.2) and holding.progress == 0.0
     for flag, penalty in (
         ("collided", CFG.collision_penalty),
         ("human_failed", CFG.human_failure_penalty),

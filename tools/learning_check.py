@@ -5,7 +5,9 @@ turn limit and the exploration noise as arguments, and the share of saturated
 actions (|a| > 0.99) over states from the buffer, which tells a policy stuck at the
 tanh limits apart from one that is still learning.
 
-    python tools/learning_check.py missions/open.toml 45 0.1 30000 near45
+    python tools/learning_check.py missions/open.toml 45 0.1 30000 near45 [policy.pt]
+
+With a sixth argument the final policy is saved there (``agents.policy_io``).
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ import torch
 from agents.config import load_algorithm_config
 from agents.env import SarEnv
 from agents.evaluate import run_episodes
+from agents.policy_io import save_policy
 from agents.td3 import TD3Agent
 
 
@@ -68,6 +71,8 @@ def main(argv: list[str]) -> int:
                 ),
                 flush=True,
             )
+    if len(argv) > 5:
+        save_policy(agent, argv[5], {"algo": "td3", "mission": mission, "steps": steps})
     return 0
 
 
