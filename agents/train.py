@@ -1,6 +1,9 @@
 """Training DDPG / TD3 / AHP-TD3 (and the ablations) on the search-and-rescue environment.
 
 One environment step, one gradient update (after ``learning_starts``), as in TD3.
+A run trains for at least ``steps`` steps and ends with the episode in progress, so
+its final checkpoint, evaluation and episode row are written and training it again
+with the same ``steps`` does nothing.
 Everything a run needs to continue lives in ``<out>/checkpoint.pt``, written at
 episode ends: networks, optimisers, replay buffer, every random generator and the
 counters, so a resumed run continues exactly where the interrupted one would have.
@@ -152,6 +155,8 @@ def train(cfg: TrainConfig) -> dict[str, Any]:
         )
         obs, info = env.reset()
     else:
+        for stale in ("episodes.csv", "eval.csv"):
+            (out / stale).unlink(missing_ok=True)
         (out / "config.json").write_text(
             json.dumps({"train": asdict(cfg), "algorithm": algo.to_dict()}, indent=2)
         )
@@ -171,7 +176,8 @@ def train(cfg: TrainConfig) -> dict[str, Any]:
     ep_return, ep_len, world_seed = 0.0, 0, info["world_seed"]
     losses: dict[str, torch.Tensor] = {}
     try:
-        while counters["step"] < cfg.steps:
+        # a run ends with its episode, so the last checkpoint and evaluation are at the end
+        while counters["step"] < cfg.steps or ep_len > 0:
             label = env.label
             action = agent.act(obs, explore=True)
             next_obs, reward, terminated, truncated, info = env.step(action)

@@ -46,9 +46,11 @@ def test_resume_continues_exactly(tmp_path: Path) -> None:
     whole = tmp_path / "whole"
     train(_cfg(whole, 2300))
     part = tmp_path / "part"
-    train(_cfg(part, 1900))  # stops mid-episode; the last checkpoint is at an episode end
+    card = train(_cfg(part, 1900))  # ends with the episode in progress at 1900 steps
     ck = torch.load(part / "checkpoint.pt", weights_only=False)
-    assert 0 < ck["counters"]["step"] < 1900 and ck["agent"]["n_updates"] > 0
+    assert 1900 <= ck["counters"]["step"] == card["steps"] < 1900 + 300
+    assert ck["agent"]["n_updates"] > 0
+    assert card["episodes"] == len((part / "episodes.csv").read_text().splitlines()) - 1
     train(_cfg(part, 2300))  # resumes from that checkpoint
     for a, b in zip(_params(whole / "policy.pt"), _params(part / "policy.pt"), strict=True):
         assert torch.equal(a, b)
@@ -56,6 +58,8 @@ def test_resume_continues_exactly(tmp_path: Path) -> None:
     rows_part = (part / "episodes.csv").read_text().splitlines()
     strip = [",".join(r.split(",")[:-1]) for r in rows_whole]  # wall time differs
     assert strip == [",".join(r.split(",")[:-1]) for r in rows_part]
+    train(_cfg(part, 2300))  # finished: training it again changes nothing
+    assert (part / "episodes.csv").read_text().splitlines() == rows_part
     with pytest.raises(ValueError, match="choose another --out"):
         train(_cfg(part, 2400, seed=4))
 
