@@ -8,6 +8,7 @@ import signal
 import sys
 import threading
 
+from ..recorder import EpisodeRecorder
 from ..sim import Simulator
 from .config import load_vehicle_config
 from .flavour import FLAVOURS
@@ -60,6 +61,19 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--config", default=None, help="vehicle TOML (missions/vehicle.toml)")
     p.add_argument("--gui", action="store_true", help="open the PyBullet GUI")
     p.add_argument(
+        "--record",
+        default=None,
+        metavar="DIR",
+        help="write DIR/episode_NNN.png (top-down path) when each episode ends",
+    )
+    p.add_argument(
+        "--record-video",
+        type=int,
+        default=1,
+        metavar="N",
+        help="with --record: also DIR/episode_NNN.mp4 for the first N episodes (1)",
+    )
+    p.add_argument(
         "--log-level",
         default="INFO",
         choices=["DEBUG", "INFO", "WARNING", "ERROR", "CRITICAL"],
@@ -69,7 +83,10 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     """Parse arguments, start the vehicle, run until SIGINT/SIGTERM; 0 on a clean stop."""
-    args = build_parser().parse_args(argv)
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.record_video < 0:
+        parser.error("--record-video must be 0 or more")
     logging.basicConfig(
         level=getattr(logging, args.log_level),
         format="%(asctime)s %(levelname)s %(name)s: %(message)s",
@@ -98,7 +115,10 @@ def main(argv: list[str] | None = None) -> int:
     except OSError as exc:
         print(f"uav-sar-sim: cannot open {endpoint}: {exc}", file=sys.stderr)
         return 1
+    recorder = None
     try:
+        if args.record is not None:
+            recorder = EpisodeRecorder(args.record, video_episodes=args.record_video)
         sim = Simulator(args.mission, seed=args.seed, gui=args.gui)
     except (ValueError, RuntimeError, OSError) as exc:
         link.close()
@@ -113,6 +133,7 @@ def main(argv: list[str] | None = None) -> int:
             config=cfg,
             seed=args.seed,
             airborne=args.airborne,
+            recorder=recorder,
         )
     except Exception:
         link.close()
@@ -125,10 +146,17 @@ def main(argv: list[str] | None = None) -> int:
         flush=True,
     )
     print(f"uav-sar-sim: {link.describe()}", flush=True)
+    if recorder is not None:
+        print(f"uav-sar-sim: recording episodes to {recorder.out_dir}", flush=True)
     try:
         run(vehicle, stop)
     finally:
-        vehicle.close()
+        try:
+            vehicle.close()
+        finally:
+            if recorder is not None:
+                recorder.close()
+                print(f"uav-sar-sim: recorded {len(recorder.written)} files", flush=True)
         print("uav-sar-sim: stopped", flush=True)
     return 0
 

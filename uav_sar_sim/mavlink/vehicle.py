@@ -33,6 +33,7 @@ from .world_control import WorldControl
 
 if TYPE_CHECKING:
     from ..mission import Mission
+    from ..recorder import EpisodeRecorder
     from ..sim import Simulator
 
 logger = logging.getLogger("uav_sar_sim.mavlink")
@@ -48,7 +49,8 @@ class Vehicle:
     API); ``link`` a ``Link`` (``UdpLink`` or ``MemoryEndpoint``). The vehicle
     owns both and closes them in ``close()``. It starts a new episode from
     ``seed`` (the simulator's own seed when None), on the ground and disarmed
-    unless ``airborne``.
+    unless ``airborne``. A ``recorder`` (``uav_sar_sim.recorder.EpisodeRecorder``)
+    is told of every reset and control period; its owner closes it.
     """
 
     def __init__(
@@ -62,6 +64,7 @@ class Vehicle:
         system_id: int | None = None,
         seed: int | None = None,
         airborne: bool = False,
+        recorder: EpisodeRecorder | None = None,
     ) -> None:
         cfg = config if config is not None else load_vehicle_config()
         if system_id is not None:
@@ -69,6 +72,7 @@ class Vehicle:
         self.cfg = cfg
         self.sim = sim
         self.link = link
+        self.recorder = recorder
         self.flavour = flavour(autopilot)
         self.lockstep = lockstep
         self.system_id = cfg.system_id
@@ -212,6 +216,8 @@ class Vehicle:
         self.autopilot.on_reset(offboard=offboard)
         self.telemetry.restart(self.tick)
         self._status_changed()
+        if self.recorder is not None:
+            self.recorder.start(self.sim)
 
     def after_reset(self) -> None:
         """What follows a reset on the wire: the reset report and a full telemetry frame."""
@@ -224,12 +230,15 @@ class Vehicle:
         ap = self.autopilot
         sim = self.sim
         world = self.world
+        recorder = self.recorder
         for _ in range(steps):
             ap.before_step()
             st = sim.step()
             self.tick += 1
             world.report(st.events, st.control_step)
             ap.after_step(st)
+            if recorder is not None:
+                recorder.step(st)
         if self._status_changed():
             self.telemetry.due_now(self._status_streams, self.tick)
         self.telemetry.emit(self.tick)

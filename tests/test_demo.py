@@ -1,0 +1,148 @@
+"""The demo: the simulator records episodes (picture, video), ``uav-sar-demo`` flies a policy."""
+
+from __future__ import annotations
+
+import math
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import cv2
+import gymnasium as gym
+import numpy as np
+import pytest
+
+from agents.config import load_algorithm_config
+from agents.demo import free_udp_port
+from agents.demo import main as demo_main
+from agents.env import SarEnv
+from agents.mission_info import load_mission_info
+from agents.observation import observation_size
+from agents.policy_io import save_policy
+from agents.sim_process import SimProcess
+from agents.td3 import TD3Agent
+from uav_sar_sim.mavlink.link import memory_link_pair
+from uav_sar_sim.mavlink.vehicle import Vehicle
+from uav_sar_sim.recorder import EpisodeRecorder
+from uav_sar_sim.sim import Simulator
+from uav_sar_sim.state import Setpoint
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _agent(mission: str = "e2") -> TD3Agent:
+    n = observation_size(load_mission_info(mission))
+    obs = gym.spaces.Box(-1.0, 1.0, (n,), np.float32)
+    act = gym.spaces.Box(-1.0, 1.0, (2,), np.float32)
+    return TD3Agent.from_spaces(obs, act, load_algorithm_config("td3"), seed=1)
+
+
+@pytest.fixture
+def policy(tmp_path: Path) -> Path:
+    return save_policy(_agent(), tmp_path / "policy.pt", {"algo": "td3", "untrained": True})
+
+
+def _video_frames(path: Path) -> int:
+    cap = cv2.VideoCapture(str(path))
+    try:
+        assert cap.isOpened(), path
+        return int(cap.get(cv2.CAP_PROP_FRAME_COUNT))
+    finally:
+        cap.release()
+
+
+def _video(out: Path, k: int) -> Path | None:
+    for ext in (".mp4", ".avi"):
+        if (out / f"episode_{k:03d}{ext}").exists():
+            return out / f"episode_{k:03d}{ext}"
+    return None
+
+
+def test_recording_simulator_over_udp_writes_pictures_and_video(tmp_path: Path) -> None:
+    out = tmp_path / "rec"
+    agent = _agent()
+    port = free_udp_port()
+    sim = SimProcess(port, mission="e2", airborne=True, extra_args=("--record", str(out)))
+    sim.start()
+    steps = (23, 11)
+    try:
+        env = SarEnv("e2", endpoint=sim.client_endpoint, ahp=False)
+        try:
+            for k, n in enumerate(steps):
+                obs, _ = env.reset(seed=500 + k)
+                for _ in range(n):
+                    obs, *_ = env.step(agent.act(obs, explore=False))
+        finally:
+            env.close()
+    finally:
+        assert sim.stop(timeout_s=15.0) == 0  # SIGTERM: the episode in progress is written
+    assert (out / "episode_000.png").exists() and (out / "episode_001.png").exists()
+    assert not (out / "episode_002.png").exists()  # the empty start-up episode is not written
+    video = _video(out, 0)
+    assert video is not None
+    assert abs(_video_frames(video) - steps[0]) <= 1
+    assert _video(out, 1) is None  # --record-video defaults to the first episode only
+    img = cv2.imread(str(out / "episode_001.png"))
+    assert img is not None and img.shape[0] > 100 and img.shape[1] > 100
+
+
+def _fly(recorder: EpisodeRecorder | None, steps: int = 30) -> list[tuple]:
+    sim = Simulator("e2", seed=3)
+    link, _client = memory_link_pair()
+    vehicle = Vehicle(sim, link, airborne=True, recorder=recorder)
+    try:
+        vehicle.reset_episode(seed=42, airborne=True, offboard=True)
+        track = []
+        for k in range(steps):
+            yaw = 0.1 * k
+            sp = Setpoint.velocity(8.0 * math.cos(yaw), 8.0 * math.sin(yaw), 10.0, yaw)
+            vehicle.autopilot.offboard_setpoint(sp, True)
+            vehicle.advance(1)
+            st = sim.state
+            track.append((st.position, st.velocity, st.quaternion, st.survivor.position))
+        return track
+    finally:
+        vehicle.close()
+
+
+def test_recorder_does_not_change_the_trajectory(tmp_path: Path) -> None:
+    plain = _fly(None)
+    rec = EpisodeRecorder(tmp_path, video_episodes=1)
+    recorded = _fly(rec)
+    rec.close()
+    assert recorded == plain
+    assert (tmp_path / "episode_000.png").exists()
+    video = _video(tmp_path, 0)
+    assert video is not None and abs(_video_frames(video) - 30) <= 1
+
+
+def _demo_command() -> list[str]:
+    script = shutil.which("uav-sar-demo")
+    return [script] if script else [sys.executable, "-m", "agents.demo"]
+
+
+def test_demo_console_script_flies_and_reports(tmp_path: Path, policy: Path) -> None:
+    out = tmp_path / "demo"
+    proc = subprocess.run(
+        [*_demo_command(), "--policy", str(policy), "--episodes", "2", "--out", str(out)],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        cwd=ROOT,
+    )
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    text = proc.stdout
+    assert "| success_rate |" in text and "| e2 |" in text
+    assert "episode 000 seed 1000000:" in text and "episode 001 seed 1000001:" in text
+    assert (out / "episode_000.png").exists() and (out / "episode_001.png").exists()
+    video = _video(out, 0)
+    assert video is not None and str(video) in text
+    assert (out / "results.json").exists()
+
+
+def test_demo_missing_policy_exits_2_naming_it(tmp_path: Path, capsys) -> None:
+    missing = tmp_path / "nowhere" / "policy.pt"
+    assert demo_main(["--policy", str(missing), "--out", str(tmp_path / "out")]) == 2
+    assert str(missing) in capsys.readouterr().err
+    assert not (tmp_path / "out").exists()
