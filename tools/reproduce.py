@@ -55,9 +55,24 @@ TABLE_METRICS = (
     ("collision_rate", "collision %", 100.0),
     ("mean_reward", "reward", 1.0),
 )
-# The paper's Table III where its text gives the numbers (rates as fractions).
+# The paper's Table III (../paper/tables.json "table3_results"): success and collision
+# rates and the average reward, whose scale is the paper's reward and not comparable.
 PAPER_TABLE3: dict[str, dict[str, dict[str, float]]] = {
-    "ahp_td3": {"success_rate": {"e1": 0.927, "e2": 0.891, "e3": 0.853}},
+    "ddpg": {
+        "success_rate": {"e1": 0.793, "e2": 0.682, "e3": 0.546},
+        "collision_rate": {"e1": 0.147, "e2": 0.226, "e3": 0.335},
+        "mean_reward": {"e1": 2.96, "e2": 2.64, "e3": 2.01},
+    },
+    "td3": {
+        "success_rate": {"e1": 0.884, "e2": 0.825, "e3": 0.769},
+        "collision_rate": {"e1": 0.073, "e2": 0.115, "e3": 0.158},
+        "mean_reward": {"e1": 3.56, "e2": 3.36, "e3": 2.82},
+    },
+    "ahp_td3": {
+        "success_rate": {"e1": 0.927, "e2": 0.891, "e3": 0.853},
+        "collision_rate": {"e1": 0.039, "e2": 0.063, "e3": 0.081},
+        "mean_reward": {"e1": 3.98, "e2": 3.69, "e3": 3.42},
+    },
 }
 # Two-sided 95 % Student t quantiles t(0.975, df) for df = 1 .. 30.
 T975 = (

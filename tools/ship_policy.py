@@ -1,0 +1,87 @@
+"""Copy a trained run's policy into the package (``agents/policies/``) with its card.
+
+The card (``NAME.json`` beside ``NAME.pt``) says how the policy was trained and how it
+scored: the training command and settings from the run's ``config.json``, the
+training card inside ``policy.pt``, and, given ``--cell``, the evaluation that
+``tools/reproduce.py`` wrote for that run. Prints the card as JSON.
+
+    python tools/ship_policy.py runs/reproduce/ahp_td3_s0 \\
+        --cell results/reproduce/cells/ahp_td3_s0.json --name ahp_td3
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+from typing import Any
+
+REPO = Path(__file__).resolve().parent.parent
+POLICIES = REPO / "agents" / "policies"
+SUMMARY_KEYS = ("success_rate", "collision_rate", "human_failure_rate", "mean_reward")
+
+
+def _commit() -> str:
+    try:
+        out = subprocess.run(
+            ["git", "rev-parse", "HEAD"], cwd=REPO, capture_output=True, text=True, check=True
+        )
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+    return out.stdout.strip()
+
+
+def build_card(run: Path, cell: Path | None) -> dict[str, Any]:
+    """Everything known about how the run's policy came to be and how it did."""
+    from agents.policy_io import load_policy
+
+    _, train_card = load_policy(run / "policy.pt")
+    config = json.loads((run / "config.json").read_text())
+    train = config["train"]
+    card: dict[str, Any] = {
+        "policy": "AHP-TD3 actor (400-300 ReLU, tanh), uav-sar-sim policy format 1",
+        "command": (
+            f"uav-sar-agent train --algo {train['algo']} --mission {train['mission']} "
+            f"--seed {train['seed']} --steps {train['steps']} --threads {train['threads']}"
+        ),
+        "training": train_card,
+        "train_config": train,
+        "algorithm": config["algorithm"],
+        "shipped_from_commit": _commit(),
+    }
+    if cell is not None:
+        data = json.loads(cell.read_text())
+        card["evaluation"] = {
+            "episodes_per_world": data["episodes"],
+            "seed_base": data["seed_base"],
+            "commit": data["git"],
+            "results": {
+                m: {k: data["results"][m][k] for k in SUMMARY_KEYS} for m in data["results"]
+            },
+        }
+    return card
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("run", type=Path, help="a training run folder (config.json, policy.pt)")
+    ap.add_argument("--cell", type=Path, default=None, help="its reproduce cell JSON")
+    ap.add_argument("--name", default="ahp_td3", help="file name in agents/policies/")
+    args = ap.parse_args(argv)
+    for need in (args.run / "policy.pt", args.run / "config.json", args.cell):
+        if need is not None and not need.exists():
+            print(f"ship_policy: {need} does not exist", file=sys.stderr)
+            return 2
+    card = build_card(args.run, args.cell)
+    POLICIES.mkdir(parents=True, exist_ok=True)
+    shutil.copyfile(args.run / "policy.pt", POLICIES / f"{args.name}.pt")
+    (POLICIES / f"{args.name}.json").write_text(json.dumps(card, indent=2) + "\n")
+    print(json.dumps(card, indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
