@@ -1,0 +1,37 @@
+"""The policy shipped in the package loads, fits the environment, and flies an E2 mission."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from agents.demo import DEFAULT_POLICY
+from agents.env import SarEnv
+from agents.policy_io import load_policy
+
+
+def test_shipped_policy_has_a_card_and_flies_e2() -> None:
+    card = json.loads(Path(DEFAULT_POLICY).with_suffix(".json").read_text())
+    assert card["train_config"]["algo"] == "ahp_td3" and card["training"]["steps"] >= 300_000
+    assert set(card["evaluation"]["results"]) == {"e1", "e2", "e3"}
+    assert Path(DEFAULT_POLICY).stat().st_size < 4 * 2**20
+    agent, inner = load_policy(DEFAULT_POLICY)
+    assert inner["steps"] == card["training"]["steps"]
+    env = SarEnv("e2", ahp=False)
+    try:
+        assert agent.obs_dim == env.observation_space.shape[0]
+        obs, _ = env.reset(seed=card["evaluation"]["seed_base"])
+        done, steps, actions = False, 0, []
+        while not done:
+            a = agent.act(obs, explore=False)
+            actions.append(a)
+            obs, _, terminated, truncated, info = env.step(a)
+            done = terminated or truncated
+            steps += 1
+    finally:
+        env.close()
+    actions = np.array(actions)
+    # a trained policy moves: it flies a path, not a hover on the spot
+    assert info["path_length_m"] > 30.0 and np.all(np.abs(actions) <= 1.0)
