@@ -184,6 +184,15 @@ def _num(v: Any) -> float:
     return math.nan if v is None else float(v)
 
 
+def _display_path(path: Path) -> str:
+    """A path relative to the repository when it lies inside it (results stay portable)."""
+    full = path.resolve()
+    try:
+        return str(full.relative_to(ROOT))
+    except ValueError:
+        return str(full)
+
+
 # -- run ------------------------------------------------------------------------------------------
 def train_cell(algo: str, seed: int, run_dir: Path, args: argparse.Namespace) -> dict[str, Any]:
     """Train, resume, or (when its checkpoint is at --steps already) just reload one run.
@@ -672,7 +681,7 @@ def cmd_profiles(args: argparse.Namespace) -> int:
     meta = {
         "written": now(),
         "git": git_info(),
-        "policy": str(policy.resolve()),
+        "policy": _display_path(policy),
         "card": card,
         "episodes": args.episodes,
         "seed_base": EVAL_SEED_BASE,
