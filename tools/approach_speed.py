@@ -1,0 +1,71 @@
+"""How fast a policy comes near the survivor: its peak speed within a range, per episode (JSON).
+
+The survivor model reacts only to a UAV faster than a profile's reaction speed within
+20 m, so this says whether a policy can ever meet the human model at all.
+
+    python tools/approach_speed.py agents/policies/ahp_td3.pt --mission e2 --episodes 200
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+import numpy as np
+
+from agents.env import SarEnv
+from agents.evaluate import EVAL_SEED_BASE
+from agents.policy_io import load_policy
+
+
+def peak_speeds(policy: str, mission: str, episodes: int, range_m: float) -> np.ndarray:
+    """Each episode's highest horizontal speed (m/s) while within ``range_m`` of the survivor."""
+    agent, _ = load_policy(policy)
+    env = SarEnv(mission, ahp=False)
+    vmax = env.info.max_speed_mps
+    peaks = []
+    try:
+        for k in range(episodes):
+            obs, _ = env.reset(seed=EVAL_SEED_BASE + k)
+            done, peak = False, 0.0
+            while not done:
+                obs, _, terminated, truncated, info = env.step(agent.act(obs, explore=False))
+                done = terminated or truncated
+                if info["survivor_distance_m"] < range_m:
+                    peak = max(peak, float(np.hypot(obs[2], obs[3])) * vmax)
+            peaks.append(peak)
+    finally:
+        env.close()
+    return np.array(peaks)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("policy")
+    ap.add_argument("--mission", default="e2")
+    ap.add_argument("--episodes", type=int, default=200)
+    ap.add_argument("--range-m", type=float, default=20.0)
+    args = ap.parse_args(argv)
+    if args.episodes < 1 or args.range_m <= 0.0:
+        ap.error("--episodes must be at least 1 and --range-m positive")
+    p = peak_speeds(args.policy, args.mission, args.episodes, args.range_m)
+    print(
+        json.dumps(
+            {
+                "policy": args.policy,
+                "mission": args.mission,
+                "episodes": args.episodes,
+                "range_m": args.range_m,
+                "median_peak_mps": round(float(np.median(p)), 2),
+                "p95_peak_mps": round(float(np.percentile(p, 95)), 2),
+                "max_peak_mps": round(float(p.max()), 2),
+                "share_above_14_mps": float(np.mean(p > 14.0)),
+                "share_above_15_mps": float(np.mean(p > 15.0)),
+            }
+        )
+    )
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
