@@ -16,7 +16,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from .evaluate import EVAL_SEED_BASE, format_table, run_episodes, write_results
+from .evaluate import EVAL_SEED_BASE, format_table, outcome, run_episodes, write_results
 from .mavlink_client import MavlinkError
 from .sim_process import SimProcess
 
@@ -63,20 +63,6 @@ def wait_ready(sim: SimProcess, log: Path, timeout_s: float) -> None:
     raise DemoError(
         f"the simulator was not ready within {timeout_s:g} s; its log ({log}):\n{_log_tail(log)}"
     )
-
-
-def outcome(row: dict[str, Any]) -> str:
-    """How an evaluation row ended, in words."""
-    for key, word in (
-        ("success", "arrival"),
-        ("collision", "collision"),
-        ("human_failure", "human failure"),
-        ("out_of_area", "out of area"),
-        ("timeout", "step limit"),
-    ):
-        if row[key]:
-            return word
-    return "battery empty"
 
 
 def _load_agent(policy: Path):

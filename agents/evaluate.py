@@ -81,6 +81,20 @@ def run_episodes(
     return out
 
 
+def outcome(row: dict[str, Any]) -> str:
+    """How an episode row of ``run_episodes`` ended, in words."""
+    for key, word in (
+        ("success", "arrival"),
+        ("collision", "collision"),
+        ("human_failure", "human failure"),
+        ("out_of_area", "out of area"),
+        ("timeout", "step limit"),
+    ):
+        if row[key]:
+            return word
+    return "battery empty"
+
+
 def summarise(rows: list[dict[str, Any]]) -> dict[str, Any]:
     """Rates and means of a list of episode rows (success-only means for path and time)."""
     n = len(rows)

@@ -181,9 +181,11 @@ class Reward:
         c = self.cfg
         step_max = max(o.max_speed_mps * o.dt_s, 1e-9)
         before = self.approach_potential(o.previous_survivor_distance_m, o.previous_uav_speed_mps)
-        progress = c.progress_weight * (self.approach_potential(
-            o.survivor_distance_m, o.uav_speed_mps
-        ) - before) / step_max
+        progress = (
+            c.progress_weight
+            * (self.approach_potential(o.survivor_distance_m, o.uav_speed_mps) - before)
+            / step_max
+        )
         terminal = 0.0
         if o.arrived:
             terminal += c.arrival_bonus

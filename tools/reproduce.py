@@ -482,19 +482,6 @@ def fig7_curves(
     return summary
 
 
-def _outcome(row: dict[str, Any]) -> str:
-    for key, text in (
-        ("success", "arrived"),
-        ("collision", "collision"),
-        ("human_failure", "human failure"),
-        ("out_of_area", "out of area"),
-        ("timeout", "timeout"),
-    ):
-        if row[key]:
-            return text
-    return "battery empty"
-
-
 def fig8_paths(
     cells: dict[tuple[str, int], dict[str, Any]],
     runs: Path,
@@ -511,7 +498,7 @@ def fig8_paths(
     from matplotlib.patches import Circle, Rectangle
 
     from agents.env import WORLD_SEEDS, SarEnv
-    from agents.evaluate import run_episodes
+    from agents.evaluate import outcome, run_episodes
     from agents.policy_io import load_policy
     from uav_sar_sim.layout import generate_layout
     from uav_sar_sim.mission import load_mission
@@ -534,7 +521,7 @@ def fig8_paths(
         row = res["episodes"][0]
         flown[algo] = {
             "policy": str(policy),
-            "outcome": _outcome(row),
+            "outcome": outcome(row),
             "reward": row["reward"],
             "path_length_m": row["path_length_m"],
             "steps": len(res["paths"][0]),

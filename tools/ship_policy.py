@@ -42,7 +42,12 @@ def build_card(run: Path, cell: Path | None) -> dict[str, Any]:
     config = json.loads((run / "config.json").read_text())
     train = config["train"]
     card: dict[str, Any] = {
-        "policy": "AHP-TD3 actor (400-300 ReLU, tanh), uav-sar-sim policy format 1",
+        "policy": (
+            f"{config['algorithm']['name']} actor "
+            f"({'-'.join(str(h) for h in config['algorithm']['hidden_sizes'])} "
+            f"{config['algorithm']['activation']}, {config['algorithm']['output_activation']}), "
+            "uav-sar-sim policy format 1"
+        ),
         "command": (
             f"uav-sar-agent train --algo {train['algo']} --mission {train['mission']} "
             f"--seed {train['seed']} --steps {train['steps']} --threads {train['threads']}"
