@@ -45,6 +45,49 @@ def test_mean_ci_on_known_numbers() -> None:
     assert rp.t_quantile_975(10**6) == pytest.approx(1.95997, abs=1e-4)
 
 
+def _fake_cells(rates: dict[str, list[float]]) -> dict:
+    """Cells whose success rate on every world is the given value per seed."""
+    return {
+        (algo, seed): {
+            "steps": 10,
+            "episodes": 200,
+            "results": {m: {"success_rate": r, "collision_rate": 0.0} for m in rp.MISSIONS},
+        }
+        for algo, values in rates.items()
+        for seed, r in enumerate(values)
+    }
+
+
+def test_targets_verdicts() -> None:
+    agg = rp.aggregate(
+        _fake_cells({"ahp_td3": [0.95, 0.94, 0.96], "td3": [0.80, 0.82, 0.81], "ddpg": [0.2]})
+    )
+    rows = rp.targets(agg)
+    assert [r["mission"] for r in rows] == ["e1", "e2", "e3"]
+    e1 = rows[0]
+    assert e1["success"]["mean"] == pytest.approx(0.95) and e1["success"]["n"] == 3
+    assert e1["success"]["low"] == pytest.approx(0.95 - 2.484 * 0.01, abs=1e-4)
+    assert e1["rivals"]["td3"] == {**e1["rivals"]["td3"], "ahead": True, "separated": True}
+    assert e1["rivals"]["ddpg"]["ahead"] is True and e1["rivals"]["ddpg"]["separated"] is None
+    assert e1["at_or_above_paper"] is True  # 95.0 >= 92.7
+
+    # TD3 with a wide spread: still behind on the mean, but the intervals overlap
+    agg = rp.aggregate(_fake_cells({"ahp_td3": [0.95, 0.94, 0.96], "td3": [0.6, 0.99, 0.9]}))
+    verdict = rp.targets(agg)[1]["rivals"]["td3"]
+    assert verdict["ahead"] is True and verdict["separated"] is False
+    assert rp.targets(agg)[1]["rivals"]["ddpg"] == {
+        "success": None,
+        "ahead": None,
+        "separated": None,
+    }
+
+    agg = rp.aggregate(_fake_cells({"ahp_td3": [0.5, 0.6], "td3": [0.9, 0.91]}))
+    row = rp.targets(agg)[2]
+    assert row["rivals"]["td3"]["ahead"] is False and row["at_or_above_paper"] is False
+    md = "\n".join(rp.targets_markdown(rp.targets(agg)))
+    assert "| E3 | 55.0 [" in md and "behind; intervals overlap" in md
+
+
 def test_run_report_and_skip(tmp_path: Path, capsys) -> None:
     runs, results = tmp_path / "runs", tmp_path / "results"
     common = ["--runs", str(runs), "--results", str(results), "--threads", "1"]
@@ -63,11 +106,14 @@ def test_run_report_and_skip(tmp_path: Path, capsys) -> None:
     row = next(line for line in table.splitlines() if line.startswith("| TD3 (`td3`)"))
     assert row.count("±") == 9 and "| 2 |" in row
     assert "AHP-TD3 (paper)" in table and "92.7" in table and "- ahp_td3_s2" in table
+    assert "## Against the targets" in table
     data = json.loads((results / "table3.json").read_text())
     e2 = data["aggregate"]["td3"]["missions"]["e2"]["success_rate"]
     assert e2["n"] == 2 and len(e2["values"]) == 2
     assert set(data["cells"]) == {"td3_s0", "td3_s1"} and "ddpg_s0" in data["missing"]
     assert data["fig8"]["algos"]["td3"]["steps"] > 0
+    assert [t["mission"] for t in data["targets"]] == ["e1", "e2", "e3"]
+    assert data["targets"][1]["success"] is None  # no AHP-TD3 cells in this run
     _assert_picture(results / "fig7_curves.png")
     _assert_picture(results / "fig8_paths_e2.png")
     capsys.readouterr()

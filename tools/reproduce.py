@@ -329,6 +329,89 @@ def aggregate(cells: dict[tuple[str, int], dict[str, Any]]) -> dict[str, Any]:
     return out
 
 
+def targets(
+    agg: dict[str, Any], algo: str = "ahp_td3", rivals: Sequence[str] = ("td3", "ddpg")
+) -> list[dict[str, Any]]:
+    """Per world, ``algo``'s success rate against each rival's and the paper's.
+
+    ``ahead`` compares means; ``separated`` holds when ``algo``'s 95 % interval lies
+    wholly above the rival's, and is None (undecided) while either has fewer than two
+    seeds. ``at_or_above_paper`` compares the mean with the paper's Table III value.
+    """
+
+    def interval(name: str, mission: str) -> dict[str, float] | None:
+        v = agg.get(name, {}).get("missions", {}).get(mission, {}).get("success_rate")
+        if v is None or not math.isfinite(v["mean"]):
+            return None
+        half = v["half_width"]
+        lo, hi = (v["mean"] - half, v["mean"] + half) if math.isfinite(half) else (math.nan,) * 2
+        return {"mean": v["mean"], "low": lo, "high": hi, "n": v["n"]}
+
+    out = []
+    for mission in MISSIONS:
+        mine = interval(algo, mission)
+        paper = PAPER_TABLE3.get(algo, {}).get("success_rate", {}).get(mission)
+        row: dict[str, Any] = {"mission": mission, "algo": algo, "success": mine, "paper": paper}
+        row["at_or_above_paper"] = None if mine is None or paper is None else mine["mean"] >= paper
+        row["rivals"] = {}
+        for rival in rivals:
+            theirs = interval(rival, mission)
+            verdict: dict[str, Any] = {"success": theirs, "ahead": None, "separated": None}
+            if mine is not None and theirs is not None:
+                verdict["ahead"] = mine["mean"] > theirs["mean"]
+                if min(mine["n"], theirs["n"]) >= 2:
+                    verdict["separated"] = mine["low"] > theirs["high"]
+            row["rivals"][rival] = verdict
+        out.append(row)
+    return out
+
+
+def _interval_text(v: dict[str, float] | None) -> str:
+    if v is None:
+        return "–"
+    if not math.isfinite(v["low"]):
+        return f"{100 * v['mean']:.1f} (n = {v['n']})"
+    return f"{100 * v['mean']:.1f} [{100 * v['low']:.1f}, {100 * v['high']:.1f}] (n = {v['n']})"
+
+
+def _verdict_text(verdict: dict[str, Any]) -> str:
+    if verdict["ahead"] is None:
+        return "–"
+    word = "ahead" if verdict["ahead"] else "behind"
+    if verdict["separated"] is None:
+        return f"{word}; intervals undecided (fewer than 2 seeds)"
+    return f"{word}; intervals {'apart' if verdict['separated'] else 'overlap'}"
+
+
+def targets_markdown(rows: list[dict[str, Any]]) -> list[str]:
+    """The issue's targets as a table: who leads, whether the 95 % intervals separate."""
+    if not rows:
+        return []
+    algo = rows[0]["algo"]
+    rivals = list(rows[0]["rivals"])
+    head = ["World", f"{NAMES.get(algo, algo)} success % [95 % CI]"]
+    head += [f"{NAMES.get(r, r)} success %" for r in rivals]
+    head += [f"vs {NAMES.get(r, r)}" for r in rivals] + ["paper", "at or above paper"]
+    lines = [
+        "## Against the targets",
+        "",
+        f"{NAMES.get(algo, algo)}'s success rate should lead every rival's with 95 % intervals",
+        "that do not overlap, and reach the paper's. Intervals are over training seeds.",
+        "",
+        "| " + " | ".join(head) + " |",
+        "|---|" + "---|" * (len(head) - 1),
+    ]
+    for row in rows:
+        cells = [row["mission"].upper(), _interval_text(row["success"])]
+        cells += [_interval_text(row["rivals"][r]["success"]) for r in rivals]
+        cells += [_verdict_text(row["rivals"][r]) for r in rivals]
+        paper, above = row["paper"], row["at_or_above_paper"]
+        cells.append("–" if paper is None else f"{100 * paper:.1f}")
+        cells.append("–" if above is None else ("yes" if above else "no"))
+        lines.append("| " + " | ".join(cells) + " |")
+    return lines + [""]
+
+
 def _fmt(mean: float, half: float, scale: float) -> str:
     if not math.isfinite(mean):
         return "–"
@@ -379,7 +462,8 @@ def table3_markdown(
     lines += ["Evaluation episodes per world: " + _set_text(c["episodes"] for c in cells.values())]
     if mixed:
         lines += ["", f"**Warning**: cells of {', '.join(mixed)} differ in steps or episodes."]
-    lines += ["", "## Cells", ""]
+    lines += ["", *targets_markdown(targets(agg))]
+    lines += ["## Cells", ""]
     head = ["cell", "steps", "episodes"]
     head += [f"{m.upper()} {label}" for m in MISSIONS for _, label, _ in TABLE_METRICS]
     head += ["train s", "eval s", "commit"]
@@ -625,6 +709,7 @@ def cmd_report(args: argparse.Namespace) -> int:
                 "interval": "Student t half-width over seeds",
             },
             "aggregate": agg,
+            "targets": targets(agg),
             "paper": PAPER_TABLE3,
             "cells": {cell_name(a, s): c for (a, s), c in sorted(cells.items())},
             "missing": missing,
