@@ -11,6 +11,7 @@ from pathlib import Path
 from types import ModuleType
 
 import cv2
+import numpy as np
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -88,6 +89,22 @@ def test_targets_verdicts() -> None:
     assert "| E3 | 55.0 [" in md and "behind; intervals overlap" in md
 
 
+def test_run_speed_crossings_and_fall() -> None:
+    # 10 failures, 10 successes, 5 failures, 5 successes; an episode ends every 100 steps
+    ok = np.array([0] * 10 + [1] * 10 + [0] * 5 + [1] * 5, dtype=float)
+    steps = 100 * np.arange(1, len(ok) + 1)
+    r = rp.run_speed(ok, steps, window=4)
+    # the 4-episode ratio first reaches 0.5 at episode 12 and 0.8 at episode 14
+    assert r["steps_to"] == {"0.5": 1200, "0.8": 1400}
+    assert r["largest_fall"] == pytest.approx(1.0)  # from 1.0 down to 0.0 at episode 24
+    assert r["final_success"] == pytest.approx(1.0) and r["episodes"] == 30
+    never = rp.run_speed(np.zeros(10), 100 * np.arange(1, 11), window=4)
+    assert never["steps_to"] == {"0.5": None, "0.8": None} and never["largest_fall"] is None
+    # a lucky first episode does not count: windows must be full
+    early = rp.run_speed(np.array([1.0, 0, 0, 0, 0, 0]), 100 * np.arange(1, 7), window=4)
+    assert early["steps_to"]["0.5"] is None
+
+
 def test_run_report_and_skip(tmp_path: Path, capsys) -> None:
     runs, results = tmp_path / "runs", tmp_path / "results"
     common = ["--runs", str(runs), "--results", str(results), "--threads", "1"]
@@ -101,7 +118,7 @@ def test_run_report_and_skip(tmp_path: Path, capsys) -> None:
     assert cell["train_session_wall_s"] > 0 and cell["eval_wall_s"] > 0
     assert (runs / "td3_s0" / "policy.pt").exists()
 
-    assert rp.main(["report", *common]) == 0
+    assert rp.main(["report", *common, "--window", "2"]) == 0
     table = (results / "table3.md").read_text()
     row = next(line for line in table.splitlines() if line.startswith("| TD3 (`td3`)"))
     assert row.count("±") == 9 and "| 2 |" in row
@@ -113,6 +130,8 @@ def test_run_report_and_skip(tmp_path: Path, capsys) -> None:
     assert set(data["cells"]) == {"td3_s0", "td3_s1"} and "ddpg_s0" in data["missing"]
     assert data["fig8"]["algos"]["td3"]["steps"] > 0
     assert [t["mission"] for t in data["targets"]] == ["e1", "e2", "e3"]
+    assert set(data["learning_speed"]["algos"]["td3"]["runs"]) == {"0", "1"}
+    assert "## Learning speed (Fig. 7)" in table
     assert data["targets"][1]["success"] is None  # no AHP-TD3 cells in this run
     _assert_picture(results / "fig7_curves.png")
     _assert_picture(results / "fig8_paths_e2.png")

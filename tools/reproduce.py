@@ -84,6 +84,8 @@ T975 = (
     2.0555294386, 2.0518305165, 2.0484071418, 2.0452296421, 2.0422724563,
 )  # fmt: skip
 Z975 = 1.959963984540054
+# Training success ratios whose first crossing the learning-speed table reports.
+SPEED_THRESHOLDS = (0.5, 0.8)
 
 
 # -- statistics ---------------------------------------------------------------------------------
@@ -426,8 +428,9 @@ def table3_markdown(
     cells: dict[tuple[str, int], dict[str, Any]],
     missing: list[str],
     figures: dict[str, str | None],
+    speed: dict[str, Any] | None = None,
 ) -> str:
-    """The Markdown report: aggregated table, paper numbers, every cell, missing cells."""
+    """The Markdown report: aggregated table, paper numbers, targets, learning speed, cells."""
     head = ["Algorithm", "n"] + [
         f"{m.upper()} {label}" for m in MISSIONS for _, label, _ in TABLE_METRICS
     ]
@@ -463,6 +466,7 @@ def table3_markdown(
     if mixed:
         lines += ["", f"**Warning**: cells of {', '.join(mixed)} differ in steps or episodes."]
     lines += ["", *targets_markdown(targets(agg))]
+    lines += learning_speed_markdown(speed) if speed else []
     lines += ["## Cells", ""]
     head = ["cell", "steps", "episodes"]
     head += [f"{m.upper()} {label}" for m in MISSIONS for _, label, _ in TABLE_METRICS]
@@ -492,13 +496,14 @@ def _set_text(values: Iterable[Any]) -> str:
     return ", ".join(f"{v:,}" for v in s) if s else "–"
 
 
-def read_episodes(path: Path) -> tuple[np.ndarray, np.ndarray]:
-    """Returns and success flags of a run's ``episodes.csv``."""
+def read_episodes(path: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Returns, success flags and the training step at each episode's end (``episodes.csv``)."""
     with open(path, newline="") as fh:
         rows = list(csv.DictReader(fh))
     return (
         np.array([float(r["return"]) for r in rows]),
         np.array([float(r["success"]) for r in rows]),
+        np.array([int(r["step"]) for r in rows]),
     )
 
 
@@ -528,7 +533,7 @@ def fig7_curves(
         path = _run_dir(cell, runs) / "episodes.csv"
         if not path.exists():
             continue
-        ret, ok = read_episodes(path)
+        ret, ok, _ = read_episodes(path)
         if len(ret):
             curves.setdefault(algo, []).append(
                 (moving_average(ret, window), moving_average(ok, window))
@@ -564,6 +569,85 @@ def fig7_curves(
     fig.savefig(out, dpi=120)
     plt.close(fig)
     return summary
+
+
+def run_speed(ok: np.ndarray, steps: np.ndarray, window: int) -> dict[str, Any]:
+    """One run's learning speed from its episode success flags.
+
+    The success ratio is the trailing ``window``-episode mean, counted only once a full
+    window exists. ``steps_to`` is the training step at which it first reaches each of
+    ``SPEED_THRESHOLDS`` (None if never); ``largest_fall`` is its deepest drop below an
+    earlier peak after first reaching the lowest threshold (how steady learning is).
+    """
+    ratio = moving_average(ok, window)[window - 1 :]
+    at = steps[window - 1 :]
+    out: dict[str, Any] = {"episodes": len(ok), "steps_to": {}, "largest_fall": None}
+    out["final_success"] = float(ok[-window:].mean()) if len(ok) else None
+    for th in SPEED_THRESHOLDS:
+        hit = np.flatnonzero(ratio >= th)
+        out["steps_to"][f"{th:g}"] = int(at[hit[0]]) if len(hit) else None
+    first = np.flatnonzero(ratio >= SPEED_THRESHOLDS[0])
+    if len(first):
+        tail = ratio[first[0] :]
+        out["largest_fall"] = float(np.max(np.maximum.accumulate(tail) - tail))
+    return out
+
+
+def learning_speed(
+    cells: dict[tuple[str, int], dict[str, Any]], runs: Path, window: int
+) -> dict[str, Any]:
+    """Fig. 7's "faster and steadier" as numbers: ``run_speed`` per run, mean and CI per algo."""
+    per: dict[str, dict[int, dict[str, Any]]] = {}
+    for (algo, seed), cell in sorted(cells.items()):
+        path = _run_dir(cell, runs) / "episodes.csv"
+        if path.exists():
+            _, ok, steps = read_episodes(path)
+            if len(ok) >= window:
+                per.setdefault(algo, {})[seed] = run_speed(ok, steps, window)
+    out: dict[str, Any] = {"window": window, "algos": {}}
+    for algo in _algo_order(per):
+        runs_ = per[algo]
+        agg: dict[str, Any] = {"runs": {str(s): r for s, r in runs_.items()}}
+        for th in (f"{t:g}" for t in SPEED_THRESHOLDS):
+            values = [r["steps_to"][th] for r in runs_.values()]
+            mean, half, n = mean_ci(values)
+            agg[f"steps_to_{th}"] = {"mean": mean, "half_width": half, "reached": n}
+        for key in ("final_success", "largest_fall"):
+            mean, half, n = mean_ci(r[key] for r in runs_.values())
+            agg[key] = {"mean": mean, "half_width": half, "n": n}
+        out["algos"][algo] = agg
+    return out
+
+
+def learning_speed_markdown(speed: dict[str, Any]) -> list[str]:
+    """The learning-speed table; steps in thousands, rates in %."""
+    if not speed["algos"]:
+        return []
+    w = speed["window"]
+    ths = [f"{t:g}" for t in SPEED_THRESHOLDS]
+    head = ["Algorithm", "runs"]
+    head += [f"k steps to {100 * float(t):.0f} % success" for t in ths]
+    head += [f"final success % (last {w})", "largest fall after 50 % (points)"]
+    lines = [
+        "## Learning speed (Fig. 7)",
+        "",
+        f"Success ratio over the last {w} training episodes (full windows only). Steps to a",
+        "ratio: mean ± 95 % half-width over the runs that reached it, with how many did.",
+        "",
+        "| " + " | ".join(head) + " |",
+        "|---|---:|" + "---:|" * (len(head) - 2),
+    ]
+    for algo, a in speed["algos"].items():
+        n = len(a["runs"])
+        row = [f"{NAMES.get(algo, algo)} (`{algo}`)", str(n)]
+        for t in ths:
+            v = a[f"steps_to_{t}"]
+            row.append(f"{_fmt(v['mean'], v['half_width'], 1e-3)} ({v['reached']} of {n})")
+        for key, scale in (("final_success", 100.0), ("largest_fall", 100.0)):
+            v = a[key]
+            row.append(_fmt(v["mean"], v["half_width"], scale))
+        lines.append("| " + " | ".join(row) + " |")
+    return lines + [""]
 
 
 def fig8_paths(
@@ -696,7 +780,8 @@ def cmd_report(args: argparse.Namespace) -> int:
         else f"not drawn: no seed-{args.fig8_policy_seed} policies"
     )
     results.mkdir(parents=True, exist_ok=True)
-    (results / "table3.md").write_text(table3_markdown(agg, cells, missing, figures))
+    speed = learning_speed(cells, runs, args.window)
+    (results / "table3.md").write_text(table3_markdown(agg, cells, missing, figures, speed))
     write_json(
         results / "table3.json",
         {
@@ -710,6 +795,7 @@ def cmd_report(args: argparse.Namespace) -> int:
             },
             "aggregate": agg,
             "targets": targets(agg),
+            "learning_speed": speed,
             "paper": PAPER_TABLE3,
             "cells": {cell_name(a, s): c for (a, s), c in sorted(cells.items())},
             "missing": missing,
