@@ -115,6 +115,7 @@ def test_run_report_and_skip(tmp_path: Path, capsys) -> None:
     assert (cell["steps"], cell["episodes"], cell["seed_base"]) == (1100, 1, 1_000_000)
     assert set(cell["results"]) == {"e1", "e2", "e3"}
     assert len(cell["git"]["commit"]) == 40 and isinstance(cell["git"]["dirty"], bool)
+    assert bool(cell["git"].get("changed")) == cell["git"]["dirty"]  # which files, when dirty
     assert cell["train_session_wall_s"] > 0 and cell["eval_wall_s"] > 0
     assert (runs / "td3_s0" / "policy.pt").exists()
 

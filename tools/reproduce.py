@@ -132,7 +132,7 @@ def cell_name(algo: str, seed: int) -> str:
 
 
 def git_info() -> dict[str, Any]:
-    """HEAD commit, whether tracked files differ from it, and a hash of that difference."""
+    """HEAD commit, whether tracked files differ from it, which do, and a hash of the diff."""
 
     def git(*args: str) -> str:
         return subprocess.run(
@@ -147,6 +147,7 @@ def git_info() -> dict[str, Any]:
     info: dict[str, Any] = {"commit": commit, "dirty": bool(diff)}
     if diff:
         info["diff_sha256"] = hashlib.sha256(diff.encode()).hexdigest()
+        info["changed"] = git("diff", "HEAD", "--name-only").split()
     return info
 
 
