@@ -1,12 +1,16 @@
-"""Shared fixtures: missions tweaked in memory, a free port, the repository root."""
+"""Shared helpers: missions tweaked in memory, tools loaded as modules, short training configs."""
 
 from __future__ import annotations
 
 import dataclasses
+import importlib.util
 from pathlib import Path
+from types import ModuleType
+from typing import Any
 
 import pytest
 
+from agents.train import TrainConfig
 from uav_sar_sim.mission import Mission, load_mission
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -17,6 +21,33 @@ def open_field(name: str = "e1", **world: object) -> Mission:
     m = load_mission(name)
     world = {"cylinders": 0, **world}
     return dataclasses.replace(m, world=dataclasses.replace(m.world, **world))
+
+
+def load_tool(name: str) -> ModuleType:
+    """Import ``tools/NAME.py`` (tools are scripts, not a package)."""
+    spec = importlib.util.spec_from_file_location(name, ROOT / "tools" / f"{name}.py")
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def train_config(out: Path, steps: int, **kw: Any) -> TrainConfig:
+    """A short, quiet, single-thread training run into ``out``; ``kw`` overrides fields."""
+    base: dict[str, Any] = dict(
+        algo="ahp_td3",
+        mission="train",
+        seed=3,
+        steps=steps,
+        out=str(out),
+        checkpoint_every=200,
+        eval_every=10**9,
+        eval_episodes=2,
+        threads=1,
+        progress=False,
+    )
+    base.update(kw)
+    return TrainConfig(**base)
 
 
 @pytest.fixture

@@ -2,13 +2,13 @@
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import math
 from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import load_tool
 
 from agents import ahp
 from agents.ahp import AHPError, CategoryThresholds, categorize, load_ahp, read_ahp_file
@@ -128,9 +128,7 @@ def test_weight_table_is_read_only_and_indexed_by_label() -> None:
 
 
 def test_search_tool_agrees_with_the_module() -> None:
-    spec = importlib.util.spec_from_file_location("ahp_search", REPO / "tools" / "ahp_search.py")
-    tool = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(tool)
+    tool = load_tool("ahp_search")
     matrices = read_ahp_file(SHIPPED).matrices
     stack = np.array([m.matrix for m in matrices.values()])
     weights, lam = tool.perron(stack)

@@ -13,10 +13,11 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+from conftest import train_config
 
 from agents.env import SarEnv
 from agents.policy_io import load_policy
-from agents.train import TrainConfig, train
+from agents.train import train
 
 SEEDS = range(3_000_000, 3_000_012)
 
@@ -47,18 +48,15 @@ def _score(env: SarEnv, policy) -> tuple[float, float]:
 
 
 def test_short_td3_run_beats_random(tmp_path: Path) -> None:
-    cfg = TrainConfig(
+    cfg = train_config(
+        tmp_path / "run",
+        12000,
         algo="td3",
         mission="near",
         seed=0,
-        steps=12000,
-        out=str(tmp_path / "run"),
         checkpoint_every=10**9,
-        eval_every=10**9,
         eval_episodes=1,
         eval_mission="near",
-        threads=1,
-        progress=False,
     )
     train(cfg)
     agent, _ = load_policy(tmp_path / "run" / "policy.pt")

@@ -2,19 +2,13 @@
 
 from __future__ import annotations
 
-import importlib.util
-from pathlib import Path
-
 import numpy as np
 import pytest
+from conftest import load_tool
 
 from agents.demo import DEFAULT_POLICY
 
-SCRIPT = Path(__file__).resolve().parents[1] / "tools" / "reward_terms.py"
-spec = importlib.util.spec_from_file_location("reward_terms", SCRIPT)
-assert spec is not None and spec.loader is not None
-rt = importlib.util.module_from_spec(spec)
-spec.loader.exec_module(rt)
+rt = load_tool("reward_terms")
 
 
 def test_terms_add_up_and_ahp_differs() -> None:

@@ -2,33 +2,21 @@
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import subprocess
 import sys
 from pathlib import Path
 
-from agents.train import TrainConfig, train
+from conftest import ROOT, load_tool, train_config
 
-SCRIPT = Path(__file__).resolve().parents[1] / "tools" / "ser_batches.py"
-spec = importlib.util.spec_from_file_location("ser_batches", SCRIPT)
-assert spec is not None and spec.loader is not None
-sb = importlib.util.module_from_spec(spec)
-spec.loader.exec_module(sb)
+from agents.train import train
+
+SCRIPT = ROOT / "tools" / "ser_batches.py"
+sb = load_tool("ser_batches")
 
 
 def test_ser_batches_on_a_short_run(tmp_path: Path) -> None:
-    cfg = TrainConfig(
-        algo="ahp_td3",
-        mission="train",
-        seed=5,
-        steps=1500,
-        out=str(tmp_path),
-        checkpoint_every=500,
-        eval_every=10**9,
-        threads=1,
-        progress=False,
-    )
+    cfg = train_config(tmp_path, 1500, seed=5, checkpoint_every=500)
     train(cfg)
     agent, buffer, ck = sb.load_run(tmp_path / "checkpoint.pt")
     assert len(buffer) == ck["counters"]["step"] >= 1500

@@ -11,30 +11,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
+from conftest import train_config
 
 from agents.cli import main as cli_main
 from agents.env import SarEnv
 from agents.evaluate import run_episodes
 from agents.policy_io import load_policy
 from agents.sim_process import SimProcess
-from agents.train import TrainConfig, train
-
-
-def _cfg(out: Path, steps: int, **kw) -> TrainConfig:
-    base = dict(
-        algo="ahp_td3",
-        mission="train",
-        seed=3,
-        steps=steps,
-        out=str(out),
-        checkpoint_every=200,
-        eval_every=10**9,
-        eval_episodes=2,
-        threads=1,
-        progress=False,
-    )
-    base.update(kw)
-    return TrainConfig(**base)
+from agents.train import train
 
 
 def _params(path: Path) -> list[torch.Tensor]:
@@ -44,24 +28,24 @@ def _params(path: Path) -> list[torch.Tensor]:
 
 def test_resume_continues_exactly(tmp_path: Path) -> None:
     whole = tmp_path / "whole"
-    train(_cfg(whole, 2300))
+    train(train_config(whole, 2300))
     part = tmp_path / "part"
-    card = train(_cfg(part, 1900))  # ends with the episode in progress at 1900 steps
+    card = train(train_config(part, 1900))  # ends with the episode in progress at 1900 steps
     ck = torch.load(part / "checkpoint.pt", weights_only=False)
     assert 1900 <= ck["counters"]["step"] == card["steps"] < 1900 + 300
     assert ck["agent"]["n_updates"] > 0
     assert card["episodes"] == len((part / "episodes.csv").read_text().splitlines()) - 1
-    train(_cfg(part, 2300))  # resumes from that checkpoint
+    train(train_config(part, 2300))  # resumes from that checkpoint
     for a, b in zip(_params(whole / "policy.pt"), _params(part / "policy.pt"), strict=True):
         assert torch.equal(a, b)
     rows_whole = (whole / "episodes.csv").read_text().splitlines()
     rows_part = (part / "episodes.csv").read_text().splitlines()
     strip = [",".join(r.split(",")[:-1]) for r in rows_whole]  # wall time differs
     assert strip == [",".join(r.split(",")[:-1]) for r in rows_part]
-    train(_cfg(part, 2300))  # finished: training it again changes nothing
+    train(train_config(part, 2300))  # finished: training it again changes nothing
     assert (part / "episodes.csv").read_text().splitlines() == rows_part
     with pytest.raises(ValueError, match="choose another --out"):
-        train(_cfg(part, 2400, seed=4))
+        train(train_config(part, 2400, seed=4))
 
 
 def test_cli_train_then_evaluate_writes_table_and_json(tmp_path: Path, capsys) -> None:
@@ -122,7 +106,7 @@ def _free_port() -> int:
 
 def test_trained_policy_flies_over_udp_as_in_memory(tmp_path: Path) -> None:
     out = tmp_path / "run"
-    train(_cfg(out, 1300, algo="td3"))
+    train(train_config(out, 1300, algo="td3"))
     agent, _ = load_policy(out / "policy.pt")
     local = SarEnv("e2", ahp=False)
     expected = run_episodes(local, agent, 2, 77, record_paths=True)
