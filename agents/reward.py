@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 import os
+from collections.abc import Sequence
 from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any
@@ -173,11 +174,17 @@ class Reward:
                     r_human -= excess / (c.failure_speed_mps - c.comfort_speed_mps)
         return r_time, r_energy, r_obstacle, r_human
 
+    def weighted(self, weights: Sequence[float], objectives: Sequence[float]) -> float:
+        """The objectives' share of eq. 2: ``scale`` times the weighted sum w . r."""
+        return self.cfg.scale * float(
+            sum(wi * ri for wi, ri in zip(weights, objectives, strict=True))
+        )
+
     def __call__(self, o: StepOutcome) -> RewardTerms:
         label = self.label(o.min_obstacle_m, o.survivor_distance_m)
         w = self.ahp.weights(label) if self.ahp is not None else EQUAL_WEIGHTS
         objs = self.objectives(o)
-        weighted = self.cfg.scale * float(sum(wi * ri for wi, ri in zip(w, objs, strict=True)))
+        weighted = self.weighted(w, objs)
         c = self.cfg
         step_max = max(o.max_speed_mps * o.dt_s, 1e-9)
         before = self.approach_potential(o.previous_survivor_distance_m, o.previous_uav_speed_mps)

@@ -233,6 +233,13 @@ class TD3Agent:
             q2 = self.critic_target(batch.next_obs, self.target_action(batch.next_obs)).amin(0)
             return batch.reward + self.config.gamma * (1.0 - batch.terminated) * q2
 
+    def td_errors(self, batch: Batch, y: torch.Tensor | None = None) -> torch.Tensor:
+        """max over critics of |y - Q_j(s, a)| per row; ``y`` defaults to `td_target`."""
+        if y is None:
+            y = self.td_target(batch)
+        with torch.no_grad():
+            return (y - self.critic(batch.obs, batch.action)).abs_().amax(0)
+
     def ser_select(
         self, batch_s: Batch, batch_r: Batch
     ) -> tuple[Batch, torch.Tensor, torch.Tensor]:
@@ -244,8 +251,7 @@ class TD3Agent:
         b = batch_s.obs.shape[0]
         both = Batch(*(torch.cat((s, r)) for s, r in zip(batch_s, batch_r, strict=True)))
         y = self.td_target(both)
-        with torch.no_grad():
-            err = (y - self.critic(both.obs, both.action)).abs_().amax(0)
+        err = self.td_errors(both, y)
         chose_s = err[:b] >= err[b:]
         rows = torch.arange(b) + b * (~chose_s)
         return both.select(rows), y.index_select(0, rows), chose_s

@@ -82,6 +82,7 @@ def test_labels_and_ahp_weights_follow_the_category() -> None:
         np.testing.assert_allclose(out.weights, ahp.weights(label))
         objs = (out.time, out.energy, out.obstacle, out.human)
         assert out.total == pytest.approx(CFG.scale * float(np.dot(out.weights, objs)))
+        assert r.weighted(out.weights, objs) == pytest.approx(out.total)
     plain = Reward(CFG, THR, None)(BASE)
     np.testing.assert_allclose(plain.weights, EQUAL_WEIGHTS)
 

@@ -302,6 +302,8 @@ def test_ser_td_error_is_max_over_twin_critics() -> None:
     _, _, chose_s = agent.ser_select(e_s, e_r)
     assert torch.equal(chose_s, want)
     assert 0 < int(want.sum()) < 64
+    with torch.no_grad():
+        torch.testing.assert_close(agent.td_errors(e_s), err(e_s))
 
 
 def test_ser_update_draws_the_context_label() -> None:

@@ -20,7 +20,7 @@ from agents.ahp import load_ahp
 from agents.env import SarEnv
 from agents.evaluate import EVAL_SEED_BASE
 from agents.policy_io import load_policy
-from agents.reward import EQUAL_WEIGHTS, load_reward_config
+from agents.reward import EQUAL_WEIGHTS
 
 OBJECTIVES = ("r_time", "r_energy", "r_obstacle", "r_human")
 
@@ -29,9 +29,8 @@ def episode_terms(policy: str, mission: str, episodes: int) -> dict[str, np.ndar
     """Per episode: the sum of every reward term, and of the objectives under both weightings."""
     agent, _ = load_policy(policy)
     table = load_ahp().table
-    equal = np.asarray(EQUAL_WEIGHTS, dtype=float)
-    scale = load_reward_config().scale
     env = SarEnv(mission, ahp=False)
+    reward = env.reward_fn
     keys = (*OBJECTIVES, "r_progress", "r_terminal", "reward", "equal", "ahp", "steps")
     sums = {k: np.zeros(episodes) for k in keys}
     labels = np.zeros(4)
@@ -43,11 +42,11 @@ def episode_terms(policy: str, mission: str, episodes: int) -> dict[str, np.ndar
                 obs, _, terminated, truncated, info = env.step(agent.act(obs, explore=False))
                 done = terminated or truncated
                 t = info["terms"]
-                r = np.array([t[name] for name in OBJECTIVES])
+                r = [t[name] for name in OBJECTIVES]
                 for name in (*OBJECTIVES, "r_progress", "r_terminal", "reward"):
                     sums[name][k] += t[name]
-                sums["equal"][k] += scale * float(equal @ r)
-                sums["ahp"][k] += scale * float(table[t["label"]] @ r)
+                sums["equal"][k] += reward.weighted(EQUAL_WEIGHTS, r)
+                sums["ahp"][k] += reward.weighted(table[t["label"]], r)
                 sums["steps"][k] += 1
                 labels[t["label"]] += 1
     finally:

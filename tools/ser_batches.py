@@ -39,13 +39,6 @@ def load_run(path: str | Path) -> tuple[TD3Agent, object, dict]:
     return agent, buffer, ck
 
 
-def td_error(agent: TD3Agent, batch) -> torch.Tensor:
-    """max over critics of |y - Q_j(s, a)|, as SER ranks experiences."""
-    with torch.no_grad():
-        y = agent.td_target(batch)
-        return (y - agent.critic(batch.obs, batch.action)).abs().amax(0)
-
-
 def measure(agent: TD3Agent, buffer, updates: int, seed: int = 0) -> dict[str, object]:
     """Statistics of ``updates`` SER selections against uniform batches of the same size."""
     rng = np.random.default_rng(seed)
@@ -59,8 +52,8 @@ def measure(agent: TD3Agent, buffer, updates: int, seed: int = 0) -> dict[str, o
         chosen, _, mask = agent.ser_select(batch_s, batch_r)
         uniform = buffer.sample(b)
         chose_s.append(mask.float().mean().item())
-        err_chosen.append(td_error(agent, chosen).mean().item())
-        err_uniform.append(td_error(agent, uniform).mean().item())
+        err_chosen.append(agent.td_errors(chosen).mean().item())
+        err_uniform.append(agent.td_errors(uniform).mean().item())
         match_chosen.append((chosen.label == label).float().mean().item())
         match_uniform.append((uniform.label == label).float().mean().item())
     counts = np.bincount(stored.astype(int), minlength=4)
