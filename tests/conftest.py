@@ -6,12 +6,14 @@ import dataclasses
 import importlib.util
 from pathlib import Path
 from types import ModuleType
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import pytest
 
-from agents.train import TrainConfig
 from uav_sar_sim.mission import Mission, load_mission
+
+if TYPE_CHECKING:
+    from agents.train import TrainConfig
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -33,7 +35,12 @@ def load_tool(name: str) -> ModuleType:
 
 
 def train_config(out: Path, steps: int, **kw: Any) -> TrainConfig:
-    """A short, quiet, single-thread training run into ``out``; ``kw`` overrides fields."""
+    """A short, quiet, single-thread training run into ``out``; ``kw`` overrides fields.
+
+    Imports the agent side only when called, so simulator-only test runs never load torch.
+    """
+    from agents.train import TrainConfig
+
     base: dict[str, Any] = dict(
         algo="ahp_td3",
         mission="train",
