@@ -15,6 +15,7 @@ from the current heading. The vehicle holds the mission altitude.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from typing import Any
 
@@ -25,6 +26,7 @@ from .ahp import load_ahp
 from .mavlink_client import MavlinkClient, VelocitySetpoint
 from .mission_info import MissionInfo, load_mission_info
 from .observation import lidar_ranges, observation_size, observe, survivor_offset
+from .outcome import Outcome, classify
 from .reward import Reward, StepOutcome, load_reward_config
 from .sim_world import SimWorldControl
 
@@ -46,7 +48,9 @@ class SarEnv(gym.Env):
         drone_profile: str | None = None,
         max_turn_deg: float = 45.0,
         render_mode: str | None = None,
+        gamma: float | None = None,
     ) -> None:
+        """``gamma``: the learner's discount, for the shaping term (default: reward.toml's)."""
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
         if not 0.0 < max_turn_deg <= 180.0:
@@ -56,13 +60,12 @@ class SarEnv(gym.Env):
         self.render_mode = render_mode
         self.max_turn = math.radians(max_turn_deg)
         weights = load_ahp(l4_variant=l4_variant) if ahp else None
-        self.reward_fn = Reward(
-            load_reward_config(),
-            self.info.thresholds,
-            weights,
-            self.info.human_factors,
-            (self.info.arrival_radius_m, self.info.arrival_speed_mps),
-        )
+        reward_cfg = load_reward_config()
+        if gamma is not None:
+            if not 0.0 < gamma <= 1.0:
+                raise ValueError(f"gamma must be in (0, 1], got {gamma}")
+            reward_cfg = dataclasses.replace(reward_cfg, gamma=float(gamma))
+        self.reward_fn = Reward(reward_cfg, self.info.thresholds, weights, self.info.human_factors)
         self.vehicle = None
         if endpoint is None:
             from uav_sar_sim.mavlink.inprocess import start_in_process
@@ -104,6 +107,7 @@ class SarEnv(gym.Env):
         self._path_m = 0.0
         self._energy_j = 0.0
         self._discomfort = 0
+        self._flees = 0
         self.world_seed = world_seed
         obs = observe(tel, self.info, self._ranges)
         return obs, {"world_seed": world_seed, "survivor_distance_m": self._distance}
@@ -140,6 +144,7 @@ class SarEnv(gym.Env):
         power = power if power == power else 0.0
         svn, sve, _ = tel.survivor_velocity_ned
         survivor_speed = math.hypot(svn, sve) if svn == svn else 0.0
+        ending = classify(events)
         outcome = StepOutcome(
             dt_s=dt,
             power_w=power,
@@ -148,13 +153,11 @@ class SarEnv(gym.Env):
             previous_survivor_distance_m=self._distance,
             survivor_speed_mps=survivor_speed,
             uav_speed_mps=tel.horizontal_speed,
-            previous_uav_speed_mps=prev.horizontal_speed,
-            max_speed_mps=info_m.max_speed_mps,
-            arrived="arrival" in events,
-            collided="collision" in events,
-            human_failed="human_fail" in events,
-            out_of_area="out_area" in events,
-            battery_empty="batt_empty" in events,
+            arrived=ending is Outcome.ARRIVAL,
+            collided=ending is Outcome.COLLISION,
+            human_failed=ending is Outcome.HUMAN_FAILURE,
+            out_of_area=ending is Outcome.OUT_OF_AREA,
+            battery_empty=ending is Outcome.BATTERY_EMPTY,
         )
         terms = self.reward_fn(outcome)
         self._path_m += math.hypot(
@@ -162,17 +165,15 @@ class SarEnv(gym.Env):
         )
         self._energy_j += power * dt
         self._discomfort += sum(e in DISCOMFORT_EVENTS for e in events)
+        self._flees += events.count("fleeing")
         self._distance = distance
-        terminated = (
-            outcome.arrived
-            or outcome.collided
-            or outcome.human_failed
-            or outcome.out_of_area
-            or outcome.battery_empty
-        )
+        terminated = ending is not None
         truncated = not terminated and self._steps >= info_m.max_steps
+        if truncated:
+            ending = Outcome.STEP_LIMIT
         info = {
             "events": events,
+            "outcome": ending,
             "terms": terms.as_dict(),
             "label": terms.label,
             "is_success": outcome.arrived,
@@ -185,6 +186,7 @@ class SarEnv(gym.Env):
             "energy_j": self._energy_j,
             "flight_time_s": self._steps * dt,
             "discomfort_events": self._discomfort,
+            "flee_events": self._flees,
             "position_ned": tel.position_ned,
             "survivor_position_ned": tel.survivor_position_ned,
         }

@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 
 from .env import SarEnv
+from .outcome import Outcome
 from .td3 import TD3Agent
 
 EVAL_SEED_BASE = 1_000_000
@@ -23,7 +24,9 @@ METRICS = (
     "collision_rate",
     "human_failure_rate",
     "out_of_area_rate",
+    "battery_empty_rate",
     "timeout_rate",
+    "flee_rate",
     "mean_reward",
     "path_length_m",
     "flight_time_s",
@@ -56,17 +59,14 @@ def run_episodes(
             {
                 "seed": seed_base + k,
                 "reward": total,
+                "outcome": info["outcome"].value,
                 "success": info["is_success"],
                 "collision": info["collision"],
                 "human_failure": info["human_failure"],
                 "out_of_area": info["out_of_area"],
-                "timeout": not (
-                    info["is_success"]
-                    or info["collision"]
-                    or info["human_failure"]
-                    or info["out_of_area"]
-                    or info["battery_empty"]
-                ),
+                "battery_empty": info["battery_empty"],
+                "timeout": info["outcome"] is Outcome.STEP_LIMIT,
+                "fled": info["flee_events"] > 0,
                 "path_length_m": info["path_length_m"],
                 "flight_time_s": info["flight_time_s"],
                 "energy_j": info["energy_j"],
@@ -83,16 +83,7 @@ def run_episodes(
 
 def outcome(row: dict[str, Any]) -> str:
     """How an episode row of ``run_episodes`` ended, in words."""
-    for key, word in (
-        ("success", "arrival"),
-        ("collision", "collision"),
-        ("human_failure", "human failure"),
-        ("out_of_area", "out of area"),
-        ("timeout", "step limit"),
-    ):
-        if row[key]:
-            return word
-    return "battery empty"
+    return str(row["outcome"])
 
 
 def summarise(rows: list[dict[str, Any]]) -> dict[str, Any]:
@@ -109,7 +100,9 @@ def summarise(rows: list[dict[str, Any]]) -> dict[str, Any]:
         "collision_rate": rate("collision"),
         "human_failure_rate": rate("human_failure"),
         "out_of_area_rate": rate("out_of_area"),
+        "battery_empty_rate": rate("battery_empty"),
         "timeout_rate": rate("timeout"),
+        "flee_rate": rate("fled"),
         "mean_reward": rate("reward"),
         "path_length_m": float(np.mean([r["path_length_m"] for r in ok])) if ok else math.nan,
         "flight_time_s": float(np.mean([r["flight_time_s"] for r in ok])) if ok else math.nan,

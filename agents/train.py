@@ -45,6 +45,7 @@ EPISODE_FIELDS = (
     "success",
     "collision",
     "human_failure",
+    "flee_events",
     "out_of_area",
     "battery_empty",
     "path_length_m",
@@ -128,7 +129,7 @@ def train(cfg: TrainConfig) -> dict[str, Any]:
     out.mkdir(parents=True, exist_ok=True)
     torch.set_num_threads(cfg.threads)
     algo = load_algorithm_config(cfg.algo)
-    env = SarEnv(cfg.mission, ahp=algo.ahp, l4_variant=cfg.l4_variant)
+    env = SarEnv(cfg.mission, ahp=algo.ahp, l4_variant=cfg.l4_variant, gamma=algo.gamma)
     eval_env: SarEnv | None = None
     agent = TD3Agent.from_spaces(env.observation_space, env.action_space, algo, seed=cfg.seed)
     buffer = agent.make_buffer(n_labels=4, seed=cfg.seed + 7)
@@ -203,6 +204,7 @@ def train(cfg: TrainConfig) -> dict[str, Any]:
                 "success": int(info["is_success"]),
                 "collision": int(info["collision"]),
                 "human_failure": int(info["human_failure"]),
+                "flee_events": info["flee_events"],
                 "out_of_area": int(info["out_of_area"]),
                 "battery_empty": int(info["battery_empty"]),
                 "path_length_m": round(info["path_length_m"], 2),

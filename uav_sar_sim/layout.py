@@ -88,7 +88,7 @@ def generate_layout(mission: Mission, seed: int) -> WorldLayout:
             ok = inside and clearance(*cand) >= pl.survivor_gap_m[0]
         else:
             cand = uniform_point()
-            ok = clearance(*cand) >= pl.clearance_m
+            ok = clearance(*cand) >= pl.survivor_clearance_m
         if ok and dmin <= math.dist(cand, start) <= dmax:
             survivor = cand
             break

@@ -26,9 +26,10 @@ class WorldConfig:
 @dataclass(frozen=True)
 class PlacementConfig:
     survivor: str  # "random" or "near_obstacle"
-    clearance_m: float
+    clearance_m: float  # the start's clearance from cylinder surfaces
     start_survivor_distance_m: tuple[float, float]
     survivor_gap_m: tuple[float, float]
+    survivor_clearance_m: float  # a "random" survivor's clearance (default: clearance_m)
 
 
 @dataclass(frozen=True)
@@ -119,11 +120,13 @@ def load_mission(name_or_path: str | os.PathLike[str]) -> Mission:
         margin_m=w.number("margin_m", lo=0.0),
     )
     p = t["placement"]
+    clearance = p.number("clearance_m", lo=0.0)
     placement = PlacementConfig(
         survivor=p.string("survivor", choices=("random", "near_obstacle")),
-        clearance_m=p.number("clearance_m", lo=0.0),
+        clearance_m=clearance,
         start_survivor_distance_m=p.interval("start_survivor_distance_m"),
         survivor_gap_m=p.interval("survivor_gap_m", [1.0, 3.0], lo=0.0),
+        survivor_clearance_m=p.number("survivor_clearance_m", clearance, lo=0.0),
     )
     u = t["uav"]
     airframe_name = u.string("airframe")

@@ -131,7 +131,10 @@ class Simulator:
         self.setpoint = Setpoint.hold(sx, sy, z0, yaw) if airborne else Setpoint()
         self.battery.reset(self.layout.start_battery)
         self.survivor.reset(
-            *self.layout.survivor, obstacles=self.layout.cylinders, bounds=self.layout.area
+            *self.layout.survivor,
+            obstacles=self.layout.cylinders,
+            bounds=self.layout.area,
+            seed=seed,
         )
         self.time_s = 0.0
         self.control_step = 0

@@ -1,11 +1,16 @@
 """The survivor (human) model: comfort zones, fleeing from a fast UAV, mission failure.
 
 Section IV-A of the paper: a survivor whose comfort zones are unsafe within 2 m
-and safe from 3.5 m, who drifts away at a speed proportional to the UAV's when
-the UAV comes within 20 m at 15 m/s or more, and whose mission fails when the
-drift exceeds 20 m or the UAV comes within 20 m faster than 20 m/s. Section II's
-survey sets per drone design how readily people flee and how close they let it
-come (``missions/humans.toml``; ``docs/HUMAN_MODEL.md`` has the derivation).
+and safe from 3.5 m, who drifts away at a speed proportional to the UAV's when a
+fast UAV comes within 20 m, and whose mission fails when the drift exceeds 20 m
+or the UAV comes within 20 m faster than 20 m/s. Whether a survivor runs follows
+section II's survey: each profile has a flee-likelihood curve over the UAV's
+speed, and each episode's survivor has a tolerance drawn from its seed, so a
+survivor runs from a UAV inside the reaction range whenever the curve at the
+UAV's speed exceeds that tolerance; over many survivors, an approach at speed v
+makes a share L(v) of them run. The paper's printed single threshold (run from
+15 m/s) is the step curve of the ``paper`` profile (``missions/humans.toml``;
+``docs/HUMAN_MODEL.md`` has the derivation).
 
 The model is planar, as the paper's is: the UAV flies at a held altitude, so all
 distances and speeds here are horizontal, and "speed" is the UAV's horizontal
@@ -18,6 +23,7 @@ from __future__ import annotations
 
 import enum
 import math
+import random
 import tomllib
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, fields
@@ -53,7 +59,6 @@ class ProfileError(ValueError):
 
 _POSITIVE = (
     "reaction_range_m",
-    "reaction_speed_mps",
     "max_flee_speed_mps",
     "failure_drift_m",
     "failure_range_m",
@@ -69,17 +74,21 @@ _TEXT = ("description", "source")
 class HumanProfile:
     """Every number of the human model for one kind of drone; defaults are the paper's.
 
-    ``proximity_scale`` multiplies both comfort radii and is given at the survey
-    speeds (``SURVEY_SPEEDS_MPS``), interpolated linearly between them and held
-    beyond. The hysteresis fields are not from the paper: they keep a fleeing
-    survivor running a little past the trigger so the event does not chatter.
+    ``flee_likelihood`` is the share of survivors who run from a UAV inside the
+    reaction range, as (UAV speed m/s, share) points: speeds non-decreasing (a
+    repeated speed is a step), shares non-decreasing in [0, 1], linear between
+    points and held beyond the ends. ``proximity_scale`` multiplies both comfort
+    radii and is given at the survey speeds (``SURVEY_SPEEDS_MPS``), interpolated
+    linearly between them and held beyond. The hysteresis fields are not from the
+    paper: they keep a fleeing survivor running a little past the trigger so the
+    event does not chatter.
     """
 
     name: str
     description: str = ""
     source: str = ""
     reaction_range_m: float = 20.0
-    reaction_speed_mps: float = 15.0
+    flee_likelihood: tuple[tuple[float, float], ...] = ((0.0, 0.0), (15.0, 0.0), (15.0, 1.0))
     drift_gain: float = 0.15
     max_flee_speed_mps: float = 4.0
     failure_drift_m: float = 20.0
@@ -111,6 +120,7 @@ class HumanProfile:
         if any(s <= 0.0 for s in values):
             raise ProfileError(f"must all be > 0, got {list(values)}", field="proximity_scale")
         object.__setattr__(self, "proximity_scale", values)
+        object.__setattr__(self, "flee_likelihood", _curve(self.flee_likelihood))
         if self.safe_proximity_m <= self.unsafe_proximity_m:
             raise ProfileError(
                 f"must be > unsafe_proximity_m ({self.unsafe_proximity_m}), "
@@ -138,11 +148,44 @@ class HumanProfile:
         """Distance from which a UAV at this speed is comfortable."""
         return self.safe_proximity_m * self.proximity_scale_at(uav_speed_mps)
 
-    def flee_speed_mps(self, uav_speed_mps: float) -> float:
-        """Survivor speed caused by a UAV at this speed inside the reaction range (0: no flight)."""
-        if uav_speed_mps < self.reaction_speed_mps:
-            return 0.0
+    def flee_likelihood_at(self, uav_speed_mps: float) -> float:
+        """Share of survivors who run from a UAV at this speed inside the reaction range."""
+        pts = self.flee_likelihood
+        if uav_speed_mps < pts[0][0]:
+            return pts[0][1]
+        for (s0, l0), (s1, l1) in zip(pts[:-1], pts[1:], strict=True):
+            if uav_speed_mps < s1:
+                return l0 + (l1 - l0) * (uav_speed_mps - s0) / (s1 - s0)
+        return pts[-1][1]
+
+    def run_speed_mps(self, uav_speed_mps: float) -> float:
+        """How fast a survivor who runs moves away from a UAV at this speed."""
         return min(self.drift_gain * uav_speed_mps, self.max_flee_speed_mps)
+
+
+def _curve(points: Any) -> tuple[tuple[float, float], ...]:
+    """Validate a flee-likelihood curve: at least two (speed, share) points, both monotone."""
+    field = "flee_likelihood"
+    if isinstance(points, str | bytes) or not isinstance(points, Sequence) or len(points) < 2:
+        raise ProfileError("must be at least two [speed_mps, share] points", field=field)
+    out: list[tuple[float, float]] = []
+    for k, pt in enumerate(points):
+        if isinstance(pt, str | bytes) or not isinstance(pt, Sequence) or len(pt) != 2:
+            raise ProfileError(f"point {k} must be [speed_mps, share], got {pt!r}", field=field)
+        v, share = _number(pt[0], field), _number(pt[1], field)
+        if v < 0.0 or not 0.0 <= share <= 1.0:
+            raise ProfileError(
+                f"point {k}: speed must be >= 0 and share in [0, 1], got {[v, share]}",
+                field=field,
+            )
+        if out and (v < out[-1][0] or share < out[-1][1]):
+            raise ProfileError(
+                f"point {k}: speeds and shares must not decrease, got {[v, share]} "
+                f"after {list(out[-1])}",
+                field=field,
+            )
+        out.append((v, share))
+    return tuple(out)
 
 
 def _number(value: Any, field: str) -> float:
@@ -204,6 +247,10 @@ def _profile_from_table(path: Path, name: str, table: Any) -> HumanProfile:
     values = dict(table)
     if isinstance(values["proximity_scale"], list):
         values["proximity_scale"] = tuple(values["proximity_scale"])
+    if isinstance(values["flee_likelihood"], list):
+        values["flee_likelihood"] = tuple(
+            tuple(pt) if isinstance(pt, list) else pt for pt in values["flee_likelihood"]
+        )
     try:
         return HumanProfile(name=name, **values)
     except ProfileError as exc:
@@ -247,6 +294,7 @@ class Survivor:
         "_ex",
         "_ey",
         "_drift",
+        "_tolerance",
         "_fleeing",
         "_failed",
         "_in_unsafe",
@@ -294,13 +342,18 @@ class Survivor:
         *,
         obstacles: Iterable[Sequence[float]] | None = None,
         bounds: Sequence[float] | None = None,
+        seed: int | None = None,
     ) -> None:
         """Stand the survivor at (x, y) for a new episode; drift is measured from here.
 
         ``obstacles`` and ``bounds`` replace the world's when given (a new episode
-        has new cylinders); None keeps the current ones.
+        has new cylinders); None keeps the current ones. ``seed`` draws this
+        survivor's tolerance, uniform in [0, 1): it runs while the profile's flee
+        likelihood at the UAV's speed exceeds it. ``None`` gives tolerance 0.5,
+        the median survivor.
         """
         self._set_world(obstacles, bounds)
+        self._tolerance = 0.5 if seed is None else random.Random(int(seed)).random()
         self._x0 = self._x = float(x)
         self._y0 = self._y = float(y)
         self._vx = self._vy = 0.0
@@ -342,13 +395,14 @@ class Survivor:
             events.append(EventKind.UNSAFE_PROXIMITY)
         self._in_unsafe = unsafe
 
+        u = self._tolerance
         if self._fleeing:
             fleeing = (
                 d <= p.reaction_range_m + p.flee_range_hysteresis_m
-                and v >= p.reaction_speed_mps - p.flee_speed_hysteresis_mps
+                and p.flee_likelihood_at(v + p.flee_speed_hysteresis_mps) > u
             )
         else:
-            fleeing = d <= p.reaction_range_m and v >= p.reaction_speed_mps
+            fleeing = d <= p.reaction_range_m and p.flee_likelihood_at(v) > u
             if fleeing:
                 events.append(EventKind.SURVIVOR_FLEEING)
         self._fleeing = fleeing
@@ -363,7 +417,7 @@ class Survivor:
             else:
                 ex, ey = 1.0, 0.0
             self._ex, self._ey = ex, ey
-            step = min(p.drift_gain * v, p.max_flee_speed_mps) * dt
+            step = p.run_speed_mps(v) * dt
             nx, ny = self._constrain(x + ex * step, y + ey * step, x, y)
             self._vx = (nx - x) / dt
             self._vy = (ny - y) / dt
@@ -452,6 +506,11 @@ class Survivor:
     def drift_m(self) -> float:
         """Straight-line distance from the reset point, m."""
         return self._drift
+
+    @property
+    def tolerance(self) -> float:
+        """This episode's tolerance: the flee likelihood it takes to make this survivor run."""
+        return self._tolerance
 
     @property
     def fleeing(self) -> bool:
