@@ -1,4 +1,4 @@
-"""The survivor model: paper thresholds, events, obstacles, design profiles, profile files."""
+"""The survivor model: paper thresholds, survey flee curves, events, obstacles, profile files."""
 
 from __future__ import annotations
 
@@ -30,7 +30,6 @@ PAPER_NUMBERS = {
     "unsafe_proximity_m": 2.0,
     "safe_proximity_m": 3.5,
     "reaction_range_m": 20.0,
-    "reaction_speed_mps": 15.0,
     "failure_drift_m": 20.0,
     "failure_range_m": 20.0,
     "failure_approach_speed_mps": 20.0,
@@ -57,12 +56,15 @@ def test_paper_profile_is_the_default_and_has_the_papers_numbers(profiles) -> No
     for key, value in PAPER_NUMBERS.items():
         assert getattr(PAPER_PROFILE, key) == value
     assert PAPER_PROFILE.proximity_scale == (1.0, 1.0, 1.0)
+    # "at a speed of 15 m/s": nobody runs below it, everybody from it
+    assert PAPER_PROFILE.flee_likelihood_at(15.0 - 1e-9) == 0.0
+    assert PAPER_PROFILE.flee_likelihood_at(15.0) == 1.0
     from_file = profiles["paper"]
     same_text = dataclasses.replace(
         PAPER_PROFILE, description=from_file.description, source=from_file.source
     )
     assert from_file == same_text
-    assert set(profiles) == {"paper", *DESIGN_NAMES}
+    assert set(profiles) == {"paper", "survey", *DESIGN_NAMES}
 
 
 def test_no_drift_when_the_uav_is_far_or_slow() -> None:
@@ -99,7 +101,7 @@ def test_flee_speed_is_capped_by_max_flee_speed() -> None:
     s.reset(0.0, 0.0)
     s.update(DT, (-10.0, 0.0), (0.0, 18.0))
     assert s.speed == pytest.approx(4.0)
-    assert fast_gain.flee_speed_mps(18.0) == 4.0
+    assert fast_gain.run_speed_mps(18.0) == 4.0
 
 
 @pytest.mark.parametrize(
@@ -303,26 +305,39 @@ def test_reset_replaces_the_world() -> None:
     assert s.fleeing and not s.failed
 
 
-def test_c_is_the_most_lenient_at_every_speed(profiles) -> None:
+SPEEDS = [0.1 * i for i in range(1, 221)]  # 0.1 .. 22 m/s
+
+
+def test_every_curve_rises_with_speed_from_zero_at_hover(profiles) -> None:
+    for name in ("survey", *DESIGN_NAMES):
+        p = profiles[name]
+        shares = [p.flee_likelihood_at(v) for v in SPEEDS if v <= 20.0]
+        assert p.flee_likelihood_at(0.0) == 0.0, name
+        assert all(b > a for a, b in zip(shares[:-1], shares[1:], strict=True)), name
+        assert p.flee_likelihood_at(22.0) == p.flee_likelihood_at(20.0)  # held beyond
+        low, mid, high = (p.flee_likelihood_at(v) for v in SURVEY_SPEEDS_MPS)
+        assert 0.0 < low < mid < high < 1.0, name
+
+
+def test_c_is_the_least_fled_from_at_every_speed(profiles) -> None:
     c = profiles["C"]
     others = [profiles[n] for n in DESIGN_NAMES if n != "C"]
-    assert all(c.reaction_speed_mps > o.reaction_speed_mps for o in others)
     assert all(c.drift_gain < o.drift_gain for o in others)
-    for i in range(0, 221):
-        v = 0.1 * i
-        assert all(c.flee_speed_mps(v) <= o.flee_speed_mps(v) for o in others)
-        if v >= c.reaction_speed_mps:
-            assert all(c.flee_speed_mps(v) < o.flee_speed_mps(v) for o in others)
+    for v in SPEEDS:
+        assert all(c.flee_likelihood_at(v) < o.flee_likelihood_at(v) for o in others), v
 
 
-def test_b_flees_most_at_high_speed(profiles) -> None:
+def test_b_is_fled_from_most_at_speed(profiles) -> None:
     b = profiles["B"]
     others = [profiles[n] for n in DESIGN_NAMES if n != "B"]
-    assert all(b.reaction_speed_mps < o.reaction_speed_mps for o in others)
     assert all(b.drift_gain > o.drift_gain for o in others)
-    for i in range(140, 221):
-        v = 0.1 * i
-        assert all(b.flee_speed_mps(v) > o.flee_speed_mps(v) for o in others)
+    for v in SPEEDS:
+        if v >= SURVEY_SPEEDS_MPS[0] + 0.1:
+            assert all(b.flee_likelihood_at(v) > o.flee_likelihood_at(v) for o in others), v
+    # its lead over the reference design grows with speed ("at increased speeds")
+    d2 = profiles["D2"]
+    leads = [b.flee_likelihood_at(v) - d2.flee_likelihood_at(v) for v in SURVEY_SPEEDS_MPS]
+    assert leads[0] < leads[1] < leads[2]
     high = SURVEY_SPEEDS_MPS[2]
     assert all(b.unsafe_radius_m(high) > o.unsafe_radius_m(high) for o in others)
 
@@ -331,19 +346,88 @@ def test_b_tolerates_close_at_low_speed(profiles) -> None:
     low = SURVEY_SPEEDS_MPS[0]
     assert profiles["B"].unsafe_radius_m(low) <= profiles["D2"].unsafe_radius_m(low)
     assert profiles["B"].unsafe_radius_m(low) == PAPER_PROFILE.unsafe_proximity_m
+    assert profiles["B"].flee_likelihood_at(low) == profiles["D2"].flee_likelihood_at(low)
+
+
+def test_a_is_fled_from_less_than_b_and_the_d_designs(profiles) -> None:
+    a = profiles["A"]
+    for v in SPEEDS:
+        for name in ("B", "D1", "D2"):
+            assert a.flee_likelihood_at(v) < profiles[name].flee_likelihood_at(v), (name, v)
 
 
 def test_d1_flees_less_than_d2_with_the_same_distances(profiles) -> None:
     d1, d2 = profiles["D1"], profiles["D2"]
-    for i in range(0, 221):
-        v = 0.1 * i
-        assert d1.flee_speed_mps(v) <= d2.flee_speed_mps(v)
-    assert d1.flee_speed_mps(d2.reaction_speed_mps) < d2.flee_speed_mps(d2.reaction_speed_mps)
+    for v in SPEEDS:
+        assert d1.flee_likelihood_at(v) < d2.flee_likelihood_at(v)
+        assert d1.run_speed_mps(v) < d2.run_speed_mps(v)
+    # "may be a lower likelihood": D1 stays nearer D2 than any other design
+    for v in SURVEY_SPEEDS_MPS:
+        gap = d2.flee_likelihood_at(v) - d1.flee_likelihood_at(v)
+        for name in ("A", "C"):
+            assert gap < d2.flee_likelihood_at(v) - profiles[name].flee_likelihood_at(v)
     assert d1.proximity_scale == d2.proximity_scale
     assert (d1.unsafe_proximity_m, d1.safe_proximity_m) == (
         d2.unsafe_proximity_m,
         d2.safe_proximity_m,
     )
+
+
+def test_survey_profile_is_the_mean_of_the_designs(profiles) -> None:
+    survey = profiles["survey"]
+    designs = [profiles[n] for n in DESIGN_NAMES]
+    for v in (*SURVEY_SPEEDS_MPS, 20.0):
+        mean = sum(p.flee_likelihood_at(v) for p in designs) / len(designs)
+        assert survey.flee_likelihood_at(v) == pytest.approx(mean, abs=1e-3)
+    assert survey.drift_gain == pytest.approx(sum(p.drift_gain for p in designs) / 5)
+    for k in range(3):
+        mean = sum(p.proximity_scale[k] for p in designs) / 5
+        assert survey.proximity_scale[k] == pytest.approx(mean, abs=0.005)
+
+
+def test_a_share_of_survivors_flees_that_follows_the_curve(profiles) -> None:
+    """Over many episode seeds, a pass at speed v inside 20 m makes L(v) of survivors run."""
+    p = profiles["D2"]
+    seeds = range(2000)
+    for v in (2.0, 6.0, 10.0, 14.0):
+        fled = 0
+        for seed in seeds:
+            s = Survivor(p)
+            s.reset(0.0, 0.0, seed=seed)
+            fled += FLEES in s.update(DT, (-10.0, 0.0), (v, 0.0))
+        share = fled / len(seeds)
+        expected = p.flee_likelihood_at(v)
+        assert share == pytest.approx(expected, abs=3.0 * math.sqrt(expected / len(seeds)) + 0.01)
+
+
+def test_the_tolerance_is_fixed_by_the_seed() -> None:
+    s = Survivor(PAPER_PROFILE)
+    s.reset(0.0, 0.0, seed=7)
+    first = s.tolerance
+    s.reset(1.0, 1.0, seed=8)
+    assert s.tolerance != first and 0.0 <= s.tolerance < 1.0
+    s.reset(0.0, 0.0, seed=7)
+    assert s.tolerance == first
+    s.reset(0.0, 0.0)
+    assert s.tolerance == 0.5
+
+
+def test_a_survivor_who_runs_stops_when_the_uav_slows_below_its_tolerance(profiles) -> None:
+    p = profiles["D2"]
+    s = Survivor(p)
+    seed = next(k for k in range(1000) if 0.45 < _tolerance(p, k) < 0.5)
+    s.reset(0.0, 0.0, seed=seed)
+    assert s.update(DT, (-10.0, 0.0), (12.0, 0.0)) == [FLEES]  # L(12) = 0.61 > u
+    s.update(DT, (-10.0, 0.0), (9.5, 0.0))  # L(9.5 + 1 m/s hysteresis) = 0.50 > u
+    assert s.fleeing
+    s.update(DT, (-10.0, 0.0), (6.0, 0.0))  # L(7) = 0.37 < u
+    assert not s.fleeing and s.velocity == (0.0, 0.0)
+
+
+def _tolerance(p: HumanProfile, seed: int) -> float:
+    s = Survivor(p)
+    s.reset(0.0, 0.0, seed=seed)
+    return s.tolerance
 
 
 def test_a_tolerates_closest_at_low_speed(profiles) -> None:
@@ -363,10 +447,9 @@ def test_distance_preference_grows_with_speed_most_at_50_kmh(profiles) -> None:
 
 
 def test_design_numbers_stay_near_the_papers(profiles) -> None:
-    for name in DESIGN_NAMES:
+    for name in ("survey", *DESIGN_NAMES):
         p = profiles[name]
-        assert 0.0 < p.reaction_speed_mps < p.failure_approach_speed_mps  # a fleeing band remains
-        assert abs(p.reaction_speed_mps - 15.0) <= 3.0
+        assert p.flee_likelihood_at(p.failure_approach_speed_mps) < 1.0 or name == "B"
         assert abs(p.drift_gain / PAPER_PROFILE.drift_gain - 1.0) <= 0.3 + 1e-9
         assert all(0.7 <= s <= 1.5 for s in p.proximity_scale)
         assert p.source.strip() and "ESTIMATE" in p.description
@@ -395,7 +478,7 @@ def toml_value(value: object) -> str:
     if isinstance(value, str):
         return json.dumps(value)
     if isinstance(value, tuple):
-        return "[" + ", ".join(repr(v) for v in value) + "]"
+        return "[" + ", ".join(toml_value(v) for v in value) + "]"
     return repr(value)
 
 
@@ -421,7 +504,13 @@ def test_a_well_formed_file_loads(tmp_path: Path) -> None:
     ("changes", "field"),
     [
         ({"drift_gain": "-0.1"}, "profiles.x.drift_gain"),
-        ({"reaction_speed_mps": "0.0"}, "profiles.x.reaction_speed_mps"),
+        ({"flee_likelihood": "[[0.0, 0.0]]"}, "profiles.x.flee_likelihood"),
+        ({"flee_likelihood": "[[0.0, 0.5], [5.0, 0.2]]"}, "profiles.x.flee_likelihood"),
+        ({"flee_likelihood": "[[5.0, 0.0], [1.0, 0.2]]"}, "profiles.x.flee_likelihood"),
+        ({"flee_likelihood": "[[0.0, 0.0], [5.0, 1.5]]"}, "profiles.x.flee_likelihood"),
+        ({"flee_likelihood": "[[0.0, 0.0], [5.0]]"}, "profiles.x.flee_likelihood"),
+        ({"flee_likelihood": "[[0.0, 0.0], [5.0, 'x']]"}, "profiles.x.flee_likelihood"),
+        ({"flee_likelihood": None}, "profiles.x.flee_likelihood"),
         ({"reaction_range_m": "'far'"}, "profiles.x.reaction_range_m"),
         ({"failure_drift_m": "true"}, "profiles.x.failure_drift_m"),
         ({"safe_proximity_m": "1.5"}, "profiles.x.safe_proximity_m"),
