@@ -48,3 +48,16 @@ def test_e3_survivor_next_to_an_obstacle() -> None:
         generate_layout(e2, s).clearance(*generate_layout(e2, s).survivor) for s in range(50)
     ]
     assert min(e2_gaps) >= e2.placement.clearance_m
+
+
+def test_training_survivor_lands_anywhere_some_beside_a_cylinder() -> None:
+    """As in the paper the training survivor is placed at random, down to 1 m from a cylinder."""
+    train, e2 = load_mission("train"), load_mission("e2")
+    near = [generate_layout(train, s) for s in range(600)]
+    gaps = [lay.clearance(*lay.survivor) for lay in near]
+    assert min(gaps) >= 1.0
+    assert 0.01 < sum(g < 3.0 for g in gaps) / len(gaps) < 0.1  # measured: 2.9 % of 5000
+    for s in range(200):
+        lay = generate_layout(e2, 1_000_000 + s)
+        assert lay.clearance(*lay.survivor) >= 6.0 and lay.clearance(*lay.start) >= 6.0
+    assert train.placement.clearance_m == 6.0 and train.placement.survivor_clearance_m == 1.0

@@ -1,0 +1,119 @@
+"""How each survivor profile answers a UAV's approach speed: flee, discomfort, failure (JSON, PNG).
+
+Straight approaches at constant speeds 2, 4, ..., 22 m/s toward the survivor, many
+episode seeds each, for the survey-based default, the five drone designs and the
+paper's printed single threshold (``uav_sar_sim.approach_probe``). The plot is drawn
+like the paper's Fig. 6: the share of survivors who ran, per design, against speed,
+with the survey's three speeds (5, 20, 50 km/h) marked.
+
+    python tools/human_response.py --seeds 500 --out results/human_response
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from uav_sar_sim.approach_probe import response_curve
+from uav_sar_sim.survivor import DESIGN_NAMES, SURVEY_SPEEDS_MPS, load_profiles
+
+PROFILES = ("survey", *DESIGN_NAMES, "paper")
+SPEEDS = [float(v) for v in range(2, 23, 2)]
+
+
+def measure(seeds: int, start_m: float) -> dict[str, dict[str, list[float]]]:
+    """Response curves of every profile over episode seeds 0 .. seeds - 1."""
+    profiles = load_profiles()
+    return {
+        name: response_curve(profiles[name], SPEEDS, range(seeds), start_m=start_m)
+        for name in PROFILES
+    }
+
+
+def plot(curves: dict[str, dict[str, list[float]]], path: Path, seeds: int) -> None:
+    """Fig. 6 of the paper, redrawn from the model: flee share per design against speed."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 3, figsize=(15, 4.6), sharex=True)
+    styles = {"survey": ("k", "-", 2.5), "paper": ("0.5", ":", 2.0)}
+    for name, c in curves.items():
+        colour, line, width = styles.get(name, (None, "-", 1.6))
+        label = {"survey": "survey (default)", "paper": "paper (15 m/s threshold)"}.get(
+            name, f"drone {name}"
+        )
+        series = (
+            [100 * x for x in c["flee"]],
+            c["safe_radius_m"],
+            [100 * x for x in c["human_failure"]],
+        )
+        for ax, ys in zip(axes, series, strict=True):
+            ax.plot(c["speed_mps"], ys, line, color=colour, lw=width, marker="o", ms=3, label=label)
+    titles = (
+        "Survivors who ran (flee)",
+        "Preferred distance: the survivor's safe radius",
+        "Human-caused mission failure",
+    )
+    axes[1].axhline(3.5, color="0.5", lw=1, ls="--")
+    axes[1].text(0.5, 3.47, "arrival radius 3.5 m", fontsize=8, color="0.4", va="top")
+    axes[1].set_ylabel("safe radius at that speed (m)")
+    for ax in (axes[0], axes[2]):
+        ax.set_ylim(-2, 100)
+        ax.set_ylabel(f"share of {seeds} approaches (%)")
+    for ax, title in zip(axes, titles, strict=True):
+        top = ax.get_ylim()[1]
+        for v, tag in zip(SURVEY_SPEEDS_MPS, ("5 km/h", "20 km/h", "50 km/h"), strict=True):
+            ax.axvline(v, color="0.85", lw=1, zorder=0)
+            ax.text(v, top, tag, ha="center", va="bottom", fontsize=8, color="0.4")
+        ax.set_title(title, fontsize=10, pad=14)
+        ax.set_xlabel("UAV ground speed on a straight approach (m/s)")
+        ax.set_xlim(0, 23)
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=8, loc="upper left")
+    fig.suptitle("Survivor response to approach speed, by drone design (model, after Fig. 6)")
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(
+        description=__doc__.splitlines()[0],
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    ap.add_argument("--seeds", type=int, default=500, help="episode seeds per speed and profile")
+    ap.add_argument("--start-m", type=float, default=40.0, help="start distance, m")
+    ap.add_argument("--out", type=Path, default=Path("out/human_response"), help="output folder")
+    args = ap.parse_args(argv)
+    if args.seeds < 1:
+        ap.error("--seeds must be at least 1")
+    if not args.start_m > 20.0:
+        ap.error("--start-m must be beyond the 20 m reaction range")
+    curves = measure(args.seeds, args.start_m)
+    out = {
+        "command": "python tools/human_response.py "
+        + " ".join(sys.argv[1:] if argv is None else argv),
+        "seeds": args.seeds,
+        "start_m": args.start_m,
+        "stop_m": 3.5,
+        "profiles": curves,
+    }
+    args.out.mkdir(parents=True, exist_ok=True)
+    (args.out / "human_response.json").write_text(json.dumps(out, indent=1) + "\n")
+    plot(curves, args.out / "human_response.png", args.seeds)
+    print(
+        json.dumps(
+            {k: v for k, v in out.items() if k != "profiles"}
+            | {name: {"flee": [round(x, 3) for x in c["flee"]]} for name, c in curves.items()}
+        )
+    )
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
