@@ -38,8 +38,8 @@ class RewardConfig:
     unsafe_proximity_m: float
     unsafe_penalty: float
     reaction_range_m: float
-    comfort_speed_mps: float
-    failure_speed_mps: float
+    comfort_time_to_contact_s: float
+    speed_excess_ref_mps: float
     gamma: float
     distance_weight_per_m: float
     arrival_bonus: float
@@ -61,9 +61,15 @@ def load_reward_config(path: str | os.PathLike[str] | None = None) -> RewardConf
     names = [f.name for f in fields(RewardConfig)]
     values = require_numbers(path, merged, names, minimum=0.0)
     cfg = RewardConfig(**values)
-    if cfg.comfort_speed_mps >= cfg.failure_speed_mps:
-        raise ConfigError(f"{path}: [objectives] comfort_speed_mps must be below failure_speed_mps")
-    for key in ("time_ref_s", "energy_ref_w", "obstacle_scale_m", "flee_speed_ref_mps"):
+    positive = (
+        "time_ref_s",
+        "energy_ref_w",
+        "obstacle_scale_m",
+        "flee_speed_ref_mps",
+        "comfort_time_to_contact_s",
+        "speed_excess_ref_mps",
+    )
+    for key in positive:
         if values[key] <= 0.0:
             raise ConfigError(f"{path}: {key} must be positive")
     if not 0.0 < cfg.gamma <= 1.0:
@@ -176,6 +182,14 @@ class Reward:
         r_obstacle = -math.exp(-d / c.obstacle_scale_m) if d < c.obstacle_range_m else 0.0
         return r_time, r_energy, r_obstacle, self.human(o)
 
+    def comfort_speed(self, survivor_distance_m: float) -> float:
+        """The fastest a UAV at this distance may fly without alarming the survivor (m/s).
+
+        A survivor judges an approaching drone by its time to contact: the speed at
+        which the UAV would reach them in ``comfort_time_to_contact_s``.
+        """
+        return survivor_distance_m / self.cfg.comfort_time_to_contact_s
+
     def human(self, o: StepOutcome) -> float:
         """R_h: survivor distress (its flee speed), unsafe proximity, speed above comfort."""
         if not self.human_factors:
@@ -185,9 +199,9 @@ class Reward:
         if o.survivor_distance_m < c.unsafe_proximity_m:
             r -= c.unsafe_penalty
         if o.survivor_distance_m < c.reaction_range_m:
-            excess = o.uav_speed_mps - c.comfort_speed_mps
+            excess = o.uav_speed_mps - self.comfort_speed(o.survivor_distance_m)
             if excess > 0.0:
-                r -= excess / (c.failure_speed_mps - c.comfort_speed_mps)
+                r -= excess / c.speed_excess_ref_mps
         return r
 
     def terminal(self, o: StepOutcome) -> float:

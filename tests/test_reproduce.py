@@ -151,7 +151,8 @@ def test_run_report_and_skip(tmp_path: Path, capsys) -> None:
     policy = str(runs / "td3_s0" / "policy.pt")
     assert rp.main(["profiles", "--policy", policy, "--episodes", "1", *common]) == 0
     md = (results / "drone_profiles.md").read_text()
-    assert all(f"| {p} |" in md for p in ("A", "B", "C", "D1", "D2"))
+    names = ("survey", "A", "B", "C", "D1", "D2", "paper")
+    assert all(f"| {p} |" in md for p in names)
     prof = json.loads((results / "drone_profiles.json").read_text())
-    assert set(prof["results"]) == {"A", "B", "C", "D1", "D2"}
-    assert "human_failure_rate" in prof["results"]["D2"]["e2"]
+    assert set(prof["results"]) == set(names)
+    assert {"human_failure_rate", "flee_rate"} <= set(prof["results"]["D2"]["e2"])

@@ -40,7 +40,7 @@ from agents.cli import ALGORITHMS  # noqa: E402
 from agents.evaluate import EVAL_SEED_BASE, METRICS  # noqa: E402
 
 MISSIONS = ("e1", "e2", "e3")
-PROFILES = ("A", "B", "C", "D1", "D2")
+PROFILES = ("survey", "A", "B", "C", "D1", "D2", "paper")
 DEFAULT_RUNS = ROOT / "runs" / "reproduce"
 DEFAULT_RESULTS = ROOT / "results" / "reproduce"
 NAMES = {
@@ -834,7 +834,8 @@ def cmd_profiles(args: argparse.Namespace) -> int:
         results[profile] = evaluate(agent, args.missions, args.episodes, EVAL_SEED_BASE, profile)
         line = "  ".join(
             f"{m.upper()} success {100 * r['success_rate']:.1f} % "
-            f"human failure {100 * r['human_failure_rate']:.1f} %"
+            f"human failure {100 * r['human_failure_rate']:.1f} % "
+            f"fled {100 * r['flee_rate']:.1f} %"
             for m, r in results[profile].items()
         )
         print(f"profile {profile}: {line} ({time.perf_counter() - t0:.1f} s)", flush=True)
@@ -860,6 +861,7 @@ def profiles_markdown(results: dict[str, Any], meta: dict[str, Any]) -> str:
     cols = (
         ("success_rate", "success %", 100.0),
         ("human_failure_rate", "human failure %", 100.0),
+        ("flee_rate", "fled %", 100.0),
         ("collision_rate", "collision %", 100.0),
         ("discomfort_events", "discomfort / episode", 1.0),
     )
@@ -870,8 +872,10 @@ def profiles_markdown(results: dict[str, Any], meta: dict[str, Any]) -> str:
         "",
         f"Policy `{meta['policy']}` ({card.get('algorithm', '?')} seed {card.get('seed', '?')}, "
         f"{card.get('steps', '?')} steps), {meta['episodes']} episodes per world on fixed seeds "
-        f"from {meta['seed_base']:,}; written {meta['written']}. The profiles A, B, C, D1, D2 are "
-        "estimates from the survey's prose (`missions/humans.toml`).",
+        f"from {meta['seed_base']:,}; written {meta['written']}. `survey` is the missions' default "
+        "(the mean of the designs); A, B, C, D1, D2 are estimates from the survey's prose "
+        "(`missions/humans.toml`); `paper` is the paper's printed 15 m/s threshold. "
+        "Fled: episodes in which the survivor ran at least once.",
         "",
         "| " + " | ".join(head) + " |",
         "|---|" + "---:|" * (len(head) - 1),
