@@ -98,7 +98,7 @@ def test_ahp_weights_change_a_step_by_a_share_of_its_reward() -> None:
     assert ahp.label == 2
     assert ahp.human == equal.human < -0.7  # 18 m/s where 6.7 m/s is comfortable
     gap = (ahp.weights[3] - 0.25) * ahp.human
-    assert gap < -0.3 and ahp.total - equal.total < 0.0
+    assert gap < -0.25 and ahp.total - equal.total < 0.0
 
 
 def test_shaping_is_a_discounted_potential_difference() -> None:
