@@ -53,12 +53,12 @@ def test_human_term_penalises_fleeing_proximity_and_speed() -> None:
     assert calm == 0.0
     # 10 m away the survivor is comfortable up to 10 / 1.5 s = 6.7 m/s
     assert r.comfort_speed(10.0) == pytest.approx(10.0 / CFG.comfort_time_to_contact_s)
-    assert fast == pytest.approx(-(15.0 - 10.0 / 1.5) / 15.0)
+    assert fast == pytest.approx(-(15.0 - 10.0 / 1.5) / CFG.speed_excess_ref_mps)
     slow_near = dataclasses.replace(BASE, survivor_distance_m=4.5, uav_speed_mps=2.9)
     assert r.objectives(slow_near)[3] == 0.0  # arriving slowly is comfortable
     fast_near = dataclasses.replace(BASE, survivor_distance_m=4.5, uav_speed_mps=8.0)
-    assert r.objectives(fast_near)[3] == pytest.approx(-(8.0 - 3.0) / 15.0)
-    assert flee == pytest.approx(fast - 0.5)
+    assert r.objectives(fast_near)[3] == pytest.approx(-(8.0 - 3.0) / CFG.speed_excess_ref_mps)
+    assert flee == pytest.approx(fast - 0.5)  # 2 m/s of flight over the 4 m/s reference
     assert unsafe == pytest.approx(-1.0)
     # E1: no human-centric factors at all
     off = Reward(CFG, THR, human_factors=False)
@@ -155,17 +155,22 @@ def test_terminal_rewards_and_one_outcome_per_step() -> None:
     assert Outcome.ARRIVAL.success and not Outcome.COLLISION.success
 
 
-def test_crashing_never_pays_better_than_searching_on() -> None:
-    """Cruising far from everything, forever, costs less than a crash under any weights.
+def test_arriving_pays_better_than_crashing_from_any_start() -> None:
+    """From 60-180 m at a steady 15 m/s, arriving beats crashing now under any weights.
 
-    At 22 m/s the vehicle draws 1.6 times its hover power (measured on the open mission).
+    At 22 m/s the vehicle draws 1.6 times its hover power (measured on the open mission);
+    the shaping is left out: its discounted sum is the same whatever the policy does.
     """
     ahp = load_ahp()
     cruise = [-1.0, -1.6, 0.0, 0.0]
-    for weights in (*(ahp.weights(label) for label in range(4)), EQUAL_WEIGHTS):
-        forever = float(np.dot(weights, cruise)) / (1.0 - CFG.gamma)
-        assert -CFG.collision_penalty < forever < 0.0
-        assert -CFG.human_failure_penalty < forever and -CFG.out_of_area_penalty < forever
+    g = CFG.gamma
+    for distance in (60.0, 120.0, 180.0):
+        steps = int(distance / 1.5)
+        for weights in (*(ahp.weights(label) for label in range(4)), EQUAL_WEIGHTS):
+            cost = float(np.dot(weights, cruise)) * (1.0 - g**steps) / (1.0 - g)
+            arrive = cost + g**steps * CFG.arrival_bonus
+            assert arrive > -CFG.collision_penalty, (distance, weights)
+            assert arrive > -CFG.human_failure_penalty and arrive > -CFG.out_of_area_penalty
 
 
 def test_bad_reward_file_names_the_field(tmp_path: Path) -> None:
