@@ -1,7 +1,8 @@
 """How fast a policy comes near the survivor: its peak speed within a range, per episode (JSON).
 
-The survivor model reacts only to a UAV faster than a profile's reaction speed within
-20 m, so this says whether a policy can ever meet the human model at all.
+Within 20 m the survivor runs with a likelihood that grows with the UAV's speed (the
+survey-based profiles; the paper's printed profile only from 15 m/s), so this says how
+hard a policy presses the human model.
 
     python tools/approach_speed.py agents/policies/ahp_td3.pt --mission e2 --episodes 200
 """
