@@ -37,7 +37,7 @@ class RewardConfig:
     flee_speed_ref_mps: float
     unsafe_proximity_m: float
     unsafe_penalty: float
-    reaction_range_m: float
+    comfort_range_m: float
     comfort_time_to_contact_s: float
     speed_excess_ref_mps: float
     gamma: float
@@ -198,7 +198,7 @@ class Reward:
         r = -o.survivor_speed_mps / c.flee_speed_ref_mps
         if o.survivor_distance_m < c.unsafe_proximity_m:
             r -= c.unsafe_penalty
-        if o.survivor_distance_m < c.reaction_range_m:
+        if o.survivor_distance_m < c.comfort_range_m:
             excess = o.uav_speed_mps - self.comfort_speed(o.survivor_distance_m)
             if excess > 0.0:
                 r -= excess / c.speed_excess_ref_mps

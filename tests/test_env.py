@@ -95,8 +95,10 @@ def test_info_carries_events_and_reward_terms(env: SarEnv) -> None:
             break
     assert term
     assert info["collision"] or info["out_of_area"] or info["human_failure"] or info["is_success"]
+    cfg = env.reward_fn.cfg
     if not info["is_success"]:
-        assert info["terms"]["r_terminal"] <= -100.0
+        failures = (cfg.collision_penalty, cfg.out_of_area_penalty, cfg.human_failure_penalty)
+        assert -info["terms"]["r_terminal"] in failures
     assert info["path_length_m"] > 10.0 and info["energy_j"] > 100.0
     flags = ("is_success", "collision", "human_failure", "out_of_area", "battery_empty")
     assert sum(bool(info[k]) for k in flags) == 1  # one outcome, whatever else happened

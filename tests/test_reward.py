@@ -49,15 +49,20 @@ def test_human_term_penalises_fleeing_proximity_and_speed() -> None:
             BASE, survivor_distance_m=10.0, uav_speed_mps=15.0, survivor_speed_mps=2.0
         )
     )[3]
-    unsafe = r.objectives(dataclasses.replace(BASE, survivor_distance_m=1.5, uav_speed_mps=1.0))[3]
+    unsafe = r.objectives(dataclasses.replace(BASE, survivor_distance_m=1.5, uav_speed_mps=0.5))[3]
     assert calm == 0.0
-    # 10 m away the survivor is comfortable up to 10 / 1.5 s = 6.7 m/s
+    # 10 m away the survivor is comfortable up to 10 m / 2 s = 5 m/s
     assert r.comfort_speed(10.0) == pytest.approx(10.0 / CFG.comfort_time_to_contact_s)
-    assert fast == pytest.approx(-(15.0 - 10.0 / 1.5) / CFG.speed_excess_ref_mps)
-    slow_near = dataclasses.replace(BASE, survivor_distance_m=4.5, uav_speed_mps=2.9)
+    assert fast == pytest.approx(-(15.0 - 10.0 / 2.0) / CFG.speed_excess_ref_mps)
+    slow_near = dataclasses.replace(BASE, survivor_distance_m=4.5, uav_speed_mps=2.2)
     assert r.objectives(slow_near)[3] == 0.0  # arriving slowly is comfortable
     fast_near = dataclasses.replace(BASE, survivor_distance_m=4.5, uav_speed_mps=8.0)
-    assert r.objectives(fast_near)[3] == pytest.approx(-(8.0 - 3.0) / CFG.speed_excess_ref_mps)
+    assert r.objectives(fast_near)[3] == pytest.approx(-(8.0 - 2.25) / CFG.speed_excess_ref_mps)
+    # the comfort limit reaches 40 m out, where 20 m/s is allowed; beyond it, nothing
+    far = dataclasses.replace(BASE, survivor_distance_m=39.0, uav_speed_mps=22.0)
+    assert r.objectives(far)[3] == pytest.approx(-(22.0 - 19.5) / CFG.speed_excess_ref_mps)
+    beyond = dataclasses.replace(BASE, survivor_distance_m=41.0, uav_speed_mps=22.0)
+    assert r.objectives(beyond)[3] == 0.0
     assert flee == pytest.approx(fast - 0.5)  # 2 m/s of flight over the 4 m/s reference
     assert unsafe == pytest.approx(-1.0)
     # E1: no human-centric factors at all
@@ -96,7 +101,7 @@ def test_ahp_weights_change_a_step_by_a_share_of_its_reward() -> None:
     )
     ahp, equal = Reward(CFG, THR, load_ahp())(fast), Reward(CFG, THR)(fast)
     assert ahp.label == 2
-    assert ahp.human == equal.human < -0.7  # 18 m/s where 6.7 m/s is comfortable
+    assert ahp.human == equal.human < -0.7  # 18 m/s where 5 m/s is comfortable
     gap = (ahp.weights[3] - 0.25) * ahp.human
     assert gap < -0.25 and ahp.total - equal.total < 0.0
 
@@ -179,7 +184,7 @@ def test_bad_reward_file_names_the_field(tmp_path: Path) -> None:
     bad.write_text(src.replace("energy_ref_w = 160.0", "energy_ref_w = -1"))
     with pytest.raises(ConfigError, match="energy_ref_w"):
         load_reward_config(bad)
-    bad.write_text(src.replace("arrival_bonus = 20.0", "arival_bonus = 20.0"))
+    bad.write_text(src.replace("arrival_bonus = 50.0", "arival_bonus = 50.0"))
     with pytest.raises(ConfigError, match="arival_bonus"):
         load_reward_config(bad)
     bad.write_text(src.replace("gamma = 0.99", "gamma = 1.5"))
