@@ -129,7 +129,7 @@ def train(cfg: TrainConfig) -> dict[str, Any]:
     out.mkdir(parents=True, exist_ok=True)
     torch.set_num_threads(cfg.threads)
     algo = load_algorithm_config(cfg.algo)
-    env = SarEnv(cfg.mission, ahp=algo.ahp, l4_variant=cfg.l4_variant, gamma=algo.gamma)
+    env = SarEnv(cfg.mission, ahp=algo.ahp, l4_variant=cfg.l4_variant)
     eval_env: SarEnv | None = None
     agent = TD3Agent.from_spaces(env.observation_space, env.action_space, algo, seed=cfg.seed)
     buffer = agent.make_buffer(n_labels=4, seed=cfg.seed + 7)
