@@ -58,6 +58,22 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--autopilot", choices=sorted(FLAVOURS), default="px4")
     p.add_argument("--sysid", type=int, default=None, help="MAVLink system id (1)")
     p.add_argument("--airborne", action="store_true", help="start armed, hovering")
+    p.add_argument(
+        "--no-world-control",
+        action="store_true",
+        help="no simulator-only world-control component (no reset, pause, step, events on "
+        "the wire), as a real autopilot; events go to the log",
+    )
+    p.add_argument(
+        "--no-survivor-target",
+        action="store_true",
+        help="do not publish the survivor as FOLLOW_TARGET (the operator gives its position)",
+    )
+    p.add_argument(
+        "--no-obstacle-distance",
+        action="store_true",
+        help="a vehicle without a 360-degree range sensor: no OBSTACLE_DISTANCE stream",
+    )
     p.add_argument("--config", default=None, help="vehicle TOML (missions/vehicle.toml)")
     p.add_argument("--gui", action="store_true", help="open the PyBullet GUI")
     p.add_argument(
@@ -134,15 +150,34 @@ def main(argv: list[str] | None = None) -> int:
             seed=args.seed,
             airborne=args.airborne,
             recorder=recorder,
+            world_control=not args.no_world_control,
+            absent_streams=frozenset(
+                name
+                for name, off in (
+                    ("OBSTACLE_DISTANCE", args.no_obstacle_distance),
+                    ("FOLLOW_TARGET", args.no_survivor_target),
+                )
+                if off
+            ),
         )
     except Exception:
         link.close()
         sim.close()
         raise
     clock = "lockstep" if args.lockstep else "real time"
+    without = [
+        what
+        for what, off in (
+            ("world control", args.no_world_control),
+            ("survivor FOLLOW_TARGET", args.no_survivor_target),
+            ("OBSTACLE_DISTANCE", args.no_obstacle_distance),
+        )
+        if off
+    ]
     print(
         f"uav-sar-sim: {vehicle.flavour.name} vehicle, system {vehicle.system_id}, "
-        f"mission {sim.mission.name}, seed {sim.seed}, {clock}",
+        f"mission {sim.mission.name}, seed {sim.seed}, {clock}"
+        + (f", without {', '.join(without)}" if without else ""),
         flush=True,
     )
     print(f"uav-sar-sim: {link.describe()}", flush=True)

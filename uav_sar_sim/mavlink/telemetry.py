@@ -45,6 +45,7 @@ CONTROLLERS = (
 PREARM = mavlink.MAV_SYS_STATUS_PREARM_CHECK
 BATTERY = mavlink.MAV_SYS_STATUS_SENSOR_BATTERY
 GEOFENCE = mavlink.MAV_SYS_STATUS_GEOFENCE
+PROXIMITY = mavlink.MAV_SYS_STATUS_SENSOR_PROXIMITY
 """The mission area is a geofence: unhealthy while the vehicle is outside it."""
 
 FOLLOW_TARGET_POS = 1
@@ -116,15 +117,30 @@ class Telemetry:
 
     FRAME_MARKER = mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED
 
-    def __init__(self, vehicle: Vehicle, rates: dict[str, float], control_hz: float) -> None:
+    OPTIONAL = frozenset({"OBSTACLE_DISTANCE", "FOLLOW_TARGET"})
+    """Streams a vehicle can be built without (no range sensor, no survivor source)."""
+
+    def __init__(
+        self,
+        vehicle: Vehicle,
+        rates: dict[str, float],
+        control_hz: float,
+        absent: frozenset[str] = frozenset(),
+    ) -> None:
+        """``absent``: streams of ``OPTIONAL`` this vehicle does not have at all."""
         self.v = vehicle
         self.control_hz = control_hz
         unknown = set(rates) - set(self.ORDER)
         if unknown:
             raise ValueError(f"no telemetry stream named {', '.join(sorted(unknown))}")
+        if not absent <= self.OPTIONAL:
+            raise ValueError(f"streams that cannot be left out: {', '.join(sorted(absent))}")
+        self.absent = absent
         self.streams: list[Stream] = []
         self.by_id: dict[int, Stream] = {}
         for name in self.ORDER:
+            if name in absent:
+                continue
             msg_id = getattr(mavlink, f"MAVLINK_MSG_ID_{name}")
             send = getattr(self, f"send_{name.lower()}")
             s = Stream(msg_id, name, send, rates.get(name, 0.0), control_hz)
@@ -258,9 +274,10 @@ class Telemetry:
         v = self.v
         ap = v.autopilot
         bat = v.sim.state.battery
-        present = SENSORS | CONTROLLERS | PREARM | GEOFENCE
-        enabled = SENSORS | PREARM | GEOFENCE | (CONTROLLERS if ap.armed else 0)
-        health = SENSORS | CONTROLLERS | GEOFENCE
+        sensors = SENSORS & ~PROXIMITY if "OBSTACLE_DISTANCE" in self.absent else SENSORS
+        present = sensors | CONTROLLERS | PREARM | GEOFENCE
+        enabled = sensors | PREARM | GEOFENCE | (CONTROLLERS if ap.armed else 0)
+        health = sensors | CONTROLLERS | GEOFENCE
         if bat.remaining <= 0.0:
             health &= ~BATTERY
         x, y, _ = v.sim.state.position

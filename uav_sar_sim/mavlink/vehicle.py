@@ -51,6 +51,9 @@ class Vehicle:
     ``seed`` (the simulator's own seed when None), on the ground and disarmed
     unless ``airborne``. A ``recorder`` (``uav_sar_sim.recorder.EpisodeRecorder``)
     is told of every reset and control period; its owner closes it.
+    ``world_control=False`` leaves out the simulator-only world-control component
+    (as a real autopilot has none); ``absent_streams`` names optional streams
+    (``OBSTACLE_DISTANCE``, ``FOLLOW_TARGET``) the vehicle does not have.
     """
 
     def __init__(
@@ -65,6 +68,8 @@ class Vehicle:
         seed: int | None = None,
         airborne: bool = False,
         recorder: EpisodeRecorder | None = None,
+        world_control: bool = True,
+        absent_streams: frozenset[str] = frozenset(),
     ) -> None:
         cfg = config if config is not None else load_vehicle_config()
         if system_id is not None:
@@ -100,7 +105,7 @@ class Vehicle:
         self.autopilot = Autopilot(
             sim, self.flavour, self.table.settings, cfg.limits, self._notify, mission.home.alt_m
         )
-        self.telemetry = Telemetry(self, cfg.streams, mission.sim.control_hz)
+        self.telemetry = Telemetry(self, cfg.streams, mission.sim.control_hz, absent_streams)
         if lockstep:
             marker = self.telemetry.by_id[Telemetry.FRAME_MARKER]
             marker.default_hz = EVERY_STEP
@@ -108,7 +113,7 @@ class Vehicle:
         self.params = ParameterServer(self.table, self.send)
         self.missions = MissionProtocol(self.send)
         self.commands = CommandHandler(self)
-        self.world = WorldControl(self)
+        self.world = WorldControl(self, enabled=world_control)
         self._sp_limits = self._setpoint_limits()
         self._version = self._build_autopilot_version()
         m = mavlink
@@ -378,7 +383,7 @@ class Vehicle:
         if comp in (0, AUTOPILOT_COMPONENT):
             reply = self.commands.handle(cmd)
             source = AUTOPILOT_COMPONENT
-        elif comp == self.world.component:
+        elif comp == self.world.component and self.world.enabled:
             reply = self.world.handle(cmd)
             source = self.world.component
         else:
@@ -489,7 +494,7 @@ class Vehicle:
     def _on_param_ext(self, msg) -> None:
         if not self._for_system(msg, msg.target_system):
             return
-        if msg.target_component != self.world.component:
+        if msg.target_component != self.world.component or not self.world.enabled:
             return
         why = self._param_ext_handlers[msg._header.msgId](msg)
         if why:

@@ -14,6 +14,7 @@ real autopilot would never answer it and a client flies without it:
 
 from __future__ import annotations
 
+import logging
 import math
 from typing import TYPE_CHECKING
 
@@ -59,6 +60,8 @@ _SEVERITY = {
 
 PARAM_MISSION = "MISSION"
 
+logger = logging.getLogger("uav_sar_sim.mavlink")
+
 
 def _is_count(value: float, lo: int, hi: int) -> bool:
     return math.isfinite(value) and value == int(value) and lo <= value <= hi
@@ -67,8 +70,11 @@ def _is_count(value: float, lo: int, hi: int) -> bool:
 class WorldControl:
     """Reset, pause, step and event reports of the simulated world."""
 
-    def __init__(self, vehicle: Vehicle) -> None:
+    def __init__(self, vehicle: Vehicle, enabled: bool = True) -> None:
+        """``enabled=False``: the component does not exist on the wire (a real autopilot);
+        events are only logged."""
         self.v = vehicle
+        self.enabled = enabled
         self.component = vehicle.cfg.world_control_component
         self.next_mission: Mission | None = None
         self._step_limit_reported = False
@@ -180,6 +186,10 @@ class WorldControl:
     def report(self, events: tuple[Event, ...], control_step: int) -> None:
         """NAMED_VALUE_INT and STATUSTEXT for each event of the last control period."""
         v = self.v
+        if not self.enabled:
+            for ev in events:
+                logger.info("event at step %d: %s %s", control_step, ev.kind.value, ev.detail)
+            return
         for ev in events:
             name = EVENT_NAMES.get(ev.kind, ev.kind.value[:10])
             self._named_value(name, control_step, ev.time_s)
@@ -197,6 +207,8 @@ class WorldControl:
     def report_reset(self) -> None:
         """NAMED_VALUE_INT "reset" (value = seed) and a STATUSTEXT naming mission and seed."""
         sim = self.v.sim
+        if not self.enabled:
+            return
         self._named_value("reset", sim.seed, sim.time_s)
         self.v.statustext(
             mavlink.MAV_SEVERITY_INFO,
