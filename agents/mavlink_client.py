@@ -156,7 +156,9 @@ class VelocitySetpoint:
     ``down`` (m, NED z) given instead of ``vd`` asks the vehicle to hold that
     altitude while flying the horizontal velocity (PX4 and this project's
     simulator honour it per axis; ArduPilot takes positions only as a whole,
-    so keep ``down`` NaN there and command ``vd``).
+    so keep ``down`` NaN there and command ``vd``). ``north`` and ``east`` (m,
+    local NED) with ``down`` make it a position setpoint (velocities then feed
+    forward; give all three for ArduPilot).
     """
 
     vn: float
@@ -165,10 +167,16 @@ class VelocitySetpoint:
     yaw: float = NAN
     yaw_rate: float = NAN
     down: float = NAN
+    north: float = NAN
+    east: float = NAN
 
     def type_mask(self) -> int:
         """POSITION_TARGET_TYPEMASK of the fields given (0x09C7 for velocity + yaw)."""
-        mask = _IGNORE_X | _IGNORE_Y | _IGNORE_ACCEL
+        mask = _IGNORE_ACCEL
+        if self.north != self.north:
+            mask |= _IGNORE_X
+        if self.east != self.east:
+            mask |= _IGNORE_Y
         if self.down != self.down:
             mask |= _IGNORE_Z
         if self.vd != self.vd:
@@ -400,8 +408,9 @@ class MavlinkClient:
     def poll(self, timeout_s: float = 0.0) -> int:
         """Read and fold in what has arrived; wait up to ``timeout_s`` for the first chunk.
 
-        Reads at most ``max_chunks_per_poll`` chunks, so a chatty link cannot
-        hold it. Returns the number of messages handled.
+        It returns as soon as something has arrived (use ``listen`` to read for
+        a given time). Reads at most ``max_chunks_per_poll`` chunks, so a chatty
+        link cannot hold it. Returns the number of messages handled.
         """
         self._require()
         count = 0
@@ -490,16 +499,50 @@ class MavlinkClient:
         """
         self._require()
         comp = self.target_component if component is None else component
-        timeout_s = self.command_timeout_s if timeout_s is None else timeout_s
-        retries = self.command_retries if retries is None else retries
         msg = mavlink.MAVLink_command_long_message(
             self.target_system, comp, command, 0, p1, p2, p3, p4, p5, p6, p7
         )
+        return self._command(msg, command, comp, timeout_s, retries)
+
+    def command_int(
+        self,
+        command: int,
+        frame: int,
+        p1: float = 0.0,
+        p2: float = 0.0,
+        p3: float = 0.0,
+        p4: float = 0.0,
+        x: int = 0,
+        y: int = 0,
+        z: float = 0.0,
+        *,
+        component: int | None = None,
+        timeout_s: float | None = None,
+        retries: int | None = None,
+    ) -> object:
+        """Send COMMAND_INT (x, y as integers: degE7 in global frames) and wait for its ack.
+
+        Acks, retries and errors as ``command_long``.
+        """
+        self._require()
+        comp = self.target_component if component is None else component
+        msg = mavlink.MAVLink_command_int_message(
+            self.target_system, comp, frame, command, 0, 0, p1, p2, p3, p4, x, y, z
+        )
+        return self._command(msg, command, comp, timeout_s, retries)
+
+    def _command(
+        self, msg, command: int, comp: int, timeout_s: float | None, retries: int | None
+    ) -> object:
+        timeout_s = self.command_timeout_s if timeout_s is None else timeout_s
+        retries = self.command_retries if retries is None else retries
         key = (comp, command)
         self._acks.pop(key, None)
         texts_before = self._statustext_count
+        confirm = hasattr(msg, "confirmation")
         for attempt in range(retries + 1):
-            msg.confirmation = min(attempt, 255)
+            if confirm:
+                msg.confirmation = min(attempt, 255)
             self.send(msg)
             deadline = time.monotonic() + timeout_s
             while True:
@@ -587,15 +630,21 @@ class MavlinkClient:
         wait: bool = True,
         timeout_s: float = 30.0,
         tick: Callable[[], None] | None = None,
+        home_timeout_s: float = 5.0,
     ) -> None:
         """Arm if needed and climb to ``altitude_m`` above home (MAV_CMD_NAV_TAKEOFF).
 
-        PX4 takes the altitude AMSL in param7 (home from GLOBAL_POSITION_INT or
-        HOME_POSITION); ArduPilot takes it relative to home and must be in
-        GUIDED first. With ``wait`` it returns once the vehicle is in the air
-        within 0.5 m of the altitude.
+        PX4 takes the altitude AMSL in param7: home comes from HOME_POSITION or
+        GLOBAL_POSITION_INT, waited for up to ``home_timeout_s`` (see
+        ``home_altitude_amsl``), so param7 is never NaN. ArduPilot takes it
+        relative to home and must be in GUIDED first. With ``wait`` it returns
+        once the vehicle is in the air within 0.5 m of the altitude.
         """
         d = self._require()
+        if not math.isfinite(altitude_m) or altitude_m <= 0.0:
+            raise ValueError(
+                f"takeoff altitude must be a positive number of metres, got {altitude_m!r}"
+            )
         if self.autopilot is Autopilot.ARDUPILOT:
             if not self.in_mode("GUIDED"):
                 self.set_mode("GUIDED")
@@ -603,14 +652,10 @@ class MavlinkClient:
                 self.arm()
             self.command_long(MAV_CMD_NAV_TAKEOFF, 0.0, 0.0, 0.0, NAN, NAN, NAN, altitude_m)
         else:
+            home = self.home_altitude_amsl(home_timeout_s, tick)
             if not d.telemetry.armed:
                 self.arm()
-            home = d.telemetry.home_alt_amsl_m
-            if math.isnan(home):
-                self.poll(0.2)
-                home = d.telemetry.home_alt_amsl_m
-            p7 = NAN if math.isnan(home) else home + altitude_m
-            self.command_long(MAV_CMD_NAV_TAKEOFF, NAN, 0.0, 0.0, NAN, NAN, NAN, p7)
+            self.command_long(MAV_CMD_NAV_TAKEOFF, NAN, 0.0, 0.0, NAN, NAN, NAN, home + altitude_m)
         if wait:
             self.wait_until(
                 lambda t: t.in_air and t.altitude_m >= altitude_m - 0.5,
@@ -619,11 +664,65 @@ class MavlinkClient:
                 tick,
             )
 
+    def home_altitude_amsl(
+        self, timeout_s: float = 5.0, tick: Callable[[], None] | None = None
+    ) -> float:
+        """Home altitude AMSL (m), from HOME_POSITION or GLOBAL_POSITION_INT.
+
+        When neither has come yet it asks for HOME_POSITION (MAV_CMD_REQUEST_MESSAGE)
+        and waits up to ``timeout_s``; then, on the ground, the present altitude
+        AMSL stands in for home. Raises ``ConditionTimeout`` when no altitude at
+        all is known, rather than let a NaN through.
+        """
+        t = self._require().telemetry
+        if math.isnan(t.home_alt_amsl_m):
+            try:
+                self.command_long(MAV_CMD_REQUEST_MESSAGE, float(MSG_HOME_POSITION))
+            except CommandRejected:
+                pass
+            try:
+                self.wait_until(
+                    lambda t: not math.isnan(t.home_alt_amsl_m), timeout_s, "HOME_POSITION", tick
+                )
+            except ConditionTimeout:
+                if not (t.on_ground and math.isfinite(t.alt_amsl_m)):
+                    raise ConditionTimeout(
+                        f"no HOME_POSITION or GLOBAL_POSITION_INT from the vehicle on "
+                        f"{self.endpoint} within {timeout_s:g} s: no altitude to take off from"
+                    ) from None
+                return t.alt_amsl_m
+        return t.home_alt_amsl_m
+
+    def listen(self, duration_s: float) -> int:
+        """Read and fold in everything that arrives for ``duration_s`` (wall clock).
+
+        Unlike ``poll``, which returns at the first chunk, this takes the whole
+        time. Returns the number of messages handled.
+        """
+        self._require()
+        deadline = time.monotonic() + duration_s
+        count = 0
+        while True:
+            remaining = deadline - time.monotonic()
+            if remaining <= 0.0:
+                return count
+            count += self.poll(min(remaining, 0.05))
+
+    def request_message(self, msg_id: int) -> bool:
+        """MAV_CMD_REQUEST_MESSAGE for one message; False when the vehicle refuses it."""
+        try:
+            self.command_long(MAV_CMD_REQUEST_MESSAGE, float(msg_id))
+        except CommandRejected:
+            return False
+        return True
+
     def send_setpoint(self, sp: VelocitySetpoint) -> None:
         """Send one SET_POSITION_TARGET_LOCAL_NED (MAV_FRAME_LOCAL_NED)."""
         m = self._sp_msg
         m.time_boot_ms = self._decoder.telemetry.time_boot_ms if self._decoder else 0
         m.type_mask = sp.type_mask()
+        m.x = sp.north if sp.north == sp.north else 0.0
+        m.y = sp.east if sp.east == sp.east else 0.0
         m.z = sp.down if sp.down == sp.down else 0.0
         m.vx = sp.vn
         m.vy = sp.ve
@@ -654,7 +753,7 @@ class MavlinkClient:
                 self.step(sp)
             else:
                 self.send_setpoint(sp)
-                self.poll(1.0 / rate_hz)
+                self.listen(1.0 / rate_hz)
         self.set_mode("OFFBOARD")
         if not self.lockstep:
             self.send_setpoint(sp)
@@ -723,6 +822,10 @@ class MavlinkClient:
     def hold(self) -> None:
         """Stop and hold position (PX4 AUTO.LOITER, ArduCopter BRAKE)."""
         self.set_mode("HOLD")
+
+    def return_to_launch(self) -> None:
+        """Switch to RTL (PX4 AUTO.RTL, ArduCopter RTL)."""
+        self.set_mode("RTL")
 
     def land(
         self, wait: bool = True, timeout_s: float = 60.0, tick: Callable[[], None] | None = None

@@ -69,6 +69,9 @@ class Telemetry:
     alt_amsl_m: float = NAN
     relative_alt_m: float = NAN
     home_alt_amsl_m: float = NAN
+    home_lat_deg: float = NAN
+    home_lon_deg: float = NAN
+    home_position_ned: tuple[float, float, float] = NAN3
     battery_remaining: float = NAN
     battery_voltage_v: float = NAN
     battery_current_a: float = NAN
@@ -341,7 +344,11 @@ class TelemetryDecoder:
         )
 
     def _home_position(self, msg) -> None:
-        self.telemetry.home_alt_amsl_m = msg.altitude * 1e-3
+        t = self.telemetry
+        t.home_alt_amsl_m = msg.altitude * 1e-3
+        t.home_lat_deg = msg.latitude * 1e-7
+        t.home_lon_deg = msg.longitude * 1e-7
+        t.home_position_ned = (msg.x, msg.y, msg.z)
 
     def _extended_sys_state(self, msg) -> None:
         self.telemetry.landed_state = msg.landed_state
