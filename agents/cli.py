@@ -1,4 +1,4 @@
-"""``uav-sar-agent``: train, evaluate, and print the AHP weight table."""
+"""``uav-sar-agent``: train, evaluate, fly a policy on a vehicle, print the AHP weight table."""
 
 from __future__ import annotations
 
@@ -9,6 +9,7 @@ import sys
 from pathlib import Path
 
 from . import ahp as ahp_module
+from . import fly as fly_module
 
 ALGORITHMS = ("ddpg", "td3", "ahp_td3", "td3_ahp", "td3_ser")
 
@@ -93,6 +94,8 @@ def main(argv: list[str] | None = None) -> int:
     e.add_argument("--endpoint", default=None, help="fly a simulator process (lockstep UDP)")
     e.add_argument("--json", default=None, help="write all numbers to this JSON file")
     e.set_defaults(func=_evaluate)
+
+    fly_module.add_parser(sub)
 
     sub.add_parser(
         "ahp",

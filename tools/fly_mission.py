@@ -1,8 +1,10 @@
 """Fly one mission to the survivor: the simulator in its own process, the scripted agent here.
 
     python tools/fly_mission.py --mission e2 --seed 0 --lockstep
+    python tools/fly_mission.py --endpoint udpin:0.0.0.0:14540   # a vehicle already running
 
-Starts ``python -m uav_sar_sim`` on loopback, then over MAVLink only: arm,
+Starts ``python -m uav_sar_sim`` on loopback (or, with ``--endpoint``, flies a
+vehicle that is already running, judging arrival itself), then over MAVLink only: arm,
 take off, enter OFFBOARD, fly ``agents.scripted.ScriptedPolicy`` (go to the
 survivor, avoid what the lidar sees, slow down near the survivor) until the
 simulator reports an episode end or the time runs out. Prints one JSON object:
@@ -128,14 +130,24 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--mission", default="e2")
     p.add_argument("--seed", type=int, default=0)
     clock = p.add_mutually_exclusive_group()
-    clock.add_argument("--lockstep", dest="lockstep", action="store_true", default=True)
+    clock.add_argument("--lockstep", dest="lockstep", action="store_true", default=None)
     clock.add_argument("--realtime", dest="lockstep", action="store_false")
+    p.add_argument(
+        "--endpoint",
+        default=None,
+        help="fly an external vehicle there (udpin:0.0.0.0:14540); no simulator is started, "
+        "the survivor comes from its FOLLOW_TARGET; real time unless --lockstep",
+    )
     p.add_argument("--port", type=int, default=0, help="UDP port the agent listens on (0: free)")
     p.add_argument("--autopilot", choices=("px4", "ardupilot"), default="px4")
     p.add_argument("--altitude", type=float, default=10.0, help="flight altitude above home, m")
     p.add_argument("--max-time", type=float, default=90.0, help="simulated seconds in OFFBOARD")
     p.add_argument("--log", default=None, help="per-step log (JSON lines)")
     args = p.parse_args(argv)
+    if args.lockstep is None:
+        args.lockstep = args.endpoint is None
+    if args.endpoint is not None:
+        return _fly_external(args)
 
     clock_name = "lockstep" if args.lockstep else "realtime"
     out_dir = REPO_ROOT / "out" / "fly_mission"
@@ -166,6 +178,25 @@ def main(argv: list[str] | None = None) -> int:
         client.close()
         sim.stop()
     result["autopilot"] = args.autopilot
+    result["wall_time_s"] = round(time.monotonic() - wall0, 3)
+    print(json.dumps(result))
+    return code
+
+
+def _fly_external(args: argparse.Namespace) -> int:
+    """The scripted mission on a vehicle this tool did not start (no world control)."""
+    log_path = Path(args.log) if args.log else REPO_ROOT / "out" / "fly_mission" / "external.jsonl"
+    result: dict = {"endpoint": args.endpoint, "clock": "lockstep" if args.lockstep else "realtime"}
+    code = 0
+    wall0 = time.monotonic()
+    try:
+        with MavlinkClient(args.endpoint, lockstep=args.lockstep) as client:
+            client.connect(timeout_s=30.0)
+            result["autopilot"] = client.autopilot.name.lower()
+            result.update(fly(client, None, args.altitude, args.max_time, log_path))
+    except MavlinkError as exc:
+        result.update(outcome="error", error=str(exc))
+        code = 1
     result["wall_time_s"] = round(time.monotonic() - wall0, 3)
     print(json.dumps(result))
     return code
