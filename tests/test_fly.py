@@ -22,8 +22,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from agents.fly import AreaFrame, parse_lat_lon, parse_pair, policy_ranges
-from agents.mavlink_client import MavlinkClient
+from agents.fly import AreaFrame, area_frame, parse_lat_lon, parse_pair, policy_ranges
+from agents.mavlink_client import MavlinkClient, MavlinkError
 from agents.mission_info import load_mission_info
 from agents.sim_process import SimProcess
 from agents.telemetry import Telemetry
@@ -322,3 +322,60 @@ def test_bad_operator_input_is_one_line_naming_the_option():
     assert out.stderr.strip().splitlines() == [
         "uav-sar-agent: --survivor: latitude must be in [-90, 90], longitude in [-180, 180]"
     ]
+
+
+@pytest.mark.timeout(90)
+def test_a_stale_stream_in_flight_holds_and_names_it(tmp_path):
+    """The lidar stream stops mid-flight (SET_MESSAGE_INTERVAL -1 from a second sender):
+    the agent holds within its 0.5 s limit and names OBSTACLE_DISTANCE."""
+    import socket
+
+    from pymavlink.dialects.v20 import common as mavlink
+
+    with _flight(tmp_path, 0, "px4", ("--realtime",), ()) as (fly, lines, log):
+        for line in fly.stdout:
+            lines.append(line.rstrip())
+            if line.startswith("fly: t "):
+                break
+        port = int(re.search(r"taking commands on udp [\d.]+:(\d+)", log.read_text()).group(1))
+        gcs = mavlink.MAVLink(None, srcSystem=254, srcComponent=190)
+        stop = mavlink.MAVLink_command_long_message(
+            1,
+            1,
+            mavlink.MAV_CMD_SET_MESSAGE_INTERVAL,
+            0,
+            float(mavlink.MAVLINK_MSG_ID_OBSTACLE_DISTANCE),
+            -1.0,
+            0,
+            0,
+            0,
+            0,
+            0,
+        )
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+            s.sendto(stop.pack(gcs), ("127.0.0.1", port))
+        code = _finish(fly, lines, 30.0)
+        sim_log = log.read_text()
+    text = "\n".join(lines)
+    assert code == 3, text
+    assert re.search(r"stale telemetry: no OBSTACLE_DISTANCE \(the lidar\) for 0\.\d+ s", text)
+    assert "holding (AUTO.LOITER)" in text.splitlines()[-1]
+    assert re.findall(r"Mode (\S+)", sim_log)[-1] == "AUTO.LOITER"
+
+
+def test_area_frame_falls_back_to_home_position_and_maps_both_ways():
+    t = Telemetry()
+    t.home_lat_deg, t.home_lon_deg = 47.4, 8.5
+    t.home_position_ned = (12.0, -30.0, 0.0)
+    frame = area_frame(t, (100.0, 100.0), None)
+    assert frame.source.startswith("HOME_POSITION") and frame.centre_ne == (12.0, -30.0)
+    n, e = frame.to_local(*frame.to_geo(40.0, 25.0))
+    assert abs(n - 40.0) < 1e-6 and abs(e - 25.0) < 1e-6
+    assert frame.inside(12.0 + 97.0, -30.0) and not frame.inside(12.0 + 99.0, -30.0, 2.0)
+    t.origin_lat_deg, t.origin_lon_deg = frame.to_geo(0.0, 0.0)
+    centre = area_frame(t, (100.0, 100.0), frame.to_geo(50.0, 0.0))
+    assert centre.source.startswith("--area-centre") and centre.to_area(50.0, 0.0) == pytest.approx(
+        (0.0, 0.0), abs=1e-6
+    )
+    with pytest.raises(MavlinkError, match="neither GPS_GLOBAL_ORIGIN nor HOME_POSITION"):
+        area_frame(Telemetry(), (100.0, 100.0), None)
