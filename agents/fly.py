@@ -48,6 +48,8 @@ FENCE_DECEL_MPS2 = 5.0
 """Braking assumed by the agent's geofence: the stopping point v^2 / 2a must stay inside."""
 ALTITUDE_TOLERANCE_M = 3.0
 SPEED_TOLERANCE_MPS = 5.0
+LOCKSTEP_STEP_TIMEOUT_S = 10.0
+"""A lockstep simulator on a loaded machine may take seconds for a step; no vehicle is at risk."""
 STANDOFF_TIME_S = 10.0
 """At most this long (vehicle time) to reach the standoff point before holding."""
 ALTITUDE_GAIN = 1.0
@@ -82,10 +84,12 @@ class FlyConfig:
     max_time_s: float | None = None
     fence_margin_m: float = 2.0
     standoff_m: float = 3.0
+    min_clearance_m: float = 0.6
     stale_s: float = 0.5
     min_battery: float = 0.3
     connect_timeout_s: float = 30.0
     survivor_component: int = SURVIVOR_COMPONENT
+    obstacle_component: int | None = None
     max_turn_deg: float = 45.0
 
 
@@ -262,7 +266,14 @@ class Flight:
         needs = [
             StreamNeed(m.MAVLINK_MSG_ID_LOCAL_POSITION_NED, 2 * c, 0.8 * c, stale, "position"),
             StreamNeed(m.MAVLINK_MSG_ID_ATTITUDE, 2 * c, 0.8 * c, stale, "heading"),
-            StreamNeed(m.MAVLINK_MSG_ID_OBSTACLE_DISTANCE, c, 0.8 * c, stale, "the lidar"),
+            StreamNeed(
+                m.MAVLINK_MSG_ID_OBSTACLE_DISTANCE,
+                c if self.cfg.obstacle_component is None else 0.0,
+                0.8 * c,
+                stale,
+                "the lidar",
+                self.cfg.obstacle_component,
+            ),
             StreamNeed(m.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, 5.0, 1.0, None, "home altitude"),
             StreamNeed(m.MAVLINK_MSG_ID_SYS_STATUS, 2.0, 0.5, None, "health, battery"),
             StreamNeed(m.MAVLINK_MSG_ID_BATTERY_STATUS, 2.0, 0.0, None, "battery"),
@@ -322,9 +333,14 @@ class Flight:
         previous = {s: signal.signal(s, self._on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
         try:
             with MavlinkClient(
-                cfg.endpoint, lockstep=cfg.lockstep, survivor_component=cfg.survivor_component
+                cfg.endpoint,
+                lockstep=cfg.lockstep,
+                survivor_component=cfg.survivor_component,
+                obstacle_component=cfg.obstacle_component,
             ) as client:
                 self.client = client
+                if cfg.lockstep:
+                    client.step_timeout_s = LOCKSTEP_STEP_TIMEOUT_S
                 try:
                     code = self._fly()
                 except MavlinkError as exc:
@@ -576,7 +592,7 @@ class Flight:
                 self._progress(t, distance, speed, float(ranges.min()))
             if distance <= info.arrival_radius_m and speed < info.arrival_speed_mps:
                 return self._finish(t, distance, speed)
-            why = self._limit(t, view, speed, start)
+            why = self._limit(t, speed, float(ranges.min()), start)
             if why:
                 self._hold(why)
                 return EXIT_NOT_ARRIVED
@@ -586,8 +602,13 @@ class Flight:
             if nxt is not None:
                 t = nxt
 
-    def _limit(self, t: Telemetry, view: Telemetry, speed: float, start: float) -> str:
+    def _limit(self, t: Telemetry, speed: float, obstacle: float, start: float) -> str:
         """Why the agent must hold now ("" when all is well)."""
+        if obstacle < self.cfg.min_clearance_m:
+            return (
+                f"obstacle {obstacle:.2f} m away, closer than {self.cfg.min_clearance_m:g} m "
+                "(a collision, or about to be)"
+            )
         n, e, _ = t.position_ned
         vn, ve, _ = t.velocity_ned
         stop = speed * speed / (2.0 * FENCE_DECEL_MPS2)
@@ -718,6 +739,12 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         help="component whose FOLLOW_TARGET is the survivor (26)",
     )
     f.add_argument(
+        "--obstacle-component",
+        type=int,
+        default=None,
+        help="component of a companion lidar sending OBSTACLE_DISTANCE (default: the autopilot)",
+    )
+    f.add_argument(
         "--area-centre",
         metavar="LAT,LON",
         default=None,
@@ -728,6 +755,12 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     f.add_argument("--max-time", type=float, default=None, help="s of policy flight (mission's)")
     f.add_argument("--fence-margin", type=float, default=2.0, help="m inside the area edge (2)")
     f.add_argument("--standoff", type=float, default=3.0, help="m from the survivor to hold at (3)")
+    f.add_argument(
+        "--min-clearance",
+        type=float,
+        default=0.6,
+        help="m: hold when the range sensor sees anything nearer (0.6)",
+    )
     f.add_argument("--min-battery", type=float, default=0.3, help="to start, 0..1 (0.3)")
     finish = f.add_mutually_exclusive_group()
     finish.add_argument("--land", action="store_true", help="land beside the survivor")
@@ -748,7 +781,7 @@ def run_from_args(args: argparse.Namespace) -> int:
     """``uav-sar-agent fly``: build the configuration (ValueError on bad input) and fly."""
     if args.survivor is not None and args.survivor_ne is not None:
         raise ValueError("give the survivor once: --survivor LAT,LON or --survivor-ne N,E")
-    for name in ("fence_margin", "connect_timeout"):
+    for name in ("fence_margin", "connect_timeout", "min_clearance"):
         if not getattr(args, name) >= 0:
             raise ValueError(f"--{name.replace('_', '-')} must not be negative")
     if not 0.0 <= args.min_battery <= 1.0:
@@ -774,9 +807,11 @@ def run_from_args(args: argparse.Namespace) -> int:
         max_time_s=args.max_time,
         fence_margin_m=args.fence_margin,
         standoff_m=args.standoff,
+        min_clearance_m=args.min_clearance,
         min_battery=args.min_battery,
         connect_timeout_s=args.connect_timeout,
         survivor_component=args.survivor_component,
+        obstacle_component=args.obstacle_component,
     )
     return Flight(cfg, lambda line: print(line, flush=True)).run()
 

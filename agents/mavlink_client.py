@@ -195,7 +195,9 @@ class MavlinkClient:
     ``udpout:127.0.0.1:14550``, ``tcp:127.0.0.1:5760``) or an in-memory endpoint
     with ``write(bytes)`` and a non-blocking ``read() -> bytes``.
     ``survivor_component``: the component whose FOLLOW_TARGET is the survivor
-    (26 in this project's simulator; ``None`` ignores it).
+    (26 in this project's simulator; ``None`` ignores it). ``obstacle_component``:
+    another component whose OBSTACLE_DISTANCE is the range sensor (a companion
+    computer's lidar; ``None``: the autopilot's only).
     """
 
     def __init__(
@@ -206,6 +208,7 @@ class MavlinkClient:
         component_id: int = MAV_COMP_ID_MISSIONPLANNER,
         autopilot_component: int = MAV_COMP_ID_AUTOPILOT1,
         survivor_component: int | None = SURVIVOR_COMPONENT,
+        obstacle_component: int | None = None,
         command_timeout_s: float = 0.5,
         command_retries: int = 3,
         heartbeat_period_s: float = 1.0,
@@ -220,9 +223,11 @@ class MavlinkClient:
         self._send_lock = threading.Lock()
         self.autopilot_component = autopilot_component
         self.survivor_component = survivor_component
+        self.obstacle_component = obstacle_component
         self.command_timeout_s = command_timeout_s
         self.command_retries = command_retries
         self.in_progress_timeout_s = 3.0
+        self.step_timeout_s = 2.0
         self.frame_marker = frame_marker
         self.max_chunks_per_poll = 256
         self.target_system = 0
@@ -309,6 +314,7 @@ class MavlinkClient:
                 self.target_component,
                 self.autopilot,
                 self.survivor_component,
+                self.obstacle_component,
             )
             self._transport.pin_peer()
             self._sp_msg.target_system = self.target_system
@@ -798,7 +804,7 @@ class MavlinkClient:
         if self._owed:
             self.wait_frame(self._marker_count - 1, timeout_s)
 
-    def step(self, sp: VelocitySetpoint, timeout_s: float = 2.0) -> Telemetry:
+    def step(self, sp: VelocitySetpoint, timeout_s: float | None = None) -> Telemetry:
         """Send one setpoint and return the telemetry frame that answers it.
 
         With ``lockstep`` set, the vehicle advances one control period per
@@ -807,8 +813,11 @@ class MavlinkClient:
         shifts the answers. In real time this is the next frame after the send.
         In lockstep a GCS heartbeat also goes out once per second of vehicle
         time, so a vehicle running faster than real time still hears from its GCS.
+        ``timeout_s`` defaults to ``step_timeout_s`` (2 s).
         """
         d = self._require()
+        if timeout_s is None:
+            timeout_s = self.step_timeout_s
         self.poll(0.0)
         if self.lockstep:
             ms = d.telemetry.time_boot_ms

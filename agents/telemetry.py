@@ -219,7 +219,9 @@ class TelemetryDecoder:
     """Folds MAVLink messages from one vehicle into a ``Telemetry``.
 
     ``survivor_component`` names the component whose FOLLOW_TARGET is the
-    survivor's position and velocity (``None``: no survivor stream).
+    survivor's position and velocity (``None``: no survivor stream);
+    ``obstacle_component`` another component (a companion computer's lidar)
+    whose OBSTACLE_DISTANCE is taken too.
     """
 
     def __init__(
@@ -228,8 +230,10 @@ class TelemetryDecoder:
         autopilot_component: int = 1,
         autopilot: Autopilot = Autopilot.PX4,
         survivor_component: int | None = None,
+        obstacle_component: int | None = None,
     ) -> None:
         self.telemetry = Telemetry()
+        self.obstacle_component = obstacle_component
         self.target_system = target_system
         self.autopilot_component = autopilot_component
         self.autopilot = autopilot
@@ -258,6 +262,9 @@ class TelemetryDecoder:
         if comp != self.autopilot_component:
             if comp == self.survivor_component and hdr.msgId == MSG_FOLLOW_TARGET:
                 self._follow_target(msg)
+                return True
+            if comp == self.obstacle_component and hdr.msgId == MSG_OBSTACLE_DISTANCE:
+                self._obstacle_distance(msg)
                 return True
             return False
         handler = self._handlers.get(hdr.msgId)
