@@ -308,16 +308,16 @@ class Flight:
         clock backstop; raises ``ConditionTimeout`` naming ``what``.
         """
         start = self._clock()
+
+        def stop() -> bool:
+            return interruptible and self.signal_received is not None
+
         t = self.client.wait_until(
-            lambda t: (
-                condition(t)
-                or self.signal_received is not None
-                or self._clock() - start > timeout_s
-            ),
+            lambda t: condition(t) or stop() or self._clock() - start > timeout_s,
             timeout_s * 10.0 + 10.0,
             what,
         )
-        if not condition(t) and self.signal_received is None:
+        if not condition(t) and not stop():
             raise ConditionTimeout(
                 f"{what}: not reached within {timeout_s:g} s (mode {t.mode}, armed {t.armed}, "
                 f"landed state {t.landed_state})"
@@ -347,7 +347,7 @@ class Flight:
                     if self.signal_received is not None:
                         return self._interrupted()
                     self.say(f"fly: {exc}")
-                    if self.airborne:
+                    if self.airborne and client.telemetry.armed:
                         self._hold("after the error")
                     return EXIT_FAILED
                 if code is None:
@@ -400,7 +400,7 @@ class Flight:
             )
         self._check_start(t)
         self.say(
-            f"fly: policy {cfg.policy} ({self.card.get('policy', 'policy')}), mission "
+            f"fly: policy {cfg.policy}, mission "
             f"{self.info.name}: area {2 * self.info.half_size_m[0]:g} x "
             f"{2 * self.info.half_size_m[1]:g} m about {self.frame.source}; survivor from "
             f"{self.survivor_source}; altitude {self.altitude:g} m, "
@@ -701,7 +701,7 @@ class Flight:
 
     def _interrupted(self) -> int:
         name = signal.Signals(self.signal_received).name
-        if not self.airborne:
+        if not (self.airborne and self.client.telemetry.armed):
             self.say(f"fly: {name} before arming: stopped, nothing was flown")
         elif self.cfg.on_interrupt == "rtl":
             try:
