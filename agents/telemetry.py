@@ -69,6 +69,9 @@ class Telemetry:
     alt_amsl_m: float = NAN
     relative_alt_m: float = NAN
     home_alt_amsl_m: float = NAN
+    home_lat_deg: float = NAN
+    home_lon_deg: float = NAN
+    home_position_ned: tuple[float, float, float] = NAN3
     battery_remaining: float = NAN
     battery_voltage_v: float = NAN
     battery_current_a: float = NAN
@@ -216,7 +219,9 @@ class TelemetryDecoder:
     """Folds MAVLink messages from one vehicle into a ``Telemetry``.
 
     ``survivor_component`` names the component whose FOLLOW_TARGET is the
-    survivor's position and velocity (``None``: no survivor stream).
+    survivor's position and velocity (``None``: no survivor stream);
+    ``obstacle_component`` another component (a companion computer's lidar)
+    whose OBSTACLE_DISTANCE is taken too.
     """
 
     def __init__(
@@ -225,8 +230,10 @@ class TelemetryDecoder:
         autopilot_component: int = 1,
         autopilot: Autopilot = Autopilot.PX4,
         survivor_component: int | None = None,
+        obstacle_component: int | None = None,
     ) -> None:
         self.telemetry = Telemetry()
+        self.obstacle_component = obstacle_component
         self.target_system = target_system
         self.autopilot_component = autopilot_component
         self.autopilot = autopilot
@@ -255,6 +262,9 @@ class TelemetryDecoder:
         if comp != self.autopilot_component:
             if comp == self.survivor_component and hdr.msgId == MSG_FOLLOW_TARGET:
                 self._follow_target(msg)
+                return True
+            if comp == self.obstacle_component and hdr.msgId == MSG_OBSTACLE_DISTANCE:
+                self._obstacle_distance(msg)
                 return True
             return False
         handler = self._handlers.get(hdr.msgId)
@@ -341,7 +351,11 @@ class TelemetryDecoder:
         )
 
     def _home_position(self, msg) -> None:
-        self.telemetry.home_alt_amsl_m = msg.altitude * 1e-3
+        t = self.telemetry
+        t.home_alt_amsl_m = msg.altitude * 1e-3
+        t.home_lat_deg = msg.latitude * 1e-7
+        t.home_lon_deg = msg.longitude * 1e-7
+        t.home_position_ned = (msg.x, msg.y, msg.z)
 
     def _extended_sys_state(self, msg) -> None:
         self.telemetry.landed_state = msg.landed_state
