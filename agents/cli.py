@@ -5,16 +5,20 @@ from __future__ import annotations
 import argparse
 import json
 import logging
+import shlex
 import sys
 from pathlib import Path
 
 from . import ahp as ahp_module
+from .cli_help import HelpFormatter
+from .interrupt import Interrupted, signals_raise
 
 ALGORITHMS = ("ddpg", "td3", "ahp_td3", "td3_ahp", "td3_ser")
+HELP = HelpFormatter
 
 
 def _train(args: argparse.Namespace) -> int:
-    from .train import TrainConfig, train
+    from .train import TrainConfig, TrainingInterrupted, train
 
     out = args.out or f"runs/{args.algo}_{args.mission}_s{args.seed}"
     cfg = TrainConfig(
@@ -31,7 +35,17 @@ def _train(args: argparse.Namespace) -> int:
         l4_variant=args.l4,
         progress=not args.no_progress,
     )
-    card = train(cfg)
+    try:
+        card = train(cfg, force=args.force)
+    except TrainingInterrupted as exc:
+        again = [a for a in args.argv if a != "--force"]
+        print(
+            f"uav-sar-agent: {exc.name} at step {exc.step} of {exc.steps}; saved "
+            f"{exc.checkpoint}; to resume, run the same command: "
+            f"uav-sar-agent {shlex.join(again)}",
+            file=sys.stderr,
+        )
+        return exc.exit_code
     print(json.dumps(card, indent=2))
     return 0
 
@@ -43,7 +57,13 @@ def _evaluate(args: argparse.Namespace) -> int:
     agent, card = load_policy(args.policy)
     missions = [m.strip() for m in args.missions.split(",") if m.strip()]
     results = evaluate(
-        agent, missions, args.episodes, args.seed_base, args.drone_profile, args.endpoint
+        agent,
+        missions,
+        args.episodes,
+        args.seed_base,
+        args.drone_profile,
+        args.endpoint,
+        progress=not args.no_progress,
     )
     print(format_table(results))
     meta = {
@@ -59,39 +79,91 @@ def _evaluate(args: argparse.Namespace) -> int:
     return 0
 
 
-def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="uav-sar-agent", description=__doc__)
-    ap.add_argument("--log-level", default="WARNING")
-    sub = ap.add_subparsers(dest="command", required=True)
+def build_parser() -> argparse.ArgumentParser:
+    """The parser of ``uav-sar-agent`` and its ``train`` and ``evaluate`` subcommands."""
+    ap = argparse.ArgumentParser(prog="uav-sar-agent", description=__doc__, formatter_class=HELP)
+    ap.add_argument(
+        "--log-level",
+        default="WARNING",
+        choices=["DEBUG", "INFO", "WARNING", "ERROR"],
+        help="log messages of this level and above to stderr",
+    )
+    sub = ap.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
-    t = sub.add_parser("train", help="train a policy (resumes from OUT/checkpoint.pt)")
-    t.add_argument("--algo", choices=ALGORITHMS, default="ahp_td3")
-    t.add_argument("--mission", default="train")
-    t.add_argument("--seed", type=int, default=0)
-    t.add_argument("--steps", type=int, default=300_000, help="environment steps in total")
-    t.add_argument("--out", default=None, help="run folder (default runs/ALGO_MISSION_sSEED)")
-    t.add_argument("--checkpoint-every", type=int, default=10_000)
-    t.add_argument("--eval-every", type=int, default=25_000)
-    t.add_argument("--eval-episodes", type=int, default=20)
-    t.add_argument("--eval-mission", default="e2")
-    t.add_argument("--threads", type=int, default=2)
+    t = sub.add_parser(
+        "train",
+        help="train a policy (resumes from OUT/checkpoint.pt)",
+        description="Train a policy into a run folder; re-running the same command resumes "
+        "it exactly. SIGINT or SIGTERM saves a checkpoint at once and exits with 130 or 143.",
+        formatter_class=HELP,
+    )
+    t.add_argument("--algo", choices=ALGORITHMS, default="ahp_td3", help="algorithm")
+    t.add_argument("--mission", default="train", help="training mission (name or TOML path)")
+    t.add_argument("--seed", type=int, default=0, help="seed of networks, noise and worlds")
+    t.add_argument(
+        "--steps",
+        type=int,
+        default=300_000,
+        help="environment steps in total (0.1 s each; 300k is about an hour here)",
+    )
+    t.add_argument("--out", default=None, help="run folder (default: runs/ALGO_MISSION_sSEED)")
+    t.add_argument(
+        "--checkpoint-every",
+        type=int,
+        default=10_000,
+        help="write OUT/checkpoint.pt at the first episode end after every this many steps "
+        "(and at the end, and on SIGINT/SIGTERM)",
+    )
+    t.add_argument(
+        "--eval-every", type=int, default=25_000, help="steps between evaluations on --eval-mission"
+    )
+    t.add_argument("--eval-episodes", type=int, default=20, help="episodes per periodic evaluation")
+    t.add_argument("--eval-mission", default="e2", help="mission of the periodic evaluation")
+    t.add_argument("--threads", type=int, default=2, help="torch threads (at least 1)")
     t.add_argument(
         "--l4",
         choices=("table1", "consistent"),
         default="table1",
         help="AHP l4 matrix: the paper's Table I or the consistent variant",
     )
-    t.add_argument("--no-progress", action="store_true")
+    t.add_argument(
+        "--force",
+        action="store_true",
+        help="start afresh in OUT even if it holds another run (its checkpoint, logs and "
+        "policy are deleted)",
+    )
+    t.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
     t.set_defaults(func=_train)
 
-    e = sub.add_parser("evaluate", help="evaluate a policy on E1, E2, E3")
+    e = sub.add_parser(
+        "evaluate",
+        help="evaluate a policy on E1, E2, E3",
+        description="Fly a policy deterministically on fixed world seeds under the common "
+        "equal-weight reward and print a table of metrics per mission.",
+        formatter_class=HELP,
+    )
     e.add_argument("policy", help="policy.pt or checkpoint.pt")
-    e.add_argument("--missions", default="e1,e2,e3")
-    e.add_argument("--episodes", type=int, default=200)
-    e.add_argument("--seed-base", type=int, default=1_000_000)
-    e.add_argument("--drone-profile", default=None, help="survivor profile: A, B, C, D1, D2")
-    e.add_argument("--endpoint", default=None, help="fly a simulator process (lockstep UDP)")
+    e.add_argument("--missions", default="e1,e2,e3", help="comma-separated missions")
+    e.add_argument("--episodes", type=int, default=200, help="episodes per mission")
+    e.add_argument(
+        "--seed-base",
+        type=int,
+        default=1_000_000,
+        help="world seed of the first episode (then +1 per episode)",
+    )
+    e.add_argument(
+        "--drone-profile",
+        default=None,
+        help="survivor profile: A, B, C, D1, D2 (default: the mission's)",
+    )
+    e.add_argument(
+        "--endpoint",
+        default=None,
+        help="fly a simulator process in lockstep over UDP, e.g. udpin:127.0.0.1:14540 "
+        "(default: an in-process simulator)",
+    )
     e.add_argument("--json", default=None, help="write all numbers to this JSON file")
+    e.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
     e.set_defaults(func=_evaluate)
 
     sub.add_parser(
@@ -99,19 +171,31 @@ def main(argv: list[str] | None = None) -> int:
         help="print the AHP weight table with each matrix's CR (--help for its options)",
         add_help=False,
     )
+    return ap
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run a subcommand; 2 with a one-line reason for bad input, 128 + N on signal N."""
     argv = sys.argv[1:] if argv is None else list(argv)
     if argv[:1] == ["ahp"]:
         return ahp_module.main(argv[1:])
+    ap = build_parser()
     args = ap.parse_args(argv)
+    args.argv = argv
     logging.basicConfig(level=args.log_level.upper(), format="%(levelname)s %(name)s %(message)s")
-    for name in ("steps", "episodes", "checkpoint_every", "eval_every", "eval_episodes"):
+    for name in ("steps", "episodes", "checkpoint_every", "eval_every", "eval_episodes", "threads"):
         if getattr(args, name, 1) is not None and getattr(args, name, 1) < 1:
-            ap.error(f"--{name.replace('_', '-')} must be at least 1")
+            print(f"uav-sar-agent: --{name.replace('_', '-')} must be at least 1", file=sys.stderr)
+            return 2
     try:
-        return args.func(args)
-    except (ValueError, FileNotFoundError) as exc:
+        with signals_raise():
+            return args.func(args)
+    except (ValueError, OSError) as exc:
         print(f"uav-sar-agent: {exc}", file=sys.stderr)
         return 2
+    except Interrupted as exc:
+        print(f"uav-sar-agent: stopped by {exc.name}", file=sys.stderr)
+        return exc.exit_code
 
 
 if __name__ == "__main__":

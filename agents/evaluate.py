@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from tqdm import tqdm
 
 from .env import SarEnv
 from .outcome import Outcome
@@ -118,17 +119,19 @@ def evaluate(
     seed_base: int = EVAL_SEED_BASE,
     drone_profile: str | None = None,
     endpoint: str | None = None,
+    progress: bool = False,
 ) -> dict[str, dict[str, Any]]:
-    """Metrics per mission."""
+    """Metrics per mission; ``progress`` shows a bar per mission on stderr."""
     results = {}
     for mission in missions:
         env = SarEnv(mission, endpoint=endpoint, ahp=False, drone_profile=drone_profile)
         try:
-            res = run_episodes(env, agent, episodes, seed_base)
+            rows = []
+            for k in tqdm(range(episodes), desc=mission, unit="ep", disable=not progress):
+                rows += run_episodes(env, agent, 1, seed_base + k)["episodes"]
         finally:
             env.close()
-        res.pop("episodes")
-        results[mission] = res
+        results[mission] = summarise(rows)
     return results
 
 

@@ -1,4 +1,8 @@
-"""Saving and loading trained policies: a small actor-only file for flying, evaluating, shipping."""
+"""Saving and loading trained policies: a small actor-only file for flying, evaluating, shipping.
+
+Both kinds of file, policy and training checkpoint, hold only tensors and plain
+data and are read with ``torch.load(weights_only=True)`` (``agents.torch_files``).
+"""
 
 from __future__ import annotations
 
@@ -6,19 +10,18 @@ import os
 from pathlib import Path
 from typing import Any
 
-import torch
-
 from .config import AlgorithmConfig
 from .td3 import TD3Agent
+from .torch_files import FileError, load_dict, save_atomic
+
+POLICY_FORMAT = "uav-sar-sim policy 1"
 
 
 def save_policy(agent: TD3Agent, path: str | os.PathLike[str], card: dict[str, Any]) -> Path:
     """Write the actor's weights with its configuration and a card of how it was trained."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    torch.save(
+    return save_atomic(
         {
-            "format": "uav-sar-sim policy 1",
+            "format": POLICY_FORMAT,
             "config": agent.config.to_dict(),
             "obs_dim": agent.obs_dim,
             "action_low": agent.low.tolist(),
@@ -28,33 +31,35 @@ def save_policy(agent: TD3Agent, path: str | os.PathLike[str], card: dict[str, A
         },
         path,
     )
-    return path
 
 
 def load_policy(path: str | os.PathLike[str]) -> tuple[TD3Agent, dict[str, Any]]:
     """An agent whose actor is the saved one (critics untrained), and the card.
 
-    Accepts a policy file or a training checkpoint.
+    Accepts a policy file or a training checkpoint; raises ``FileError`` (one line,
+    naming the file) for anything else.
     """
     path = Path(path)
-    if not path.exists():
-        raise FileNotFoundError(f"{path}: no such policy or checkpoint")
-    data = torch.load(path, map_location="cpu", weights_only=False)
-    if "agent" in data:  # a training checkpoint
-        agent_state = data["agent"]
-        cfg = AlgorithmConfig(**_config(agent_state["config"]))
-        agent = TD3Agent(data["obs_dim"], data["action_low"], data["action_high"], cfg)
-        agent.load_state_dict(agent_state)
-        return agent, data.get("card", {})
-    if data.get("format") != "uav-sar-sim policy 1":
-        raise ValueError(f"{path}: not a uav-sar-sim policy file")
-    cfg = AlgorithmConfig(**_config(data["config"]))
-    agent = TD3Agent(data["obs_dim"], data["action_low"], data["action_high"], cfg)
-    agent.actor.load_state_dict(data["actor"])
+    data = load_dict(path, "policy or checkpoint")
+    try:
+        if "agent" in data and "buffer" in data:  # a training checkpoint
+            agent_state = data["agent"]
+            agent = _agent(data, agent_state["config"])
+            agent.load_state_dict(agent_state)
+            return agent, data.get("card", {})
+        if data.get("format") != POLICY_FORMAT:
+            raise FileError(f"{path}: not a uav-sar-sim policy or training checkpoint")
+        agent = _agent(data, data["config"])
+        agent.actor.load_state_dict(data["actor"])
+    except FileError:
+        raise
+    except (KeyError, TypeError, ValueError, RuntimeError) as exc:
+        first = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
+        raise FileError(f"{path}: damaged policy file ({type(exc).__name__}: {first})") from exc
     return agent, data.get("card", {})
 
 
-def _config(d: dict[str, Any]) -> dict[str, Any]:
-    d = dict(d)
+def _agent(data: dict[str, Any], config: dict[str, Any]) -> TD3Agent:
+    d = dict(config)
     d["hidden_sizes"] = tuple(d["hidden_sizes"])
-    return d
+    return TD3Agent(data["obs_dim"], data["action_low"], data["action_high"], AlgorithmConfig(**d))

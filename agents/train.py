@@ -4,9 +4,16 @@ One environment step, one gradient update (after ``learning_starts``), as in TD3
 A run trains for at least ``steps`` steps and ends with the episode in progress, so
 its final checkpoint, evaluation and episode row are written and training it again
 with the same ``steps`` does nothing.
-Everything a run needs to continue lives in ``<out>/checkpoint.pt``, written at
-episode ends: networks, optimisers, replay buffer, every random generator and the
-counters, so a resumed run continues exactly where the interrupted one would have.
+Everything a run needs to continue lives in ``<out>/checkpoint.pt``: networks,
+optimisers, replay buffer, every random generator, the counters and the actions of
+the episode in progress, so a resumed run continues exactly where the interrupted
+one would have (the episode in progress is flown again from its reset with the same
+actions, which reproduces it). It is written every ``checkpoint_every`` steps at the
+episode's end, at the end of the run, and at once on SIGINT or SIGTERM (then
+``TrainingInterrupted`` is raised). It holds only tensors and plain data and is
+written atomically (``agents.torch_files``). A folder holds one run: resuming it with
+another algorithm, mission, seed or AHP variant is refused unless ``force``, which
+starts it afresh.
 Logs: ``episodes.csv`` (one row per training episode), ``eval.csv`` (periodic
 evaluation on fixed seeds), TensorBoard where it is installed, and ``policy.pt``
 (the actor alone) at the end.
@@ -14,10 +21,11 @@ evaluation on fixed seeds), TensorBoard where it is installed, and ``policy.pt``
 
 from __future__ import annotations
 
+import copy
 import csv
 import json
 import logging
-import os
+import shutil
 import time
 from collections import deque
 from dataclasses import asdict, dataclass
@@ -31,8 +39,10 @@ from tqdm import tqdm
 from .config import load_algorithm_config
 from .env import SarEnv
 from .evaluate import EVAL_SEED_BASE, run_episodes
+from .interrupt import Interrupted, StopSignals
 from .policy_io import save_policy
 from .td3 import TD3Agent
+from .torch_files import FileError, load_dict, save_atomic
 
 log = logging.getLogger("agents.train")
 
@@ -53,6 +63,9 @@ EPISODE_FIELDS = (
     "discomfort_events",
     "wall_s",
 )
+IDENTITY = ("algo", "mission", "seed", "l4_variant")
+"""What makes a run that run: a folder resumed with any of these changed is refused."""
+RUN_FILES = ("checkpoint.pt", "config.json", "episodes.csv", "eval.csv", "policy.pt")
 EVAL_FIELDS = (
     "step",
     "episode",
@@ -123,38 +136,131 @@ class _Board:
             self.w.close()
 
 
-def train(cfg: TrainConfig) -> dict[str, Any]:
-    """Train (or resume) a run; returns a summary. Interrupt-safe at checkpoints."""
+class TrainingInterrupted(Interrupted):
+    """SIGINT or SIGTERM stopped training; the checkpoint to resume from is saved."""
+
+    def __init__(self, signum: int, checkpoint: Path, step: int, steps: int) -> None:
+        super().__init__(signum)
+        self.checkpoint = checkpoint
+        self.step = step
+        self.steps = steps
+
+
+def _identity_problem(saved: dict[str, Any], cfg: TrainConfig, where: Path) -> str | None:
+    """Why a saved run is not this configuration's run, or None."""
+    wanted = asdict(cfg)
+    changed = [k for k in IDENTITY if k in saved and saved[k] != wanted[k]]
+    if not changed:
+        return None
+    was = ", ".join(f"{k} {saved[k]}" for k in changed)
+    now = ", ".join(f"{k} {wanted[k]}" for k in changed)
+    return (
+        f"{where} is a run of {was}, not {now}; choose another --out, or --force to start it afresh"
+    )
+
+
+def _existing_run(out: Path, cfg: TrainConfig, force: bool) -> dict[str, Any] | None:
+    """The checkpoint to resume from, or None to start afresh (``force`` clears the folder)."""
+    ckpt_path = out / "checkpoint.pt"
+    if force:
+        for name in RUN_FILES:
+            (out / name).unlink(missing_ok=True)
+        shutil.rmtree(out / "tb", ignore_errors=True)
+        return None
+    if ckpt_path.exists():
+        try:
+            ck = load_dict(ckpt_path, "checkpoint")
+        except FileError as exc:
+            raise FileError(f"{exc}; --force starts the run afresh") from exc
+        missing = [k for k in ("train_config", "agent", "buffer", "counters") if k not in ck]
+        if missing:
+            raise FileError(
+                f"{ckpt_path}: not a training checkpoint (no {missing[0]!r}); "
+                "--force starts the run afresh"
+            )
+        problem = _identity_problem(ck["train_config"], cfg, ckpt_path)
+        if problem:
+            raise ValueError(problem)
+        return ck
+    config = out / "config.json"
+    if config.exists():
+        try:
+            saved = json.loads(config.read_text())["train"]
+        except (OSError, ValueError, KeyError, TypeError) as exc:
+            raise ValueError(f"{config}: unreadable run configuration ({exc})") from exc
+        problem = _identity_problem(saved, cfg, out)
+        if problem:
+            raise ValueError(problem)
+    return None
+
+
+def train(cfg: TrainConfig, force: bool = False) -> dict[str, Any]:
+    """Train (or resume) a run; returns a summary.
+
+    Raises ``TrainingInterrupted`` after saving a checkpoint on SIGINT/SIGTERM,
+    ``FileError`` for an unreadable checkpoint, ``ValueError`` for a bad setting or
+    a folder holding another run. A run folder this call created is removed again
+    if it fails before its first checkpoint.
+    """
+    if cfg.threads < 1:
+        raise ValueError(f"threads must be at least 1, got {cfg.threads}")
     out = Path(cfg.out)
-    out.mkdir(parents=True, exist_ok=True)
-    torch.set_num_threads(cfg.threads)
     algo = load_algorithm_config(cfg.algo)
-    env = SarEnv(cfg.mission, ahp=algo.ahp, l4_variant=cfg.l4_variant, gamma=algo.gamma)
+    ck = _existing_run(out, cfg, force)
+    created = not out.exists()
+    try:
+        return _train(cfg, algo, out, ck)
+    except BaseException:
+        if created and not (out / "checkpoint.pt").exists():
+            shutil.rmtree(out, ignore_errors=True)
+        raise
+
+
+def _train(cfg: TrainConfig, algo: Any, out: Path, ck: dict[str, Any] | None) -> dict[str, Any]:
+    torch.set_num_threads(cfg.threads)
+    with StopSignals() as stops:
+        env = SarEnv(cfg.mission, ahp=algo.ahp, l4_variant=cfg.l4_variant, gamma=algo.gamma)
+        try:
+            return _loop(cfg, algo, out, ck, env, stops)
+        finally:
+            env.close()
+
+
+def _loop(
+    cfg: TrainConfig,
+    algo: Any,
+    out: Path,
+    ck: dict[str, Any] | None,
+    env: SarEnv,
+    stops: StopSignals,
+) -> dict[str, Any]:
     eval_env: SarEnv | None = None
     agent = TD3Agent.from_spaces(env.observation_space, env.action_space, algo, seed=cfg.seed)
     buffer = agent.make_buffer(n_labels=4, seed=cfg.seed + 7)
     ckpt_path = out / "checkpoint.pt"
     counters = {"step": 0, "episode": 0, "eval_rows": 0, "wall_s": 0.0}
     recent: deque[tuple[float, bool]] = deque(maxlen=100)
-    if ckpt_path.exists():
-        ck = torch.load(ckpt_path, map_location="cpu", weights_only=False)
-        if ck["train_config"]["algo"] != cfg.algo or ck["train_config"]["seed"] != cfg.seed:
-            raise ValueError(
-                f"{ckpt_path} is a run of {ck['train_config']['algo']} seed "
-                f"{ck['train_config']['seed']}, not {cfg.algo} seed {cfg.seed}; "
-                "choose another --out"
-            )
+    next_ckpt = cfg.checkpoint_every
+    next_eval = cfg.eval_every
+    pending_eval = False
+    out.mkdir(parents=True, exist_ok=True)
+    if ck is not None:
         agent.load_state_dict(ck["agent"])
         buffer.load_state_dict(ck["buffer"])
-        env.np_random.bit_generator.state = ck["env_rng"]
         counters = ck["counters"]
         recent.extend(tuple(x) for x in ck["recent"])
+        schedule = ck.get("schedule", {})
+        step = counters["step"]
+        next_ckpt = schedule.get(
+            "next_ckpt", (step // cfg.checkpoint_every + 1) * cfg.checkpoint_every
+        )
+        next_eval = schedule.get("next_eval", (step // cfg.eval_every + 1) * cfg.eval_every)
+        pending_eval = bool(schedule.get("pending_eval", False))
+        episode = ck.get("episode", {"reset_seed": None, "actions": []})
         _truncate_csv(out / "episodes.csv", counters["episode"])
         _truncate_csv(out / "eval.csv", counters["eval_rows"])
-        log.info(
-            "resumed %s at step %d, episode %d", ckpt_path, counters["step"], counters["episode"]
-        )
-        obs, info = env.reset()
+        obs, info, ep = _replay(env, ckpt_path, ck["env_rng"], episode)
+        log.info("resumed %s at step %d, episode %d", ckpt_path, step, counters["episode"])
     else:
         for stale in ("episodes.csv", "eval.csv"):
             (out / stale).unlink(missing_ok=True)
@@ -162,9 +268,8 @@ def train(cfg: TrainConfig) -> dict[str, Any]:
             json.dumps({"train": asdict(cfg), "algorithm": algo.to_dict()}, indent=2)
         )
         obs, info = env.reset(seed=cfg.seed)
+        ep = _Episode(cfg.seed, None, info["world_seed"])
     board = _Board(out)
-    next_ckpt = (counters["step"] // cfg.checkpoint_every + 1) * cfg.checkpoint_every
-    next_eval = (counters["step"] // cfg.eval_every + 1) * cfg.eval_every
     t_start = time.perf_counter() - counters["wall_s"]
     bar = tqdm(
         total=cfg.steps,
@@ -174,82 +279,60 @@ def train(cfg: TrainConfig) -> dict[str, Any]:
         dynamic_ncols=True,
         desc=f"{cfg.algo} s{cfg.seed}",
     )
-    ep_return, ep_len, world_seed = 0.0, 0, info["world_seed"]
     losses: dict[str, torch.Tensor] = {}
+
+    def save(episode: _Episode | None, pending: bool) -> None:
+        counters["wall_s"] = time.perf_counter() - t_start
+        schedule = {"next_ckpt": next_ckpt, "next_eval": next_eval, "pending_eval": pending}
+        _checkpoint(ckpt_path, cfg, agent, buffer, env, counters, recent, episode, schedule)
+
+    def interrupted(signum: int) -> TrainingInterrupted:
+        return TrainingInterrupted(signum, ckpt_path, counters["step"], cfg.steps)
+
     try:
-        # a run ends with its episode, so the last checkpoint and evaluation are at the end
-        while counters["step"] < cfg.steps or ep_len > 0:
-            label = env.label
-            action = agent.act(obs, explore=True)
-            next_obs, reward, terminated, truncated, info = env.step(action)
-            buffer.add(obs, action, reward, next_obs, terminated, label)
-            obs = next_obs
-            ep_return += reward
-            ep_len += 1
-            counters["step"] += 1
-            bar.update(1)
-            if agent.ready_to_update(buffer):
-                losses = agent.update(buffer, env.label)
-            if not (terminated or truncated):
-                continue
-            counters["episode"] += 1
-            counters["wall_s"] = time.perf_counter() - t_start
-            recent.append((ep_return, bool(info["is_success"])))
-            row = {
-                "episode": counters["episode"],
-                "step": counters["step"],
-                "world_seed": world_seed,
-                "return": round(ep_return, 4),
-                "length": ep_len,
-                "success": int(info["is_success"]),
-                "collision": int(info["collision"]),
-                "human_failure": int(info["human_failure"]),
-                "flee_events": info["flee_events"],
-                "out_of_area": int(info["out_of_area"]),
-                "battery_empty": int(info["battery_empty"]),
-                "path_length_m": round(info["path_length_m"], 2),
-                "energy_j": round(info["energy_j"], 1),
-                "discomfort_events": info["discomfort_events"],
-                "wall_s": round(counters["wall_s"], 2),
-            }
-            _write_csv_rows(out / "episodes.csv", EPISODE_FIELDS, [row])
-            success = float(np.mean([s for _, s in recent]))
-            mean_ret = float(np.mean([r for r, _ in recent]))
-            bar.set_postfix(ret=f"{mean_ret:.1f}", success=f"{success:.0%}", ep=counters["episode"])
-            scalars = {"train/return": ep_return, "train/success_rate_100": success}
-            scalars.update({f"loss/{k}": float(v) for k, v in losses.items()})
-            board.scalars(counters["step"], **scalars)
-            if counters["step"] >= next_eval or counters["step"] >= cfg.steps:
-                next_eval += cfg.eval_every
-                if eval_env is None:
-                    eval_env = SarEnv(cfg.eval_mission, ahp=False)
-                stats = run_episodes(eval_env, agent, cfg.eval_episodes, EVAL_SEED_BASE)
-                erow = {
-                    "step": counters["step"],
-                    "episode": counters["episode"],
-                    "episodes": cfg.eval_episodes,
-                    "success_rate": stats["success_rate"],
-                    "collision_rate": stats["collision_rate"],
-                    "human_failure_rate": stats["human_failure_rate"],
-                    "mean_return": stats["mean_reward"],
-                    "wall_s": round(time.perf_counter() - t_start, 2),
-                }
-                _write_csv_rows(out / "eval.csv", EVAL_FIELDS, [erow])
-                counters["eval_rows"] += 1
-                board.scalars(
-                    counters["step"],
-                    **{f"eval/{k}": v for k, v in erow.items() if k.endswith("rate")},
-                )
-                log.info("eval at %d: %s", counters["step"], json.dumps(erow))
-            if counters["step"] >= next_ckpt or counters["step"] >= cfg.steps:
-                next_ckpt += cfg.checkpoint_every
-                _checkpoint(ckpt_path, cfg, agent, buffer, env, counters, recent)
-            obs, info = env.reset()
-            ep_return, ep_len, world_seed = 0.0, 0, info["world_seed"]
+        with stops.held():
+            # a run ends with its episode, so the last checkpoint and evaluation are at the end
+            while counters["step"] < cfg.steps or ep.length > 0 or pending_eval:
+                if stops.received is not None:
+                    save(ep, pending_eval)
+                    raise interrupted(stops.received)
+                if not pending_eval:
+                    label = env.label
+                    action = agent.act(obs, explore=True)
+                    next_obs, reward, terminated, truncated, info = env.step(action)
+                    buffer.add(obs, action, reward, next_obs, terminated, label)
+                    obs = next_obs
+                    ep.add(action, reward, obs)
+                    counters["step"] += 1
+                    bar.update(1)
+                    if agent.ready_to_update(buffer):
+                        losses = agent.update(buffer, env.label)
+                    if not (terminated or truncated):
+                        continue
+                    _episode_end(cfg, out, counters, recent, ep, info, t_start, bar, board, losses)
+                    pending_eval = counters["step"] >= next_eval or counters["step"] >= cfg.steps
+                    if pending_eval:
+                        next_eval += cfg.eval_every
+                if pending_eval:
+                    if eval_env is None:
+                        eval_env = SarEnv(cfg.eval_mission, ahp=False)
+                    try:
+                        with stops.raising():
+                            stats = run_episodes(eval_env, agent, cfg.eval_episodes, EVAL_SEED_BASE)
+                    except Interrupted as exc:
+                        save(None, True)
+                        raise interrupted(exc.signum) from None
+                    _eval_row(cfg, out, counters, stats, t_start, board)
+                    pending_eval = False
+                if counters["step"] >= next_ckpt or counters["step"] >= cfg.steps:
+                    next_ckpt += cfg.checkpoint_every
+                    save(None, False)
+                rng = copy.deepcopy(env.np_random.bit_generator.state)
+                obs, info = env.reset()
+                ep = _Episode(None, rng, info["world_seed"])
     finally:
         bar.close()
         board.close()
-        env.close()
         if eval_env is not None:
             eval_env.close()
     card = {
@@ -265,6 +348,125 @@ def train(cfg: TrainConfig) -> dict[str, Any]:
     return card
 
 
+class _Episode:
+    """The episode in progress: how it was reset and the actions taken since."""
+
+    def __init__(self, reset_seed: int | None, env_rng: dict | None, world_seed: int) -> None:
+        self.reset_seed = reset_seed
+        self.env_rng = env_rng
+        self.world_seed = world_seed
+        self.actions: list[np.ndarray] = []
+        self.ret = 0.0
+        self.obs: np.ndarray | None = None
+
+    @property
+    def length(self) -> int:
+        return len(self.actions)
+
+    def add(self, action: np.ndarray, reward: float, obs: np.ndarray) -> None:
+        self.actions.append(np.asarray(action, np.float32).copy())
+        self.ret += reward
+        self.obs = obs
+
+    def state(self) -> dict[str, Any]:
+        actions = torch.from_numpy(np.array(self.actions, np.float32).reshape(-1, 2))
+        obs = None if self.obs is None else torch.from_numpy(np.array(self.obs, np.float32))
+        return {"reset_seed": self.reset_seed, "actions": actions, "return": self.ret, "obs": obs}
+
+
+def _replay(
+    env: SarEnv, path: Path, env_rng: dict, saved: dict[str, Any]
+) -> tuple[np.ndarray, dict[str, Any], _Episode]:
+    """Reset as the saved episode was reset and fly its actions again; FileError if it differs."""
+    if saved["reset_seed"] is None:
+        env.np_random.bit_generator.state = env_rng
+    obs, info = env.reset(seed=saved["reset_seed"])
+    ep = _Episode(saved["reset_seed"], copy.deepcopy(env_rng), info["world_seed"])
+    for a in np.asarray(saved["actions"], np.float32).reshape(-1, 2):
+        obs, reward, terminated, truncated, info = env.step(a)
+        ep.add(a, reward, obs)
+        if terminated or truncated:
+            break
+    if ep.length != len(saved["actions"]) or (
+        saved.get("obs") is not None
+        and not (np.array_equal(obs, saved["obs"].numpy()) and ep.ret == saved["return"])
+    ):
+        raise FileError(
+            f"{path}: flying the episode in progress again did not reproduce it (after "
+            f"{ep.length} of {len(saved['actions'])} steps); the environment has changed "
+            "since it was saved; --force starts the run afresh"
+        )
+    return obs, info, ep
+
+
+def _episode_end(
+    cfg: TrainConfig,
+    out: Path,
+    counters: dict[str, Any],
+    recent: deque,
+    ep: _Episode,
+    info: dict[str, Any],
+    t_start: float,
+    bar: tqdm,
+    board: _Board,
+    losses: dict[str, torch.Tensor],
+) -> None:
+    """Count the episode, write its row, update the bar and the board."""
+    counters["episode"] += 1
+    counters["wall_s"] = time.perf_counter() - t_start
+    recent.append((ep.ret, bool(info["is_success"])))
+    row = {
+        "episode": counters["episode"],
+        "step": counters["step"],
+        "world_seed": ep.world_seed,
+        "return": round(ep.ret, 4),
+        "length": ep.length,
+        "success": int(info["is_success"]),
+        "collision": int(info["collision"]),
+        "human_failure": int(info["human_failure"]),
+        "flee_events": info["flee_events"],
+        "out_of_area": int(info["out_of_area"]),
+        "battery_empty": int(info["battery_empty"]),
+        "path_length_m": round(info["path_length_m"], 2),
+        "energy_j": round(info["energy_j"], 1),
+        "discomfort_events": info["discomfort_events"],
+        "wall_s": round(counters["wall_s"], 2),
+    }
+    _write_csv_rows(out / "episodes.csv", EPISODE_FIELDS, [row])
+    success = float(np.mean([s for _, s in recent]))
+    mean_ret = float(np.mean([r for r, _ in recent]))
+    bar.set_postfix(ret=f"{mean_ret:.1f}", success=f"{success:.0%}", ep=counters["episode"])
+    scalars = {"train/return": ep.ret, "train/success_rate_100": success}
+    scalars.update({f"loss/{k}": float(v) for k, v in losses.items()})
+    board.scalars(counters["step"], **scalars)
+
+
+def _eval_row(
+    cfg: TrainConfig,
+    out: Path,
+    counters: dict[str, Any],
+    stats: dict[str, Any],
+    t_start: float,
+    board: _Board,
+) -> None:
+    erow = {
+        "step": counters["step"],
+        "episode": counters["episode"],
+        "episodes": cfg.eval_episodes,
+        "success_rate": stats["success_rate"],
+        "collision_rate": stats["collision_rate"],
+        "human_failure_rate": stats["human_failure_rate"],
+        "mean_return": stats["mean_reward"],
+        "wall_s": round(time.perf_counter() - t_start, 2),
+    }
+    _write_csv_rows(out / "eval.csv", EVAL_FIELDS, [erow])
+    counters["eval_rows"] += 1
+    board.scalars(
+        counters["step"], **{f"eval/{k}": v for k, v in erow.items() if k.endswith("rate")}
+    )
+    log.info("eval at %d: %s", counters["step"], json.dumps(erow))
+
+
 def _checkpoint(
     path: Path,
     cfg: TrainConfig,
@@ -273,20 +475,29 @@ def _checkpoint(
     env: SarEnv,
     counters: dict[str, Any],
     recent: deque,
+    episode: _Episode | None,
+    schedule: dict[str, Any],
 ) -> None:
-    tmp = path.with_suffix(".tmp")
-    torch.save(
+    """Write everything to resume from; ``episode`` None: between episodes, reset pending."""
+    if episode is None:
+        env_rng = env.np_random.bit_generator.state
+        ep_state = _Episode(None, None, 0).state()
+    else:
+        env_rng = episode.env_rng if episode.env_rng is not None else {}
+        ep_state = episode.state()
+    save_atomic(
         {
             "train_config": asdict(cfg),
             "agent": agent.state_dict(),
             "buffer": buffer.state_dict(),
-            "env_rng": env.np_random.bit_generator.state,
+            "env_rng": env_rng,
             "counters": dict(counters),
             "recent": list(recent),
+            "episode": ep_state,
+            "schedule": schedule,
             "obs_dim": agent.obs_dim,
             "action_low": agent.low.tolist(),
             "action_high": agent.high.tolist(),
         },
-        tmp,
+        path,
     )
-    os.replace(tmp, path)

@@ -31,7 +31,7 @@ def test_resume_continues_exactly(tmp_path: Path) -> None:
     train(train_config(whole, 2300))
     part = tmp_path / "part"
     card = train(train_config(part, 1900))  # ends with the episode in progress at 1900 steps
-    ck = torch.load(part / "checkpoint.pt", weights_only=False)
+    ck = torch.load(part / "checkpoint.pt", weights_only=True)
     assert 1900 <= ck["counters"]["step"] == card["steps"] < 1900 + 300
     assert ck["agent"]["n_updates"] > 0
     assert card["episodes"] == len((part / "episodes.csv").read_text().splitlines()) - 1

@@ -1,0 +1,80 @@
+"""Policy and checkpoint files: written atomically, read without running code.
+
+Files hold only tensors and plain data (dicts, lists, tuples, numbers, strings,
+booleans, None), so ``torch.load(weights_only=True)`` reads them; anything else
+in a file is refused rather than executed. Every problem is a ``FileError`` whose
+message is one line naming the file and what is wrong with it.
+"""
+
+from __future__ import annotations
+
+import os
+import pickle
+import zipfile
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+
+class FileError(ValueError):
+    """A policy or checkpoint file that is missing, unreadable, or not what was expected."""
+
+
+def plain(obj: Any) -> Any:
+    """``obj`` with numpy scalars and arrays turned into Python numbers and lists."""
+    if isinstance(obj, dict):
+        return {k: plain(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return type(obj)(plain(v) for v in obj)
+    if isinstance(obj, np.generic):
+        return obj.item()
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    return obj
+
+
+def save_atomic(obj: dict[str, Any], path: str | os.PathLike[str]) -> Path:
+    """``torch.save`` to a temporary file beside ``path``, then rename it over ``path``."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    try:
+        torch.save(plain(obj), tmp)
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+    return path
+
+
+def _one_line(exc: BaseException) -> str:
+    text = str(exc).strip().splitlines()
+    return text[0] if text else type(exc).__name__
+
+
+def load_dict(path: str | os.PathLike[str], what: str) -> dict[str, Any]:
+    """The dict saved in ``path``; ``what`` ("policy", "checkpoint") names it in errors."""
+    path = Path(path)
+    if not path.exists():
+        raise FileError(f"{path}: no such {what} file")
+    if not path.is_file():
+        raise FileError(f"{path}: not a file")
+    try:
+        data = torch.load(path, map_location="cpu", weights_only=True)
+    except pickle.UnpicklingError as exc:
+        if "weights only" in str(exc).lower() or "weights_only" in str(exc):
+            raise FileError(
+                f"{path}: holds Python objects besides tensors and plain data; refused, "
+                "since loading it could run code"
+            ) from exc
+        raise FileError(f"{path}: unreadable {what} file (corrupt: {_one_line(exc)})") from exc
+    except (EOFError, zipfile.BadZipFile) as exc:
+        raise FileError(f"{path}: unreadable {what} file (truncated or corrupt)") from exc
+    except (RuntimeError, OSError, ValueError, KeyError, AttributeError, TypeError) as exc:
+        raise FileError(
+            f"{path}: unreadable {what} file (truncated or corrupt: {_one_line(exc)})"
+        ) from exc
+    if not isinstance(data, dict):
+        raise FileError(f"{path}: not a uav-sar-sim {what} file (holds {type(data).__name__})")
+    return data
