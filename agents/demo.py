@@ -4,25 +4,34 @@ The simulator runs as a child process (``python -m uav_sar_sim --lockstep
 --airborne --record OUT``) sending UDP to a loopback port; this process listens
 there and flies the policy episode by episode, exactly as ``uav-sar-agent
 evaluate --endpoint`` does. The simulator draws each episode's path (and a
-video of the first ones) from its own state, so this side stays PyBullet-free.
+video of the first ones and of the first arrival) from its own state, so this
+side stays PyBullet-free. OUT is relative to the current directory and is
+emptied of an earlier demo's files first; SIGINT or SIGTERM stop the simulator
+before the demo exits.
 """
 
 from __future__ import annotations
 
 import argparse
+import re
 import socket
 import sys
 import time
 from pathlib import Path
 from typing import Any
 
+from .cli_help import HelpFormatter
 from .evaluate import EVAL_SEED_BASE, format_table, outcome, run_episodes, write_results
+from .interrupt import Interrupted, signals_raise
 from .mavlink_client import MavlinkError
 from .sim_process import SimProcess
 
 DEFAULT_POLICY = Path(__file__).resolve().parent / "policies" / "ahp_td3.pt"
 READY_MARK = " vehicle, system "
 """Part of the line the simulator prints once its vehicle is up."""
+DEMO_FILES = re.compile(r"episode_\d{3}\.(png|webm|mp4|avi)|results\.json|sim\.log")
+"""What the demo writes into its folder (and so may delete there before a new run)."""
+VIDEO_SUFFIXES = (".webm", ".mp4", ".avi")
 
 
 class DemoError(Exception):
@@ -73,8 +82,8 @@ def _load_agent(policy: Path):
         raise DemoError(f"no policy file at {policy}{hint}")
     try:
         agent, _ = load_policy(policy)
-    except (ValueError, KeyError, OSError, RuntimeError) as exc:
-        raise DemoError(f"cannot load policy {policy}: {exc}") from exc
+    except (ValueError, OSError) as exc:
+        raise DemoError(str(exc)) from exc
     return agent
 
 
@@ -94,16 +103,35 @@ def _fly(args: argparse.Namespace, agent, endpoint: str) -> dict[str, Any]:
         env.close()
 
 
-def run_demo(args: argparse.Namespace) -> int:
-    """Start the simulator, fly the episodes, stop it, report; raises DemoError."""
-    agent = _load_agent(Path(args.policy))
-    out = Path(args.out)
+def prepare_out(out: Path) -> None:
+    """Create ``out``, or empty it of an earlier demo's files; DemoError if it holds others."""
+    if out.exists() and not out.is_dir():
+        raise DemoError(f"{out} is a file, not a folder; choose another --out")
+    if out.is_dir():
+        names = sorted(p.name for p in out.iterdir())
+        foreign = [n for n in names if not DEMO_FILES.fullmatch(n)]
+        if foreign:
+            raise DemoError(
+                f"{out} holds {foreign[0]!r}, which is not a demo file; choose a new or empty --out"
+            )
+        for name in names:
+            (out / name).unlink()
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise DemoError(f"cannot create {out}: {exc}") from exc
+
+
+def run_demo(args: argparse.Namespace) -> int:
+    """Start the simulator, fly the episodes, stop it, report; raises DemoError."""
+    agent = _load_agent(Path(args.policy))
+    out = Path(args.out).expanduser().resolve()
+    prepare_out(out)
     port = args.port if args.port else free_udp_port()
     log = out / "sim.log"
+    record = ["--record", str(out), "--record-video", str(args.video_episodes)]
+    if not args.no_arrival_video:
+        record.append("--record-arrival-video")
     sim = SimProcess(
         port,
         mission=args.mission,
@@ -111,20 +139,15 @@ def run_demo(args: argparse.Namespace) -> int:
         lockstep=True,
         airborne=True,
         log_path=log,
-        extra_args=(
-            "--record",
-            str(out),
-            "--record-video",
-            str(args.video_episodes),
-            "--log-level",
-            "INFO",
-        ),
+        extra_args=(*record, "--log-level", "INFO"),
     )
     t0 = time.monotonic()
-    started = time.time() - 1.0
-    print(f"uav-sar-demo: simulator on udp 127.0.0.1:{port}, log {log}", flush=True)
-    sim.start()
     try:
+        sim.start()
+        print(
+            f"uav-sar-demo: simulator (pid {sim.pid}) on udp 127.0.0.1:{port}, log {log}",
+            flush=True,
+        )
         wait_ready(sim, log, args.start_timeout)
         try:
             res = _fly(args, agent, sim.client_endpoint)
@@ -138,51 +161,61 @@ def run_demo(args: argparse.Namespace) -> int:
     rows = res.pop("episodes")
     results = {args.mission: res}
     print(format_table(results))
+    videos = []
     for k, row in enumerate(rows):
         png = out / f"episode_{k:03d}.png"
+        video = next((v for ext in VIDEO_SUFFIXES if (v := png.with_suffix(ext)).exists()), None)
+        if video is not None:
+            videos.append(f"{video} ({outcome(row)})")
         print(
             f"episode {k:03d} seed {row['seed']}: {outcome(row)}, reward {row['reward']:.2f}, "
             f"path {row['path_length_m']:.1f} m, {row['flight_time_s']:.1f} s -> "
-            f"{png if _fresh(png, started) else 'no picture'}"
+            f"{png if png.exists() else 'no picture'}"
         )
     meta = {"policy": str(args.policy), "episodes": args.episodes, "seed_base": args.seed_base}
     write_results(results, out / "results.json", meta)
-    written = sum(_fresh(out / f"episode_{k:03d}.png", started) for k in range(len(rows)))
-    videos = [
-        v
-        for k in range(min(len(rows), args.video_episodes))
-        for v in (out / f"episode_{k:03d}.mp4", out / f"episode_{k:03d}.avi")
-        if _fresh(v, started)
-    ]
+    written = sum((out / f"episode_{k:03d}.png").exists() for k in range(len(rows)))
     print(f"path pictures: {out}/episode_NNN.png ({written} of {len(rows)} written)")
-    print("video: " + (", ".join(map(str, videos)) if videos else "none"))
+    print("video: " + (", ".join(videos) if videos else "none"))
     print(f"metrics: {out / 'results.json'}; wall time {wall:.1f} s")
     if written < len(rows):
         print(f"uav-sar-demo: warning: pictures missing, see {log}", file=sys.stderr)
     return 0
 
 
-def _fresh(path: Path, since: float) -> bool:
-    """The file exists and was written by this run (not left over from an earlier one)."""
-    try:
-        return path.stat().st_mtime >= since
-    except OSError:
-        return False
-
-
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="uav-sar-demo", description=__doc__.split("\n\n")[0])
-    p.add_argument("--policy", default=str(DEFAULT_POLICY), help="policy.pt (the shipped one)")
-    p.add_argument("--mission", default="e2", help="mission to fly (e2)")
-    p.add_argument("--episodes", type=int, default=3, help="episodes to fly (3)")
-    p.add_argument(
-        "--seed-base", type=int, default=EVAL_SEED_BASE, help=f"first world seed ({EVAL_SEED_BASE})"
+    """The options of ``uav-sar-demo``."""
+    p = argparse.ArgumentParser(
+        prog="uav-sar-demo", description=__doc__.split("\n\n")[0], formatter_class=HelpFormatter
     )
-    p.add_argument("--out", default="out/demo", help="folder for pictures, video, log (out/demo)")
-    p.add_argument("--port", type=int, default=0, help="loopback UDP port (0 = a free one)")
-    p.add_argument("--video-episodes", type=int, default=1, help="episodes with a video (1)")
     p.add_argument(
-        "--start-timeout", type=float, default=60.0, help="seconds to wait for the simulator (60)"
+        "--policy", default=str(DEFAULT_POLICY), help="policy.pt or checkpoint.pt to fly"
+    )
+    p.add_argument("--mission", default="e2", help="mission to fly (name or TOML path)")
+    p.add_argument("--episodes", type=int, default=3, help="episodes to fly")
+    p.add_argument(
+        "--seed-base",
+        type=int,
+        default=EVAL_SEED_BASE,
+        help="world seed of the first episode (then +1 per episode)",
+    )
+    p.add_argument(
+        "--out",
+        default="out/demo",
+        help="folder for pictures, videos, metrics and the simulator log, relative to the "
+        "current directory; an earlier demo's files there are deleted first",
+    )
+    p.add_argument("--port", type=int, default=0, help="loopback UDP port (0: a free one)")
+    p.add_argument(
+        "--video-episodes", type=int, default=1, help="film the first this many episodes"
+    )
+    p.add_argument(
+        "--no-arrival-video",
+        action="store_true",
+        help="do not also film the first arriving episode",
+    )
+    p.add_argument(
+        "--start-timeout", type=float, default=60.0, help="seconds to wait for the simulator"
     )
     return p
 
@@ -191,19 +224,25 @@ def main(argv: list[str] | None = None) -> int:
     """Parse arguments and run the demo; 2 with a one-line reason when it cannot."""
     parser = build_parser()
     args = parser.parse_args(argv)
-    if args.episodes < 1:
-        parser.error("--episodes must be at least 1")
-    if args.video_episodes < 0:
-        parser.error("--video-episodes must be 0 or more")
-    if not 0 <= args.port <= 65535:
-        parser.error("--port must be in 0..65535")
+    for ok, problem in (
+        (args.episodes >= 1, "--episodes must be at least 1"),
+        (args.video_episodes >= 0, "--video-episodes must be 0 or more"),
+        (0 <= args.port <= 65535, "--port must be in 0..65535"),
+    ):
+        if not ok:
+            print(f"uav-sar-demo: {problem}", file=sys.stderr)
+            return 2
     try:
-        return run_demo(args)
+        with signals_raise():
+            return run_demo(args)
     except DemoError as exc:
         print(f"uav-sar-demo: {exc}", file=sys.stderr)
         return 2
+    except Interrupted as exc:
+        print(f"uav-sar-demo: stopped by {exc.name}; the simulator is stopped", file=sys.stderr)
+        return exc.exit_code
     except KeyboardInterrupt:
-        print("uav-sar-demo: interrupted", file=sys.stderr)
+        print("uav-sar-demo: interrupted; the simulator is stopped", file=sys.stderr)
         return 130
 
 

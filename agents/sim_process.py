@@ -1,7 +1,9 @@
 """Start this project's simulator as a separate process on loopback, for tools and tests.
 
-It runs ``python -m uav_sar_sim ... --mavlink udpout:127.0.0.1:PORT`` and so
-imports nothing of the simulator here: the agent meets it only on MAVLink.
+It runs ``python -m uav_sar_sim ... --mavlink udpout:127.0.0.1:PORT`` in the
+caller's working directory (relative paths in its arguments mean what they mean
+to the caller) and so imports nothing of the simulator here: the agent meets it
+only on MAVLink.
 """
 
 from __future__ import annotations
@@ -74,9 +76,7 @@ class SimProcess:
         else:
             out = subprocess.DEVNULL
         try:
-            self.proc = subprocess.Popen(
-                self.args, cwd=REPO_ROOT, env=env, stdout=out, stderr=subprocess.STDOUT
-            )
+            self.proc = subprocess.Popen(self.args, env=env, stdout=out, stderr=subprocess.STDOUT)
         finally:
             if out is not subprocess.DEVNULL:
                 out.close()
@@ -85,18 +85,31 @@ class SimProcess:
     def running(self) -> bool:
         return self.proc is not None and self.proc.poll() is None
 
+    @property
+    def pid(self) -> int | None:
+        """The child's process id once started."""
+        return self.proc.pid if self.proc is not None else None
+
     def stop(self, timeout_s: float = 5.0) -> int | None:
-        """SIGTERM, then SIGKILL after ``timeout_s``; returns the exit code."""
+        """SIGTERM, then SIGKILL after ``timeout_s``; returns the exit code.
+
+        SIGINT and SIGTERM to this process wait until the child is gone, so a second
+        Ctrl-C cannot leave it running.
+        """
         proc = self.proc
         if proc is None:
             return None
-        if proc.poll() is None:
-            proc.send_signal(signal.SIGTERM)
-            try:
-                proc.wait(timeout_s)
-            except subprocess.TimeoutExpired:
-                proc.kill()
-                proc.wait(timeout_s)
+        blocked = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
+        try:
+            if proc.poll() is None:
+                proc.send_signal(signal.SIGTERM)
+                try:
+                    proc.wait(timeout_s)
+                except subprocess.TimeoutExpired:
+                    proc.kill()
+                    proc.wait(timeout_s)
+        finally:
+            signal.pthread_sigmask(signal.SIG_SETMASK, blocked)
         return proc.returncode
 
     def __enter__(self) -> SimProcess:

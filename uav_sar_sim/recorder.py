@@ -2,8 +2,11 @@
 
 The vehicle calls ``start`` after each reset, ``step`` after each control
 period and ``finish`` before the next reset (``close`` at exit). Per step the
-recorder only stores two points, except in the first ``video_episodes``
-episodes, where it also draws one top-down frame. It reads the simulator and
+recorder only stores two points, except in video episodes, where it also draws
+one top-down frame: the first ``video_episodes`` episodes and, with
+``arrival_video``, every later one until an arrival has been filmed (the videos
+of those that did not arrive are deleted). A video ends on its last picture,
+with the outcome written on it, held for ``hold_s``. It reads the simulator and
 never writes to it, so a recorded episode is the same as an unrecorded one.
 Empty episodes (reset again before any step) are not written.
 """
@@ -19,6 +22,7 @@ import numpy as np
 
 from .events import EventKind
 from .render import save_png, top_down
+from .video import open_video
 
 if TYPE_CHECKING:
     from .layout import WorldLayout
@@ -36,21 +40,6 @@ OUTCOMES = {
 }
 """Events that end an episode for the agent, and how a title names them."""
 
-_CODECS = (("mp4v", ".mp4"), ("MJPG", ".avi"))
-
-
-def open_video(stem: Path, fps: float, size: tuple[int, int]) -> tuple[cv2.VideoWriter, Path]:
-    """A VideoWriter on ``stem``.mp4 (mp4v), else ``stem``.avi (MJPG); OSError if neither opens."""
-    for fourcc, ext in _CODECS:
-        path = stem.with_suffix(ext)
-        writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*fourcc), fps, size)
-        if writer.isOpened():
-            logger.info("recording video %s (%s, %g fps)", path, fourcc, fps)
-            return writer, path
-        writer.release()
-        logger.warning("cannot open a %s video writer for %s", fourcc, path)
-    raise OSError(f"no video codec available for {stem} (tried mp4v and MJPG)")
-
 
 class EpisodeRecorder:
     """Keeps each episode's UAV and survivor track; writes ``DIR/episode_NNN.png`` (and video)."""
@@ -61,12 +50,19 @@ class EpisodeRecorder:
         video_episodes: int = 1,
         px_per_m: float = 4.0,
         video_px_per_m: float = 3.0,
+        arrival_video: bool = False,
+        hold_s: float = 1.0,
     ) -> None:
         if video_episodes < 0:
             raise ValueError(f"video_episodes must be >= 0, got {video_episodes}")
         self.out_dir = Path(out_dir)
         self.out_dir.mkdir(parents=True, exist_ok=True)
         self.video_episodes = video_episodes
+        self.arrival_video = arrival_video
+        self.hold_s = hold_s
+        self.arrival_filmed = False
+        self._video_path: Path | None = None
+        self._frame_size = (0, 0)
         self.px_per_m = px_per_m
         self.video_px_per_m = video_px_per_m
         self.written: list[Path] = []
@@ -104,7 +100,9 @@ class EpisodeRecorder:
         if self._steps == 0:
             self._index = self._next_index
             self._next_index += 1
-            self._video = self._index < self.video_episodes
+            self._video = self._index < self.video_episodes or (
+                self.arrival_video and not self.arrival_filmed
+            )
         self._steps += 1
         self._time_s = st.time_s
         x, y, _ = st.position
@@ -123,16 +121,19 @@ class EpisodeRecorder:
         """End the current episode: close its video, write its PNG; the PNG's path or None."""
         layout = self._layout
         self._layout = None
-        self._close_video()
+        self._end_video(layout)
         if layout is None or self._steps == 0:
             return None
         path = self.out_dir / f"episode_{self._index:03d}.png"
         title = (
-            f"{self._mission} seed {self._seed} episode {self._index}: {self._outcome_text()} "
-            f"after {self._steps} steps ({self._time_s:.1f} s)"
+            f"{self._mission} seed {self._seed} episode {self._index}: {self._steps} steps "
+            f"({self._time_s:.1f} s)"
+        )
+        img = top_down(
+            layout, self._uav, self._survivor, title, self.px_per_m, outcome=self._outcome_text()
         )
         try:
-            save_png(top_down(layout, self._uav, self._survivor, title, self.px_per_m), path)
+            save_png(img, path)
         except (OSError, cv2.error) as exc:
             logger.warning("cannot write %s: %s", path, exc)
             return None
@@ -150,27 +151,55 @@ class EpisodeRecorder:
             return self._outcome
         return "step limit" if self._steps >= self._max_steps else "stopped"
 
-    def _frame(self, layout: WorldLayout) -> np.ndarray:
+    def _outcome_so_far(self) -> str:
+        if self._outcome:
+            return self._outcome
+        return "step limit" if self._steps >= self._max_steps else ""
+
+    def _frame(self, layout: WorldLayout, outcome: str) -> np.ndarray:
         title = (
             f"{self._mission} seed {self._seed} episode {self._index}  "
             f"step {self._steps}  t {self._time_s:.1f} s"
         )
-        return top_down(layout, self._uav, self._survivor, title, self.video_px_per_m)
+        return top_down(
+            layout, self._uav, self._survivor, title, self.video_px_per_m, outcome=outcome
+        )
 
     def _write_frame(self, layout: WorldLayout) -> None:
         """Draw the path so far; the first frame opens the writer at the frame's size."""
-        frame = self._frame(layout)
+        frame = self._frame(layout, self._outcome_so_far())
         try:
             if self._writer is None:
                 h, w = frame.shape[:2]
                 stem = self.out_dir / f"episode_{self._index:03d}"
-                self._writer, path = open_video(stem, self._fps, (w, h))
-                self.written.append(path)
+                self._writer, self._video_path = open_video(stem, self._fps, (w, h))
+                self._frame_size = (w, h)
             self._writer.write(frame)
         except (OSError, cv2.error) as exc:
             logger.warning("no more video for episode %d: %s", self._index, exc)
             self._video = False
             self._close_video()
+
+    def _end_video(self, layout: WorldLayout | None) -> None:
+        """Hold the last picture with the outcome on it, close the video, keep or delete it."""
+        if self._writer is None:
+            return
+        if layout is not None:
+            final = self._frame(layout, self._outcome_text())
+            if final.shape[1::-1] == self._frame_size:
+                for _ in range(max(1, round(self.hold_s * self._fps))):
+                    self._writer.write(final)
+        self._close_video()
+        path, self._video_path = self._video_path, None
+        if path is None:
+            return
+        arrived = self._outcome == "arrival"
+        if self._index < self.video_episodes or (arrived and not self.arrival_filmed):
+            self.written.append(path)
+            self.arrival_filmed = self.arrival_filmed or arrived
+            logger.info("wrote %s (%s)", path, self._outcome_text())
+        else:
+            path.unlink(missing_ok=True)
 
     def _close_video(self) -> None:
         if self._writer is not None:

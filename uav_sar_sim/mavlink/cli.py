@@ -3,11 +3,13 @@
 from __future__ import annotations
 
 import argparse
+import errno
 import logging
 import signal
 import sys
 import threading
 
+from ..cli_help import HelpFormatter
 from ..recorder import EpisodeRecorder
 from ..sim import Simulator
 from .config import load_vehicle_config
@@ -23,10 +25,11 @@ def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="uav-sar-sim",
         description="Run the PyBullet quadrotor world as a PX4-like (or ArduCopter-like) "
-        "MAVLink vehicle.",
+        "MAVLink vehicle. Runs until SIGINT or SIGTERM.",
+        formatter_class=HelpFormatter,
     )
-    p.add_argument("--mission", default="train", help="mission name or TOML path (train)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the first episode (0)")
+    p.add_argument("--mission", default="train", help="mission name or TOML path")
+    p.add_argument("--seed", type=int, default=0, help="world seed of the first episode")
     clock = p.add_mutually_exclusive_group()
     clock.add_argument(
         "--lockstep",
@@ -38,7 +41,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--realtime",
         dest="lockstep",
         action="store_false",
-        help="run at wall-clock rate like a real vehicle (default)",
+        help="run at wall-clock rate like a real vehicle (the default clock)",
     )
     p.set_defaults(lockstep=False)
     p.add_argument(
@@ -53,12 +56,17 @@ def build_parser() -> argparse.ArgumentParser:
         "--local-port",
         type=int,
         default=None,
-        help="udpout: the port it sends from and listens on (14580; 0 = any free port)",
+        help="udpout: the UDP port it sends from and listens on (default from "
+        "missions/vehicle.toml: 14580; 0 = any free port)",
     )
-    p.add_argument("--autopilot", choices=sorted(FLAVOURS), default="px4")
-    p.add_argument("--sysid", type=int, default=None, help="MAVLink system id (1)")
-    p.add_argument("--airborne", action="store_true", help="start armed, hovering")
-    p.add_argument("--config", default=None, help="vehicle TOML (missions/vehicle.toml)")
+    p.add_argument(
+        "--autopilot", choices=sorted(FLAVOURS), default="px4", help="which autopilot to present"
+    )
+    p.add_argument(
+        "--sysid", type=int, default=None, help="MAVLink system id (default from the config: 1)"
+    )
+    p.add_argument("--airborne", action="store_true", help="start armed, hovering at 10 m")
+    p.add_argument("--config", default=None, help="vehicle TOML (default: missions/vehicle.toml)")
     p.add_argument("--gui", action="store_true", help="open the PyBullet GUI")
     p.add_argument(
         "--record",
@@ -71,12 +79,18 @@ def build_parser() -> argparse.ArgumentParser:
         type=int,
         default=1,
         metavar="N",
-        help="with --record: also DIR/episode_NNN.mp4 for the first N episodes (1)",
+        help="with --record: also a video DIR/episode_NNN.webm (or .mp4) of the first N episodes",
+    )
+    p.add_argument(
+        "--record-arrival-video",
+        action="store_true",
+        help="with --record: also film later episodes until one arrives, and keep that video",
     )
     p.add_argument(
         "--log-level",
         default="INFO",
         choices=["DEBUG", "INFO", "WARNING", "ERROR", "CRITICAL"],
+        help="log messages of this level and above to stderr",
     )
     return p
 
@@ -104,7 +118,10 @@ def main(argv: list[str] | None = None) -> int:
     local_port = cfg.udpout_local_port if args.local_port is None else args.local_port
     stop = threading.Event()
 
+    stopped_by: list[str] = []
+
     def on_signal(signum, frame) -> None:
+        stopped_by.append(signal.Signals(signum).name)
         stop.set()
 
     signal.signal(signal.SIGINT, on_signal)
@@ -113,12 +130,16 @@ def main(argv: list[str] | None = None) -> int:
     try:
         link = UdpLink(endpoint, local_port)
     except OSError as exc:
-        print(f"uav-sar-sim: cannot open {endpoint}: {exc}", file=sys.stderr)
-        return 1
+        print(f"uav-sar-sim: {_bind_problem(endpoint, local_port, exc)}", file=sys.stderr)
+        return 2
     recorder = None
     try:
         if args.record is not None:
-            recorder = EpisodeRecorder(args.record, video_episodes=args.record_video)
+            recorder = EpisodeRecorder(
+                args.record,
+                video_episodes=args.record_video,
+                arrival_video=args.record_arrival_video,
+            )
         sim = Simulator(args.mission, seed=args.seed, gui=args.gui)
     except (ValueError, RuntimeError, OSError) as exc:
         link.close()
@@ -154,11 +175,25 @@ def main(argv: list[str] | None = None) -> int:
         try:
             vehicle.close()
         finally:
+            recorded = ""
             if recorder is not None:
                 recorder.close()
-                print(f"uav-sar-sim: recorded {len(recorder.written)} files", flush=True)
-        print("uav-sar-sim: stopped", flush=True)
+                recorded = f", recorded {len(recorder.written)} files in {recorder.out_dir}"
+            by = f" by {stopped_by[0]}" if stopped_by else ""
+            print(f"uav-sar-sim: stopped{by}{recorded}", flush=True)
     return 0
+
+
+def _bind_problem(endpoint: str, local_port: int, exc: OSError) -> str:
+    """One line on why the UDP socket did not open, naming the port it tried to bind."""
+    kind, host, port = parse_endpoint(endpoint)
+    if kind == "udpin":
+        where, option = f"{host}:{port}", "--mavlink udpin:HOST:PORT"
+    else:
+        where, option = f"0.0.0.0:{local_port}", "--local-port (0 for any free port)"
+    if exc.errno == errno.EADDRINUSE:
+        return f"UDP port {where} is already in use (another simulator?); choose another {option}"
+    return f"cannot bind UDP {where} for {endpoint}: {exc.strerror or exc}"
 
 
 if __name__ == "__main__":
