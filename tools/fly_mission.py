@@ -7,12 +7,15 @@ take off, enter OFFBOARD, fly ``agents.scripted.ScriptedPolicy`` (go to the
 survivor, avoid what the lidar sees, slow down near the survivor) until the
 simulator reports an episode end or the time runs out. Prints one JSON object:
 outcome (arrived / collision / human_failure / battery_empty / out_of_area /
-timeout), flight time, path length and the per-step log (JSON lines).
+timeout), flight time, path length and the per-step log (JSON lines). Bad input
+(an unknown mission, a busy port) is one line on stderr and exit status 2;
+SIGINT or SIGTERM stop the simulator and exit on one line.
 """
 
 from __future__ import annotations
 
 import argparse
+import errno
 import json
 import math
 import sys
@@ -21,7 +24,11 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
+from agents.cli_help import HelpFormatter  # noqa: E402
+from agents.config import ConfigError  # noqa: E402
+from agents.interrupt import Interrupted, signals_raise  # noqa: E402
 from agents.mavlink_client import MavlinkClient, MavlinkError, VelocitySetpoint  # noqa: E402
+from agents.mission_info import load_mission_info  # noqa: E402
 from agents.scripted import ScriptedConfig, ScriptedPolicy  # noqa: E402
 from agents.sim_process import REPO_ROOT, SimProcess  # noqa: E402
 from agents.sim_world import SimWorldControl  # noqa: E402
@@ -123,26 +130,70 @@ def fly(
     }
 
 
-def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    p.add_argument("--mission", default="e2")
-    p.add_argument("--seed", type=int, default=0)
+def build_parser() -> argparse.ArgumentParser:
+    """The options of ``tools/fly_mission.py``."""
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0], formatter_class=HelpFormatter)
+    p.add_argument("--mission", default="e2", help="mission name in missions/ or a TOML path")
+    p.add_argument("--seed", type=int, default=0, help="world seed")
     clock = p.add_mutually_exclusive_group()
-    clock.add_argument("--lockstep", dest="lockstep", action="store_true", default=True)
-    clock.add_argument("--realtime", dest="lockstep", action="store_false")
+    clock.add_argument(
+        "--lockstep",
+        dest="lockstep",
+        action="store_true",
+        default=True,
+        help="one control period per setpoint (the default clock)",
+    )
+    clock.add_argument(
+        "--realtime", dest="lockstep", action="store_false", help="the simulator runs in real time"
+    )
     p.add_argument("--port", type=int, default=0, help="UDP port the agent listens on (0: free)")
-    p.add_argument("--autopilot", choices=("px4", "ardupilot"), default="px4")
+    p.add_argument(
+        "--autopilot", choices=("px4", "ardupilot"), default="px4", help="autopilot to present"
+    )
     p.add_argument("--altitude", type=float, default=10.0, help="flight altitude above home, m")
     p.add_argument("--max-time", type=float, default=90.0, help="simulated seconds in OFFBOARD")
-    p.add_argument("--log", default=None, help="per-step log (JSON lines)")
-    args = p.parse_args(argv)
+    p.add_argument(
+        "--log",
+        default=None,
+        help="per-step log, JSON lines (default: out/fly_mission/MISSION_seedSEED_....jsonl)",
+    )
+    return p
 
+
+def _sim_said(path: Path) -> str:
+    """The simulator log's last non-empty line, to explain why it went away."""
+    try:
+        lines = [ln for ln in path.read_text(errors="replace").splitlines() if ln.strip()]
+    except OSError:
+        return "no simulator log"
+    return lines[-1] if lines else "empty simulator log"
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Fly; 0 on a flight, 1 on a MAVLink failure, 2 on bad input, 128 + N on signal N."""
+    args = build_parser().parse_args(argv)
+    try:
+        load_mission_info(args.mission)
+    except (ConfigError, OSError) as exc:
+        print(f"fly_mission.py: {exc}", file=sys.stderr)
+        return 2
     clock_name = "lockstep" if args.lockstep else "realtime"
     out_dir = REPO_ROOT / "out" / "fly_mission"
     stem = f"{args.mission}_seed{args.seed}_{args.autopilot}_{clock_name}"
     log_path = Path(args.log) if args.log else out_dir / f"{stem}.jsonl"
+    sim_log = out_dir / f"{stem}.sim.log"
     wall0 = time.monotonic()
-    client = MavlinkClient(f"udpin:127.0.0.1:{args.port}", lockstep=args.lockstep)
+    try:
+        client = MavlinkClient(f"udpin:127.0.0.1:{args.port}", lockstep=args.lockstep)
+    except OSError as exc:
+        if exc.errno == errno.EADDRINUSE:
+            msg = (
+                f"UDP port 127.0.0.1:{args.port} is already in use; choose another --port (0: free)"
+            )
+        else:
+            msg = f"cannot listen on UDP 127.0.0.1:{args.port}: {exc.strerror or exc}"
+        print(f"fly_mission.py: {msg}", file=sys.stderr)
+        return 2
     port = client.local_address[1]
     sim = SimProcess(
         port,
@@ -150,21 +201,32 @@ def main(argv: list[str] | None = None) -> int:
         seed=args.seed,
         lockstep=args.lockstep,
         autopilot=args.autopilot,
-        log_path=out_dir / f"{stem}.sim.log",
+        log_path=sim_log,
     )
     result: dict = {"mission": args.mission, "seed": args.seed, "clock": clock_name}
     code = 0
     try:
-        sim.start()
-        client.connect(timeout_s=30.0)
-        world = SimWorldControl(client)
-        result.update(fly(client, world, args.altitude, args.max_time, log_path))
-    except MavlinkError as exc:
-        result.update(outcome="error", error=str(exc))
-        code = 1
-    finally:
-        client.close()
-        sim.stop()
+        with signals_raise():
+            try:
+                sim.start()
+                client.connect(timeout_s=30.0)
+                world = SimWorldControl(client)
+                result.update(fly(client, world, args.altitude, args.max_time, log_path))
+            except MavlinkError as exc:
+                if not sim.running():
+                    print(
+                        f"fly_mission.py: the simulator exited: {_sim_said(sim_log)}",
+                        file=sys.stderr,
+                    )
+                    return 2
+                result.update(outcome="error", error=str(exc))
+                code = 1
+            finally:
+                client.close()
+                sim.stop()
+    except Interrupted as exc:
+        print(f"fly_mission.py: stopped by {exc.name}; the simulator is stopped", file=sys.stderr)
+        return exc.exit_code
     result["autopilot"] = args.autopilot
     result["wall_time_s"] = round(time.monotonic() - wall0, 3)
     print(json.dumps(result))
