@@ -40,6 +40,7 @@ from typing import Any
 
 import numpy as np
 
+from .cli_help import HelpFormatter
 from .config import missions_dir
 
 CRITERIA = ("time_efficiency", "energy_efficiency", "obstacle_avoidance", "human_preference")
@@ -465,6 +466,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog="python -m agents.ahp",
         description="AHP reward weights per state category, beside the paper's Table I.",
+        formatter_class=HelpFormatter,
     )
     parser.add_argument(
         "--file",

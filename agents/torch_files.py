@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import os
 import pickle
+import re
 import zipfile
 from pathlib import Path
 from typing import Any
@@ -63,12 +64,13 @@ def load_dict(path: str | os.PathLike[str], what: str) -> dict[str, Any]:
     try:
         data = torch.load(path, map_location="cpu", weights_only=True)
     except pickle.UnpicklingError as exc:
-        if "weights only" in str(exc).lower() or "weights_only" in str(exc):
+        found = re.search(r"Unsupported global: GLOBAL ([\w.]+)", str(exc))
+        if found:
             raise FileError(
-                f"{path}: holds Python objects besides tensors and plain data; refused, "
-                "since loading it could run code"
+                f"{path}: holds Python objects ({found.group(1)}) besides tensors and plain "
+                "data; refused, since loading it could run code"
             ) from exc
-        raise FileError(f"{path}: unreadable {what} file (corrupt: {_one_line(exc)})") from exc
+        raise FileError(f"{path}: unreadable {what} file (corrupt: not a torch file)") from exc
     except (EOFError, zipfile.BadZipFile) as exc:
         raise FileError(f"{path}: unreadable {what} file (truncated or corrupt)") from exc
     except (RuntimeError, OSError, ValueError, KeyError, AttributeError, TypeError) as exc:

@@ -28,6 +28,8 @@ from fractions import Fraction
 
 import numpy as np
 
+from agents.cli_help import HelpFormatter
+
 CRITERIA = ("time_efficiency", "energy_efficiency", "obstacle_avoidance", "human_preference")
 
 TABLE1 = {
@@ -162,7 +164,9 @@ def search(tol: float, cr_limit: float, top: int) -> dict:
 
 def main(argv: list[str] | None = None) -> int:
     """Run the search and print the best matrices per Table I category as JSON."""
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(
+        description=__doc__.splitlines()[0], formatter_class=HelpFormatter
+    )
     parser.add_argument("--tol", type=float, default=0.005, help="per-weight tolerance")
     parser.add_argument("--cr-limit", type=float, default=0.1, help="consistency limit")
     parser.add_argument("--top", type=int, default=5, help="matrices listed per category")

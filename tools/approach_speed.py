@@ -13,6 +13,7 @@ import json
 
 import numpy as np
 
+from agents.cli_help import HelpFormatter
 from agents.env import SarEnv
 from agents.evaluate import EVAL_SEED_BASE
 from agents.policy_io import load_policy
@@ -40,11 +41,13 @@ def peak_speeds(policy: str, mission: str, episodes: int, range_m: float) -> np.
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("policy")
-    ap.add_argument("--mission", default="e2")
-    ap.add_argument("--episodes", type=int, default=200)
-    ap.add_argument("--range-m", type=float, default=20.0)
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0], formatter_class=HelpFormatter)
+    ap.add_argument("policy", help="policy.pt or checkpoint.pt")
+    ap.add_argument("--mission", default="e2", help="mission (name or TOML path)")
+    ap.add_argument("--episodes", type=int, default=200, help="episodes on seeds from 1,000,000")
+    ap.add_argument(
+        "--range-m", type=float, default=20.0, help="survivor distance within which speed counts, m"
+    )
     args = ap.parse_args(argv)
     if args.episodes < 1 or args.range_m <= 0.0:
         ap.error("--episodes must be at least 1 and --range-m positive")

@@ -24,6 +24,7 @@ import time
 import numpy as np
 import torch
 
+from agents.cli_help import HelpFormatter
 from agents.config import load_algorithm_config
 from agents.env import SarEnv
 from agents.td3 import TD3Agent
@@ -100,11 +101,11 @@ def sb3_rate(env: SarEnv, warmup: int, steps: int) -> float:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--rounds", type=int, default=3)
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0], formatter_class=HelpFormatter)
+    ap.add_argument("--rounds", type=int, default=3, help="timed rounds (the median is reported)")
     ap.add_argument("--steps", type=int, default=1500, help="timed training steps per run")
-    ap.add_argument("--warmup", type=int, default=1000)
-    ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--warmup", type=int, default=1000, help="untimed steps before timing")
+    ap.add_argument("--threads", type=int, default=2, help="torch threads")
     args = ap.parse_args(argv)
     torch.set_num_threads(args.threads)
     env = SarEnv("train")

@@ -27,6 +27,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
+from agents.cli_help import HelpFormatter  # noqa: E402
 from agents.mavlink_client import MavlinkClient, VelocitySetpoint  # noqa: E402
 from agents.sim_process import SimProcess  # noqa: E402
 from agents.sim_world import SimWorldControl  # noqa: E402
@@ -115,11 +116,11 @@ def _median(runs: list[dict], key: str) -> float:
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    p.add_argument("--mission", default="e2")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--steps", type=int, default=1000)
-    p.add_argument("--runs", type=int, default=3)
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0], formatter_class=HelpFormatter)
+    p.add_argument("--mission", default="e2", help="mission (name or TOML path)")
+    p.add_argument("--seed", type=int, default=0, help="world seed")
+    p.add_argument("--steps", type=int, default=1000, help="lockstep control steps per run")
+    p.add_argument("--runs", type=int, default=3, help="runs per transport (median reported)")
     args = p.parse_args(argv)
 
     runs: dict[str, list[dict]] = {"in_process": [], "memory": [], "udp": []}

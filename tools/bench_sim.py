@@ -18,6 +18,7 @@ import time
 
 import pybullet as p
 
+from uav_sar_sim.cli_help import HelpFormatter
 from uav_sar_sim.sim import Simulator
 from uav_sar_sim.state import Setpoint
 
@@ -40,9 +41,9 @@ def bare_physics(sim: Simulator, steps: int) -> float:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--mission", default="e2")
-    ap.add_argument("--runs", type=int, default=7)
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0], formatter_class=HelpFormatter)
+    ap.add_argument("--mission", default="e2", help="mission (name or TOML path)")
+    ap.add_argument("--runs", type=int, default=7, help="timed runs (the median is reported)")
     ap.add_argument("--steps", type=int, default=1000, help="control steps per run")
     args = ap.parse_args(argv)
     sim = Simulator(args.mission, seed=0)

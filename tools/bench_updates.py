@@ -25,6 +25,7 @@ import gymnasium as gym
 import numpy as np
 import torch
 
+from agents.cli_help import HelpFormatter
 from agents.config import load_algorithm_config
 from agents.td3 import TD3Agent
 
@@ -135,12 +136,12 @@ def timed_rate(run: Callable[[int], None], n: int, max_seconds: float) -> float:
 
 def main() -> None:
     """Measure every variant for 1 and 2 threads; print medians (and raw rates) as JSON."""
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--rounds", type=int, default=7)
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0], formatter_class=HelpFormatter)
+    ap.add_argument("--rounds", type=int, default=7, help="timed rounds (the median is reported)")
     ap.add_argument("--updates", type=int, default=200, help="updates per timed run")
     ap.add_argument("--transitions", type=int, default=20_000, help="pre-filled buffer size")
-    ap.add_argument("--threads", type=int, nargs="+", default=[1, 2])
-    ap.add_argument("--max-seconds", type=float, default=10.0, help="cap on one timed run")
+    ap.add_argument("--threads", type=int, nargs="+", default=[1, 2], help="torch thread counts")
+    ap.add_argument("--max-seconds", type=float, default=10.0, help="cap on one timed run, s")
     ap.add_argument(
         "--warmup",
         type=int,

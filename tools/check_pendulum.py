@@ -23,6 +23,7 @@ import gymnasium as gym
 import numpy as np
 import torch
 
+from agents.cli_help import HelpFormatter
 from agents.config import load_algorithm_config
 from agents.td3 import TD3Agent, evaluate_gym, train_gym
 
@@ -165,13 +166,13 @@ def plot(rows: list[dict], path: Path) -> None:
 
 def main() -> None:
     """Run both implementations on every seed, write the files, print the summary."""
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--seeds", type=int, nargs="+", default=[0])
-    ap.add_argument("--steps", type=int, default=20_000)
-    ap.add_argument("--eval-every", type=int, default=2_000)
-    ap.add_argument("--episodes", type=int, default=10)
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0], formatter_class=HelpFormatter)
+    ap.add_argument("--seeds", type=int, nargs="+", default=[0], help="training seeds")
+    ap.add_argument("--steps", type=int, default=20_000, help="training steps per seed")
+    ap.add_argument("--eval-every", type=int, default=2_000, help="steps between evaluations")
+    ap.add_argument("--episodes", type=int, default=10, help="episodes per evaluation")
     ap.add_argument("--threads", type=int, default=1, help="torch threads for both")
-    ap.add_argument("--out", type=Path, default=ROOT / "results" / "pendulum")
+    ap.add_argument("--out", type=Path, default=ROOT / "results" / "pendulum", help="output folder")
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
     args.out.mkdir(parents=True, exist_ok=True)

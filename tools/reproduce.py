@@ -37,7 +37,9 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from agents.cli import ALGORITHMS  # noqa: E402
+from agents.cli_help import HelpFormatter  # noqa: E402
 from agents.evaluate import EVAL_SEED_BASE, METRICS  # noqa: E402
+from agents.interrupt import Interrupted, signals_raise  # noqa: E402
 
 MISSIONS = ("e1", "e2", "e3")
 PROFILES = ("A", "B", "C", "D1", "D2")
@@ -237,7 +239,9 @@ def run_cell(algo: str, seed: int, args: argparse.Namespace) -> dict[str, Any]:
     print(f"  evaluating on {','.join(MISSIONS)}, {args.episodes} episodes each", flush=True)
     agent, card = load_policy(run_dir / "policy.pt")
     t0 = time.perf_counter()
-    results = evaluate(agent, list(MISSIONS), args.episodes, EVAL_SEED_BASE)
+    results = evaluate(
+        agent, list(MISSIONS), args.episodes, EVAL_SEED_BASE, progress=not args.no_progress
+    )
     eval_wall = time.perf_counter() - t0
     cell = {
         "algo": algo,
@@ -831,7 +835,14 @@ def cmd_profiles(args: argparse.Namespace) -> int:
     results: dict[str, Any] = {}
     for profile in args.profiles:
         t0 = time.perf_counter()
-        results[profile] = evaluate(agent, args.missions, args.episodes, EVAL_SEED_BASE, profile)
+        results[profile] = evaluate(
+            agent,
+            args.missions,
+            args.episodes,
+            EVAL_SEED_BASE,
+            profile,
+            progress=not args.no_progress,
+        )
         line = "  ".join(
             f"{m.upper()} success {100 * r['success_rate']:.1f} % "
             f"human failure {100 * r['human_failure_rate']:.1f} %"
@@ -938,10 +949,18 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument("--results", default=str(DEFAULT_RESULTS), help="cells, tables, figures")
         p.add_argument("--threads", type=_positive, default=1, help="torch threads")
 
-    r = sub.add_parser("run", help="train and evaluate the (algorithm, seed) cells")
+    r = sub.add_parser(
+        "run",
+        help="train and evaluate the (algorithm, seed) cells",
+        description="Train and evaluate each cell (about an hour each here); a cell already "
+        "written is skipped and an interrupted one resumes.",
+        formatter_class=HelpFormatter,
+    )
     common(r)
-    r.add_argument("--algos", type=_names(ALGORITHMS), default=ALGORITHMS)
-    r.add_argument("--seeds", type=_seeds, default=(0, 1, 2))
+    r.add_argument(
+        "--algos", type=_names(ALGORITHMS), default=ALGORITHMS, help="comma-separated algorithms"
+    )
+    r.add_argument("--seeds", type=_seeds, default=(0, 1, 2), help="comma-separated seeds")
     r.add_argument(
         "--only",
         type=_cell,
@@ -950,13 +969,23 @@ def build_parser() -> argparse.ArgumentParser:
     )
     r.add_argument("--steps", type=_positive, default=300_000, help="training steps per cell")
     r.add_argument("--episodes", type=_positive, default=200, help="evaluation episodes per world")
-    r.add_argument("--checkpoint-every", type=_positive, default=10_000)
-    r.add_argument("--eval-every", type=_positive, default=25_000, help="periodic E2 evaluation")
-    r.add_argument("--eval-episodes", type=_positive, default=20)
-    r.add_argument("--no-progress", action="store_true", help="no training progress bar")
+    r.add_argument(
+        "--checkpoint-every", type=_positive, default=10_000, help="training steps per checkpoint"
+    )
+    r.add_argument(
+        "--eval-every", type=_positive, default=25_000, help="steps between E2 evaluations"
+    )
+    r.add_argument(
+        "--eval-episodes", type=_positive, default=20, help="episodes per periodic evaluation"
+    )
+    r.add_argument("--no-progress", action="store_true", help="no progress bars on stderr")
     r.set_defaults(func=cmd_run)
 
-    p = sub.add_parser("report", help="table3.md/.json, fig7_curves.png, fig8_paths_e2.png")
+    p = sub.add_parser(
+        "report",
+        help="table3.md/.json, fig7_curves.png, fig8_paths_e2.png",
+        formatter_class=HelpFormatter,
+    )
     common(p)
     p.add_argument("--algos", type=_names(ALGORITHMS), default=ALGORITHMS, help="expected cells")
     p.add_argument("--seeds", type=_seeds, default=(0, 1, 2), help="expected cells")
@@ -967,14 +996,27 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--fig8-policy-seed", type=int, default=0, help="training seed of the policies")
     p.set_defaults(func=cmd_report)
 
-    d = sub.add_parser("profiles", help="one policy under each drone-design profile")
+    d = sub.add_parser(
+        "profiles",
+        help="one policy under each drone-design profile",
+        formatter_class=HelpFormatter,
+    )
     common(d)
     d.add_argument("--policy", default=None, help="default: RUNS/ahp_td3_s0/policy.pt")
-    d.add_argument("--missions", type=_names(MISSIONS + ("train",)), default=("e2",))
     d.add_argument(
-        "--profiles", type=lambda s: tuple(x for x in s.split(",") if x), default=PROFILES
+        "--missions",
+        type=_names(MISSIONS + ("train",)),
+        default=("e2",),
+        help="comma-separated missions",
     )
-    d.add_argument("--episodes", type=_positive, default=200)
+    d.add_argument(
+        "--profiles",
+        type=lambda s: tuple(x for x in s.split(",") if x),
+        default=PROFILES,
+        help="comma-separated survivor profiles",
+    )
+    d.add_argument("--episodes", type=_positive, default=200, help="episodes per mission")
+    d.add_argument("--no-progress", action="store_true", help="no progress bars on stderr")
     d.set_defaults(func=cmd_profiles)
     return ap
 
@@ -982,10 +1024,19 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
-        return args.func(args)
+        with signals_raise():
+            return args.func(args)
     except (ValueError, FileNotFoundError) as exc:
         print(f"reproduce.py: {exc}", file=sys.stderr)
         return 2
+    except Interrupted as exc:
+        saved = getattr(exc, "checkpoint", None)
+        where = f"; saved {saved}" if saved else ""
+        print(
+            f"reproduce.py: stopped by {exc.name}{where}; run the same command to resume",
+            file=sys.stderr,
+        )
+        return exc.exit_code
 
 
 if __name__ == "__main__":

@@ -17,6 +17,7 @@ import json
 import numpy as np
 
 from agents.ahp import load_ahp
+from agents.cli_help import HelpFormatter
 from agents.env import SarEnv
 from agents.evaluate import EVAL_SEED_BASE
 from agents.policy_io import load_policy
@@ -82,10 +83,10 @@ def summary(s: dict[str, np.ndarray]) -> dict[str, object]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("policy")
-    ap.add_argument("--mission", default="train")
-    ap.add_argument("--episodes", type=int, default=50)
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0], formatter_class=HelpFormatter)
+    ap.add_argument("policy", help="policy.pt or checkpoint.pt")
+    ap.add_argument("--mission", default="train", help="mission (name or TOML path)")
+    ap.add_argument("--episodes", type=int, default=50, help="episodes to fly")
     args = ap.parse_args(argv)
     if args.episodes < 2:
         ap.error("--episodes must be at least 2 (the spread of returns needs two)")

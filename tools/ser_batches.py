@@ -20,13 +20,15 @@ import numpy as np
 import torch
 from gymnasium import spaces
 
+from agents.cli_help import HelpFormatter
 from agents.config import load_algorithm_config
 from agents.td3 import TD3Agent
+from agents.torch_files import load_dict
 
 
 def load_run(path: str | Path) -> tuple[TD3Agent, object, dict]:
     """The agent and replay buffer of a checkpoint written by ``agents.train``."""
-    ck = torch.load(path, map_location="cpu", weights_only=False)
+    ck = load_dict(path, "checkpoint")
     algo = load_algorithm_config(ck["train_config"]["algo"])
     obs_space = spaces.Box(-np.inf, np.inf, (int(ck["obs_dim"]),), np.float32)
     act_space = spaces.Box(
@@ -72,10 +74,10 @@ def measure(agent: TD3Agent, buffer, updates: int, seed: int = 0) -> dict[str, o
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("checkpoint")
-    ap.add_argument("--updates", type=int, default=200)
-    ap.add_argument("--seed", type=int, default=0)
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0], formatter_class=HelpFormatter)
+    ap.add_argument("checkpoint", help="a training run's checkpoint.pt")
+    ap.add_argument("--updates", type=int, default=200, help="SER selections to measure")
+    ap.add_argument("--seed", type=int, default=0, help="seed of the batch sampler")
     args = ap.parse_args(argv)
     if args.updates < 1:
         ap.error("--updates must be at least 1")

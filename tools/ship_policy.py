@@ -19,6 +19,9 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from agents.cli_help import HelpFormatter
+from agents.policy_io import load_policy
+
 REPO = Path(__file__).resolve().parent.parent
 POLICIES = REPO / "agents" / "policies"
 SUMMARY_KEYS = ("success_rate", "collision_rate", "human_failure_rate", "mean_reward")
@@ -71,7 +74,7 @@ def build_card(run: Path, cell: Path | None) -> dict[str, Any]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0], formatter_class=HelpFormatter)
     ap.add_argument("run", type=Path, help="a training run folder (config.json, policy.pt)")
     ap.add_argument("--cell", type=Path, default=None, help="its reproduce cell JSON")
     ap.add_argument("--name", default="ahp_td3", help="file name in agents/policies/")
@@ -80,6 +83,11 @@ def main(argv: list[str] | None = None) -> int:
         if need is not None and not need.exists():
             print(f"ship_policy: {need} does not exist", file=sys.stderr)
             return 2
+    try:
+        load_policy(args.run / "policy.pt")  # only tensors and plain data: loads weights-only
+    except ValueError as exc:
+        print(f"ship_policy: {exc}", file=sys.stderr)
+        return 2
     card = build_card(args.run, args.cell)
     POLICIES.mkdir(parents=True, exist_ok=True)
     shutil.copyfile(args.run / "policy.pt", POLICIES / f"{args.name}.pt")

@@ -11,6 +11,7 @@ import dataclasses
 import json
 import math
 
+from uav_sar_sim.cli_help import HelpFormatter
 from uav_sar_sim.mission import load_mission
 from uav_sar_sim.response import record, step_metrics
 from uav_sar_sim.sim import Simulator
@@ -18,8 +19,8 @@ from uav_sar_sim.state import Setpoint
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--seed", type=int, default=3)
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0], formatter_class=HelpFormatter)
+    ap.add_argument("--seed", type=int, default=3, help="world seed")
     args = ap.parse_args(argv)
     m = load_mission("e1")
     m = dataclasses.replace(m, world=dataclasses.replace(m.world, cylinders=0))

@@ -14,6 +14,7 @@ import math
 import sys
 from pathlib import Path
 
+from .cli_help import HelpFormatter
 from .events import EventKind
 from .render import save_png, top_down
 from .sim import Simulator
@@ -108,13 +109,22 @@ def fly(sim: Simulator, cruise_mps: float = 10.0, max_time_s: float = 120.0) -> 
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="uav-sar-fly", description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(
+        prog="uav-sar-fly", description=__doc__.splitlines()[0], formatter_class=HelpFormatter
+    )
     ap.add_argument("--mission", default="e2", help="mission name in missions/ or a TOML path")
-    ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--cruise", type=float, default=10.0, help="cruise speed, m/s")
-    ap.add_argument("--out", default="out/scripted.png", help="top-down PNG to write")
+    ap.add_argument("--seed", type=int, default=0, help="world seed")
+    ap.add_argument("--cruise", type=float, default=10.0, help="cruise speed, m/s (0.5 to 22)")
+    ap.add_argument(
+        "--out", default="out/scripted.png", help="top-down PNG to write (relative: to here)"
+    )
     ap.add_argument("--gui", action="store_true", help="open PyBullet's GUI (needs a display)")
-    ap.add_argument("--log-level", default="INFO")
+    ap.add_argument(
+        "--log-level",
+        default="INFO",
+        choices=["DEBUG", "INFO", "WARNING", "ERROR"],
+        help="log messages of this level and above to stderr",
+    )
     args = ap.parse_args(argv)
     logging.basicConfig(level=args.log_level.upper(), format="%(levelname)s %(message)s")
     if not 0.5 <= args.cruise <= 22.0:
@@ -131,7 +141,13 @@ def main(argv: list[str] | None = None) -> int:
             f"{sim.mission.name} seed {args.seed}: {result['outcome']}, "
             f"{result['flight_time_s']} s, {result['path_length_m']} m"
         )
-        img = top_down(sim.layout, result.pop("_path"), result.pop("_survivor_path"), title)
+        img = top_down(
+            sim.layout,
+            result.pop("_path"),
+            result.pop("_survivor_path"),
+            title,
+            outcome=result["outcome"],
+        )
         result["picture"] = str(save_png(img, Path(args.out)))
     print(json.dumps(result, indent=2))
     return 0 if result["outcome"] == "done" else 1

@@ -1,0 +1,184 @@
+"""Bad input is one line on stderr and exit status 2, never a traceback.
+
+The simulator and tools/fly_mission.py run as subprocesses, as a user runs them;
+``uav-sar-agent`` cases call its ``main`` in this process (what the console script
+calls), and two of them run it as a subprocess too.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import socket
+import subprocess
+import sys
+from collections.abc import Iterator
+from pathlib import Path, PurePosixPath
+
+import pytest
+import torch
+
+from agents.cli import main as agent_main
+
+ROOT = Path(__file__).resolve().parents[1]
+ENV = {**os.environ, "PYTHONPATH": str(ROOT)}
+POLICY = ROOT / "agents" / "policies" / "ahp_td3.pt"
+AGENT = [sys.executable, "-m", "agents.cli"]
+SIM = [sys.executable, "-m", "uav_sar_sim"]
+FLY = [sys.executable, str(ROOT / "tools" / "fly_mission.py")]
+
+
+def one_line_error(cmd: list[str]) -> str:
+    """Run ``cmd``; assert exit status 2 and a single stderr line; return that line."""
+    proc = subprocess.run(cmd, env=ENV, capture_output=True, text=True, timeout=500)
+    lines = proc.stderr.strip().splitlines()
+    assert proc.returncode == 2, proc.stdout + proc.stderr
+    assert len(lines) == 1 and "Traceback" not in proc.stderr, proc.stderr
+    return lines[0]
+
+
+def agent_error(argv: list[str], capsys: pytest.CaptureFixture[str]) -> str:
+    """``uav-sar-agent ARGV`` in this process: exit status 2 and one stderr line, returned."""
+    capsys.readouterr()
+    code = agent_main(argv)
+    err = capsys.readouterr().err
+    lines = err.strip().splitlines()
+    assert code == 2, err
+    assert len(lines) == 1, err
+    return lines[0]
+
+
+def _bad_policies(tmp: Path) -> Iterator[tuple[Path, str]]:
+    """(file, what the message must say) for files that are not a loadable policy."""
+    garbage = tmp / "garbage.pt"
+    garbage.write_bytes(os.urandom(3000))
+    yield garbage, "unreadable"
+    truncated = tmp / "truncated.pt"
+    truncated.write_bytes(POLICY.read_bytes()[: POLICY.stat().st_size // 2])
+    yield truncated, "truncated or corrupt"
+    empty = tmp / "empty.pt"
+    empty.write_bytes(b"")
+    yield empty, "unreadable"
+    a_list = tmp / "list.pt"
+    torch.save([1, 2, 3], a_list)
+    yield a_list, "not a uav-sar-sim"
+    other = tmp / "other_dict.pt"
+    torch.save({"weights": torch.zeros(3)}, other)
+    yield other, "not a uav-sar-sim policy"
+    code = tmp / "objects.pt"
+    torch.save({"format": "uav-sar-sim policy 1", "path": PurePosixPath("/x")}, code)
+    yield code, "could run code"
+    damaged = tmp / "damaged.pt"
+    data = torch.load(POLICY, weights_only=True)
+    data["actor"] = {k: v[..., :1] for k, v in data["actor"].items()}
+    torch.save(data, damaged)
+    yield damaged, "damaged policy file"
+    yield tmp, "not a file"
+
+
+def test_evaluate_names_each_bad_policy_file(tmp_path: Path, capsys) -> None:
+    for path, what in _bad_policies(tmp_path):
+        line = agent_error(["evaluate", str(path), "--episodes", "1"], capsys)
+        assert str(path) in line and what in line, line
+    line = one_line_error([*AGENT, "evaluate", str(tmp_path / "garbage.pt")])
+    assert "garbage.pt: unreadable policy" in line
+
+
+def test_the_shipped_policy_loads_without_running_code() -> None:
+    data = torch.load(POLICY, weights_only=True)
+    assert data["format"] == "uav-sar-sim policy 1"
+
+
+def _fake_run(out: Path, **train_config: object) -> Path:
+    """A run folder whose checkpoint says it trains ``train_config`` (nothing else needed)."""
+    cfg = {"algo": "ahp_td3", "mission": "train", "seed": 0, "l4_variant": "table1"}
+    cfg.update(train_config)
+    out.mkdir(parents=True)
+    path = out / "checkpoint.pt"
+    torch.save({"train_config": cfg, "agent": {}, "buffer": {}, "counters": {}}, path)
+    return path
+
+
+def test_train_refuses_another_mission_algorithm_or_seed_in_a_run_folder(
+    tmp_path: Path, capsys
+) -> None:
+    run = tmp_path / "run"
+    ckpt = _fake_run(run)
+    before = ckpt.read_bytes()
+    for change, said in (
+        (["--mission", "e3"], "mission train, not mission e3"),
+        (["--algo", "td3"], "algo ahp_td3, not algo td3"),
+        (["--seed", "4"], "seed 0, not seed 4"),
+    ):
+        line = agent_error(["train", "--out", str(run), *change], capsys)
+        assert said in line and "--force" in line and str(ckpt) in line, line
+    assert ckpt.read_bytes() == before
+    only_config = tmp_path / "only_config"
+    only_config.mkdir()
+    (only_config / "config.json").write_text(json.dumps({"train": {"mission": "train"}}))
+    line = agent_error(["train", "--out", str(only_config), "--mission", "e3"], capsys)
+    assert "mission train, not mission e3" in line
+
+
+def test_train_force_starts_the_run_afresh(tmp_path: Path) -> None:
+    run = tmp_path / "run"
+    _fake_run(run, mission="e3")
+    (run / "episodes.csv").write_text("stale\n")
+    argv = ["train", "--out", str(run), "--steps", "1", "--threads", "1", "--no-progress"]
+    assert agent_main([*argv, "--eval-episodes", "1", "--force"]) == 0
+    ck = torch.load(run / "checkpoint.pt", weights_only=True)
+    assert ck["train_config"]["mission"] == "train" and ck["counters"]["episode"] == 1
+    assert "stale" not in (run / "episodes.csv").read_text()
+
+
+@pytest.mark.parametrize("kind", ["garbage", "truncated", "policy"])
+def test_train_names_an_unreadable_or_wrong_checkpoint(tmp_path: Path, kind: str, capsys) -> None:
+    run = tmp_path / "run"
+    run.mkdir()
+    ckpt = run / "checkpoint.pt"
+    if kind == "garbage":
+        ckpt.write_bytes(os.urandom(5000))
+    elif kind == "truncated":
+        ckpt.write_bytes(POLICY.read_bytes()[:1000])
+    else:
+        ckpt.write_bytes(POLICY.read_bytes())
+    line = agent_error(["train", "--out", str(run), "--steps", "1"], capsys)
+    assert str(ckpt) in line and "--force" in line, line
+    if kind == "policy":
+        assert "not a training checkpoint" in line
+
+
+def test_train_bad_settings_are_one_line_and_leave_no_folder(tmp_path: Path, capsys) -> None:
+    line = one_line_error([*AGENT, "train", "--threads", "0", "--out", str(tmp_path / "a")])
+    assert "--threads must be at least 1" in line
+    new = tmp_path / "new_run"
+    line = agent_error(["train", "--mission", "e22", "--out", str(new)], capsys)
+    assert "e22" in line
+    assert not new.exists() and not (tmp_path / "a").exists()
+
+
+def _busy_udp_port() -> socket.socket:
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.bind(("0.0.0.0", 0))
+    return s
+
+
+def test_fly_mission_bad_input_is_one_line(tmp_path: Path) -> None:
+    line = one_line_error([*FLY, "--mission", "e22"])
+    assert "e22" in line and "HEARTBEAT" not in line, line
+    with _busy_udp_port() as busy:
+        port = busy.getsockname()[1]
+        line = one_line_error([*FLY, "--port", str(port)])
+    assert f"127.0.0.1:{port} is already in use" in line and "--port" in line, line
+
+
+def test_the_simulator_names_the_port_it_could_not_bind() -> None:
+    with _busy_udp_port() as busy:
+        port = busy.getsockname()[1]
+        line = one_line_error(
+            [*SIM, "--mavlink", "udpout:127.0.0.1:14999", "--local-port", str(port)]
+        )
+        assert f":{port} is already in use" in line and "--local-port" in line, line
+        assert "14999" not in line
+        line = one_line_error([*SIM, "--mavlink", f"udpin:0.0.0.0:{port}"])
+        assert f":{port} is already in use" in line, line
