@@ -27,6 +27,7 @@ from uav_sar_sim.mavlink.vehicle import Vehicle
 from uav_sar_sim.recorder import EpisodeRecorder
 from uav_sar_sim.sim import Simulator
 from uav_sar_sim.state import Setpoint
+from uav_sar_sim.video import BROWSER_CODECS, VIDEO_SUFFIXES, container_codec
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -52,8 +53,12 @@ def _video_frames(path: Path) -> int:
         cap.release()
 
 
+HOLD_FRAMES = 10
+"""The last picture, with the outcome on it, is held for a second (10 frames at 10 Hz)."""
+
+
 def _video(out: Path, k: int) -> Path | None:
-    for ext in (".mp4", ".avi"):
+    for ext in VIDEO_SUFFIXES:
         if (out / f"episode_{k:03d}{ext}").exists():
             return out / f"episode_{k:03d}{ext}"
     return None
@@ -81,7 +86,8 @@ def test_recording_simulator_over_udp_writes_pictures_and_video(tmp_path: Path) 
     assert not (out / "episode_002.png").exists()  # the empty start-up episode is not written
     video = _video(out, 0)
     assert video is not None
-    assert abs(_video_frames(video) - steps[0]) <= 1
+    assert abs(_video_frames(video) - steps[0] - HOLD_FRAMES) <= 1
+    assert container_codec(video) in BROWSER_CODECS
     assert _video(out, 1) is None  # --record-video defaults to the first episode only
     img = cv2.imread(str(out / "episode_001.png"))
     assert img is not None and img.shape[0] > 100 and img.shape[1] > 100
@@ -114,7 +120,7 @@ def test_recorder_does_not_change_the_trajectory(tmp_path: Path) -> None:
     assert recorded == plain
     assert (tmp_path / "episode_000.png").exists()
     video = _video(tmp_path, 0)
-    assert video is not None and abs(_video_frames(video) - 30) <= 1
+    assert video is not None and abs(_video_frames(video) - 30 - HOLD_FRAMES) <= 1
 
 
 def _demo_command() -> list[str]:
@@ -146,3 +152,49 @@ def test_demo_missing_policy_exits_2_naming_it(tmp_path: Path, capsys) -> None:
     assert demo_main(["--policy", str(missing), "--out", str(tmp_path / "out")]) == 2
     assert str(missing) in capsys.readouterr().err
     assert not (tmp_path / "out").exists()
+
+
+def test_demo_from_another_directory_writes_there_and_films_an_arrival(tmp_path: Path) -> None:
+    here = tmp_path / "elsewhere"
+    out = here / "out" / "demo"
+    out.mkdir(parents=True)
+    (out / "episode_007.png").write_bytes(b"stale")  # an earlier, longer demo's picture
+    proc = subprocess.run(
+        _demo_command(), capture_output=True, text=True, timeout=600, cwd=here
+    )  # the shipped policy, three E2 episodes, default --out
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert "(3 of 3 written)" in proc.stdout and str(out) in proc.stdout
+    assert sorted(p.name for p in out.glob("episode_*.png")) == [
+        f"episode_{k:03d}.png" for k in range(3)
+    ]
+    assert (out / "results.json").exists() and (out / "sim.log").exists()
+    outcomes = [
+        line.split(": ")[1].split(",")[0]
+        for line in proc.stdout.splitlines()
+        if line.startswith("episode ")
+    ]
+    video_line = next(line for line in proc.stdout.splitlines() if line.startswith("video: "))
+    first = _video(out, 0)
+    assert first is not None and f"{first} ({outcomes[0]})" in video_line
+    assert "arrival" in outcomes, proc.stdout  # the shipped policy arrives on these worlds
+    k = outcomes.index("arrival")
+    arrival = _video(out, k)
+    assert arrival is not None and f"{arrival} (arrival)" in video_line
+    for video in (first, arrival):
+        # what a browser's <video> reads first: a WebM (or MP4) container declaring VP8/9 (H.264)
+        assert container_codec(video) in BROWSER_CODECS, container_codec(video)
+        assert _video_frames(video) > HOLD_FRAMES
+    others = [p for p in out.iterdir() if p.suffix in VIDEO_SUFFIXES]
+    assert sorted(others) == sorted({first, arrival})  # films of other episodes are not kept
+
+
+def test_demo_will_not_empty_a_folder_it_did_not_write(
+    tmp_path: Path, policy: Path, capsys
+) -> None:
+    out = tmp_path / "mine"
+    out.mkdir()
+    (out / "notes.txt").write_text("keep me")
+    assert demo_main(["--policy", str(policy), "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "notes.txt" in err[0] and "--out" in err[0]
+    assert (out / "notes.txt").read_text() == "keep me"

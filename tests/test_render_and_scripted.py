@@ -24,11 +24,17 @@ def test_top_down_draws_world_and_path(tmp_path) -> None:
     assert back.shape == img.shape and back.shape[0] > 700
     # cylinder pixels where the first cylinder's centre is
     x, y, r = lay.cylinders[0]
-    px = int(30 + (x + 100) * 4.0)
-    py = int(60 + (100 - y) * 4.0)
+    px = int(60 + (x + 100) * 4.0)
+    py = int(74 + (100 - y) * 4.0)
     assert tuple(back[py, px]) == (120, 115, 110)
     # the path colour is present
     assert np.any(np.all(back == (150, 40, 140), axis=2))
+    # the outcome is written in green for an arrival, in red otherwise
+    good = top_down(lay, path, [lay.survivor], title="test", outcome="arrival")
+    bad = top_down(lay, path, [lay.survivor], title="test", outcome="collision")
+    assert np.any(np.all(good[:60] == (40, 140, 40), axis=2))
+    assert np.any(np.all(bad[:60] == (30, 30, 200), axis=2))
+    assert not np.any(np.all(img[:60] == (30, 30, 200), axis=2))
     sim.close()
 
 
