@@ -259,7 +259,11 @@ def _loop(
         episode = ck.get("episode", {"reset_seed": None, "actions": []})
         _truncate_csv(out / "episodes.csv", counters["episode"])
         _truncate_csv(out / "eval.csv", counters["eval_rows"])
-        obs, info, ep = _replay(env, ckpt_path, ck["env_rng"], episode)
+        if pending_eval:  # stopped in an evaluation after an episode: the reset is to come
+            env.np_random.bit_generator.state = ck["env_rng"]
+            ep = _Episode(None, copy.deepcopy(ck["env_rng"]), 0)
+        else:
+            obs, info, ep = _replay(env, ckpt_path, ck["env_rng"], episode)
         log.info("resumed %s at step %d, episode %d", ckpt_path, step, counters["episode"])
     else:
         for stale in ("episodes.csv", "eval.csv"):

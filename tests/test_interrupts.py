@@ -171,3 +171,42 @@ def test_sigterm_to_the_demo_stops_its_simulator(tmp_path: Path) -> None:
         pass
     else:
         raise AssertionError(f"simulator {sim_pid} still exists")
+
+
+def test_a_signal_during_a_periodic_evaluation_is_resumed_exactly(
+    tmp_path: Path, monkeypatch
+) -> None:
+    import agents.train as train_module
+    from agents.interrupt import Interrupted
+    from agents.train import TrainingInterrupted
+
+    steps, every = 1300, 1100
+    whole = tmp_path / "whole"
+    train(train_config(whole, steps, eval_every=every, eval_episodes=1))
+    real = train_module.run_episodes
+    calls = []
+
+    def interrupted_once(*args: Any, **kw: Any) -> dict[str, Any]:
+        calls.append(1)
+        if len(calls) == 1:
+            raise Interrupted(signal.SIGTERM)  # what the handler raises mid-evaluation
+        return real(*args, **kw)
+
+    monkeypatch.setattr(train_module, "run_episodes", interrupted_once)
+    part = tmp_path / "part"
+    cfg = train_config(part, steps, eval_every=every, eval_episodes=1)
+    try:
+        train(cfg)
+    except TrainingInterrupted as exc:
+        assert exc.exit_code == 143 and every <= exc.step < steps
+    else:
+        raise AssertionError("training was not interrupted")
+    ck = load_dict(part / "checkpoint.pt", "checkpoint")
+    assert ck["schedule"]["pending_eval"] and len(ck["episode"]["actions"]) == 0
+    train(cfg)
+    _same(
+        _comparable(load_dict(whole / "checkpoint.pt", "checkpoint")),
+        _comparable(load_dict(part / "checkpoint.pt", "checkpoint")),
+    )
+    rows = [r.rsplit(",", 1)[0] for r in (whole / "eval.csv").read_text().splitlines()]
+    assert rows == [r.rsplit(",", 1)[0] for r in (part / "eval.csv").read_text().splitlines()]
