@@ -154,7 +154,7 @@ def test_sigterm_to_the_demo_stops_its_simulator(tmp_path: Path) -> None:
         first = proc.stdout.readline()  # printed once the simulator process exists
         assert "simulator (pid " in first, first + proc.stderr.read()
         sim_pid = int(first.split("(pid ")[1].split(")")[0])
-        assert sim_pid in _processes_mentioning(str(out))
+        _wait_for(lambda: sim_pid in _processes_mentioning(str(out)), proc, 60)  # past its exec
         _wait_for(lambda: (out / "episode_000.png").exists(), proc, 300)  # flying by now
         proc.send_signal(signal.SIGTERM)
         _, stderr = proc.communicate(timeout=60)

@@ -80,7 +80,7 @@ def test_missing_file_and_bad_toml(tmp_path: Path) -> None:
 
 
 def test_unknown_human_profile_is_named(tmp_path: Path) -> None:
-    path = _write(tmp_path, 'profile = "paper"', 'profile = "Z9"')
+    path = _write(tmp_path, 'profile = "survey"', 'profile = "Z9"')
     with pytest.raises(ConfigError, match="profile 'Z9' is not in"):
         Simulator(path)
 
