@@ -21,7 +21,7 @@ from pathlib import Path
 from typing import Any
 
 from .cli_help import HelpFormatter
-from .evaluate import EVAL_SEED_BASE, format_table, outcome, run_episodes, write_results
+from .evaluate import EVAL_SEED_BASE, format_table, run_episodes, write_results
 from .interrupt import Interrupted, signals_raise
 from .mavlink_client import MavlinkError
 from .sim_process import SimProcess
@@ -166,9 +166,9 @@ def run_demo(args: argparse.Namespace) -> int:
         png = out / f"episode_{k:03d}.png"
         video = next((v for ext in VIDEO_SUFFIXES if (v := png.with_suffix(ext)).exists()), None)
         if video is not None:
-            videos.append(f"{video} ({outcome(row)})")
+            videos.append(f"{video} ({row['outcome']})")
         print(
-            f"episode {k:03d} seed {row['seed']}: {outcome(row)}, reward {row['reward']:.2f}, "
+            f"episode {k:03d} seed {row['seed']}: {row['outcome']}, reward {row['reward']:.2f}, "
             f"path {row['path_length_m']:.1f} m, {row['flight_time_s']:.1f} s -> "
             f"{png if png.exists() else 'no picture'}"
         )

@@ -82,11 +82,6 @@ def run_episodes(
     return out
 
 
-def outcome(row: dict[str, Any]) -> str:
-    """How an episode row of ``run_episodes`` ended, in words."""
-    return str(row["outcome"])
-
-
 def summarise(rows: list[dict[str, Any]]) -> dict[str, Any]:
     """Rates and means of a list of episode rows (success-only means for path and time)."""
     n = len(rows)

@@ -673,7 +673,7 @@ def fig8_paths(
     from matplotlib.patches import Circle, Rectangle
 
     from agents.env import WORLD_SEEDS, SarEnv
-    from agents.evaluate import outcome, run_episodes
+    from agents.evaluate import run_episodes
     from agents.policy_io import load_policy
     from uav_sar_sim.layout import generate_layout
     from uav_sar_sim.mission import load_mission
@@ -696,7 +696,7 @@ def fig8_paths(
         row = res["episodes"][0]
         flown[algo] = {
             "policy": str(policy),
-            "outcome": outcome(row),
+            "outcome": row["outcome"],
             "reward": row["reward"],
             "path_length_m": row["path_length_m"],
             "steps": len(res["paths"][0]),
