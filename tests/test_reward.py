@@ -88,7 +88,7 @@ def test_labels_and_ahp_weights_follow_the_category() -> None:
         objs = (out.time, out.energy, out.obstacle, out.human)
         # eq. 2 unscaled, plus the shaping of a step that gained nothing
         assert out.total == pytest.approx(float(np.dot(out.weights, objs)) + out.shaping)
-        still = (1.0 - CFG.gamma) * CFG.distance_weight_per_m * survivor
+        still = (CFG.gamma - 1.0) * r.potential(survivor)
         assert out.shaping == pytest.approx(still)
     plain = Reward(CFG, THR, None)(BASE)
     np.testing.assert_allclose(plain.weights, EQUAL_WEIGHTS)
@@ -108,15 +108,42 @@ def test_ahp_weights_change_a_step_by_a_share_of_its_reward() -> None:
 
 def test_shaping_is_a_discounted_potential_difference() -> None:
     r = Reward(CFG, THR)
-    k, g = CFG.distance_weight_per_m, CFG.gamma
+    g = CFG.gamma
     closer = r(dataclasses.replace(BASE, previous_survivor_distance_m=82.2))
-    assert closer.shaping == pytest.approx(g * -k * 80.0 + k * 82.2)
+    assert closer.shaping == pytest.approx(g * r.potential(80.0) - r.potential(82.2))
     away = r(dataclasses.replace(BASE, previous_survivor_distance_m=77.8))
     assert away.shaping < 0.0 < closer.shaping
     # Phi = 0 at a terminal state, whatever the distance
     for flag in FLAGS:
         end = r(dataclasses.replace(BASE, **{flag: True}))
-        assert end.shaping == pytest.approx(k * 80.0)
+        assert end.shaping == pytest.approx(-r.potential(80.0))
+
+
+def test_potential_is_a_nominal_approach_and_hovering_costs_everywhere() -> None:
+    """Phi(d) is the return of flying straight at approach_speed_mps, then arriving.
+
+    Unlike a linear potential, it never pays for hovering: standing still costs the
+    objectives plus (1 - gamma) Phi, which is negative or small at every distance, and a
+    full-speed step toward the survivor earns more than hovering everywhere.
+    """
+    r = Reward(CFG, THR)
+    g, c, v = CFG.gamma, CFG.approach_cost_per_step, CFG.approach_speed_mps
+    assert r.potential(r.arrival_radius_m) == pytest.approx(CFG.arrival_bonus)
+    assert r.potential(1.0) == pytest.approx(CFG.arrival_bonus)  # inside the radius
+    # Phi(d) = -c + gamma Phi(d - v dt): one nominal step costs c and moves v dt closer
+    for d in (20.0, 80.0, 170.0):
+        assert r.potential(d) == pytest.approx(-c + g * r.potential(d - v * r.dt_s))
+    ds = np.linspace(3.5, 250.0, 200)
+    phi = np.array([r.potential(float(d)) for d in ds])
+    assert np.all(np.diff(phi) < 0.0)  # farther is worth less
+    assert phi[-1] > -c / (1.0 - g)  # never below hovering forever
+    cruise = float(np.dot(EQUAL_WEIGHTS, [-1.0, -1.4, 0.0, 0.0]))
+    for d in ds[10:]:
+        hover = cruise + (g - 1.0) * r.potential(float(d))
+        toward = cruise + g * r.potential(float(d) - 2.2) - r.potential(float(d))
+        assert hover < 0.0 and toward > hover + 0.1, d
+    flat = Reward(dataclasses.replace(CFG, gamma=1.0), THR)
+    assert flat.potential(3.5 + 15.0) == pytest.approx(CFG.arrival_bonus - c * 10.0)
 
 
 def test_shaping_telescopes_over_any_episode() -> None:
@@ -184,11 +211,14 @@ def test_bad_reward_file_names_the_field(tmp_path: Path) -> None:
     bad.write_text(src.replace("energy_ref_w = 160.0", "energy_ref_w = -1"))
     with pytest.raises(ConfigError, match="energy_ref_w"):
         load_reward_config(bad)
-    bad.write_text(src.replace("arrival_bonus = 50.0", "arival_bonus = 50.0"))
+    bad.write_text(src.replace("arrival_bonus = 10.0", "arival_bonus = 10.0"))
     with pytest.raises(ConfigError, match="arival_bonus"):
         load_reward_config(bad)
     bad.write_text(src.replace("gamma = 0.99", "gamma = 1.5"))
     with pytest.raises(ConfigError, match="gamma"):
+        load_reward_config(bad)
+    bad.write_text(src.replace("approach_speed_mps = 15.0", "approach_speed_mps = 0.0"))
+    with pytest.raises(ConfigError, match="approach_speed_mps"):
         load_reward_config(bad)
     bad.write_text(src.replace("[terminal]", "[finish]"))
     with pytest.raises(ConfigError, match=r"\[terminal\]"):
