@@ -211,7 +211,7 @@ def test_bad_reward_file_names_the_field(tmp_path: Path) -> None:
     bad.write_text(src.replace("energy_ref_w = 160.0", "energy_ref_w = -1"))
     with pytest.raises(ConfigError, match="energy_ref_w"):
         load_reward_config(bad)
-    bad.write_text(src.replace("arrival_bonus = 10.0", "arival_bonus = 10.0"))
+    bad.write_text(src.replace("arrival_bonus = 50.0", "arival_bonus = 50.0"))
     with pytest.raises(ConfigError, match="arival_bonus"):
         load_reward_config(bad)
     bad.write_text(src.replace("gamma = 0.99", "gamma = 1.5"))
