@@ -43,6 +43,7 @@ class RewardConfig:
     gamma: float
     approach_speed_mps: float
     approach_cost_per_step: float
+    arrival_value: float
     arrival_bonus: float
     collision_penalty: float
     human_failure_penalty: float
@@ -175,8 +176,9 @@ class Reward:
 
         The nominal approach flies straight to the arrival radius at
         ``approach_speed_mps``, paying ``approach_cost_per_step`` of objectives each
-        step, and then arrives: ``-c (1 - gamma^n) / (1 - gamma) + gamma^n * B`` with
-        ``n`` its steps and ``B`` the arrival bonus. It is a rough guess of the
+        step, and then arrives: ``-c (1 - gamma^n) / (1 - gamma) + gamma^n * A`` with
+        ``n`` its steps and ``A`` = ``arrival_value``, what the potential counts an
+        arrival as worth. It is a rough guess of the
         optimal value, so the shaped reward is about zero along a good approach,
         negative while hovering at any distance, and a failure is judged against
         what going on would have been worth.
@@ -187,9 +189,9 @@ class Reward:
         room = max(survivor_distance_m - self.arrival_radius_m, 0.0)
         n = room / (c.approach_speed_mps * self.dt_s)
         if c.gamma == 1.0:
-            return -c.approach_cost_per_step * n + c.arrival_bonus
+            return -c.approach_cost_per_step * n + c.arrival_value
         g = c.gamma**n
-        return -c.approach_cost_per_step * (1.0 - g) / (1.0 - c.gamma) + g * c.arrival_bonus
+        return -c.approach_cost_per_step * (1.0 - g) / (1.0 - c.gamma) + g * c.arrival_value
 
     def shaping(self, o: StepOutcome) -> float:
         """F = gamma Phi(s') - Phi(s): the time-efficiency hint, exact potential-based shaping."""
