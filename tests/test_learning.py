@@ -1,11 +1,12 @@
-"""A short TD3 run on the real simulator learns to approach the survivor.
+"""Short TD3 runs on the real simulator learn to approach the survivor, for three seeds.
 
 ``missions/near.toml`` is the open field with the survivor 15-30 m away and 100-step
-episodes. After 12k steps (about two minutes on one core) Table II's TD3 closes
+episodes. After 16k steps (about two minutes on one core) Table II's TD3 closes
 several times more of the distance than a uniformly random policy on the same fixed
-episodes (measured: 12.1 m against 1.7 m of about 22 m; seed 1 of the same run
-gets 5.5 m). Its return is not yet above random's at that length (-9.9 against -8.7):
-arriving, slowly enough, takes longer to learn (docs/TRAINING.md).
+episodes, whatever the seed (measured: seeds 0, 1, 2 gain 9.3, 9.3 and 21.4 m of about
+22 m against random's 1.7 m; seed 2 already arrives in 11 of the 12). At 12k steps
+seed 1 gained only 5.5 m, so the test trains longer than that. Arriving, slowly
+enough, takes far longer for most seeds (docs/TRAINING.md).
 """
 
 from __future__ import annotations
@@ -13,6 +14,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+import pytest
 from conftest import train_config
 
 from agents.env import SarEnv
@@ -47,13 +49,14 @@ def _score(env: SarEnv, policy) -> tuple[float, float]:
     return float(np.mean(returns)), float(np.mean(gains))
 
 
-def test_short_td3_run_beats_random(tmp_path: Path) -> None:
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_short_td3_run_beats_random(tmp_path: Path, seed: int) -> None:
     cfg = train_config(
         tmp_path / "run",
-        12000,
+        16000,
         algo="td3",
         mission="near",
-        seed=0,
+        seed=seed,
         checkpoint_every=10**9,
         eval_episodes=1,
         eval_mission="near",
