@@ -1,8 +1,9 @@
-"""The autopilot's flight logic over the Simulator API: modes, arming, setpoints, failsafes.
+"""The autopilot's commander over the Simulator API: arming, modes, failsafes, auto-disarm.
 
 It knows nothing of MAVLink packets: commands arrive as method calls that
 return a MAV_RESULT and a reason, and it speaks through ``notify(severity,
-text)`` (sent as STATUSTEXT). Every clock it uses is the simulation clock.
+text)`` (sent as STATUSTEXT). What each mode flies is the ``Navigator``'s
+(``navigation``). Every clock it uses is the simulation clock.
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ from ..frames import enu_to_ned, ned_to_enu, yaw_enu_to_ned, yaw_ned_to_enu
 from ..state import Setpoint, VehicleState
 from .config import Limits
 from .flavour import Behaviour, Flavour, FlightMode
+from .navigation import Navigator, RtlPhase
 
 if TYPE_CHECKING:
     from ..sim import Simulator
@@ -31,17 +33,12 @@ LANDING = mavlink.MAV_LANDED_STATE_LANDING
 
 CRITICAL = mavlink.MAV_SEVERITY_CRITICAL
 WARNING = mavlink.MAV_SEVERITY_WARNING
-NOTICE = mavlink.MAV_SEVERITY_NOTICE
 INFO = mavlink.MAV_SEVERITY_INFO
 
 BATTERY_LOW = 0.15
 BATTERY_CRITICAL = 0.07
 BATTERY_EMERGENCY = 0.05
 """State-of-charge thresholds (PX4's BAT_LOW_THR, BAT_CRIT_THR, BAT_EMERGEN_THR)."""
-
-RTL_ARRIVED_M = 1.0
-_RTL_POSITION_RANGE_M = 10.0
-_MIN_SPEED = 0.1
 
 Result = tuple[int, str]
 
@@ -71,22 +68,13 @@ class Autopilot:
         self.mode: FlightMode = flavour.mode(flavour.boot_mode)
         self.armed = False
         self.failsafe = False
-        self.home_ned = (0.0, 0.0, 0.0)
+        self.nav = Navigator(sim, settings, limits, notify)
         self._applied: Setpoint | None = None
         self._reset_flight_state()
 
     # -- episode ----------------------------------------------------------------------
     def _reset_flight_state(self) -> None:
-        self._hold: Setpoint | None = None
-        self._sp: Setpoint | None = None
-        self._sp_time = -math.inf
-        self._sp_velocity = False
-        self._sp_stopped = False
-        self._takeoff: Setpoint | None = None
-        self._land: tuple[float, float, float] | None = None
-        self._land_sp: Setpoint | None = None
-        self._rtl_phase = ""
-        self._rtl_z = 0.0
+        self.nav.reset()
         self._took_off = False
         self._armed_at = 0.0
         self._ground_since: float | None = None
@@ -110,9 +98,21 @@ class Autopilot:
             name = f.boot_mode
         self._enter(f.mode(name))
         if offboard and self.armed:
-            self._sp = self._hold_here(st)
-            self._sp_time = st.time_s
+            self.nav.fly(self.nav.hold_here(st), st.time_s)
         self._battery_level = self._battery_band(st.battery.remaining)
+
+    @property
+    def home_ned(self) -> tuple[float, float, float]:
+        """Home in the local NED frame (m)."""
+        return self.nav.home_ned
+
+    @home_ned.setter
+    def home_ned(self, value: tuple[float, float, float]) -> None:
+        self.nav.home_ned = value
+
+    @property
+    def rtl_phase(self) -> RtlPhase:
+        return self.nav.rtl_phase
 
     # -- what the vehicle reports -------------------------------------------------------
     @property
@@ -125,10 +125,9 @@ class Autopilot:
         on_ground = self.sim.state.on_ground
         if not self.armed:
             return ON_GROUND if on_ground else IN_AIR
-        if self._takeoff is not None:
+        if self.nav.takeoff is not None:
             return TAKEOFF
-        b = self.mode.behaviour
-        if b is Behaviour.LAND or (b is Behaviour.RTL and self._rtl_phase == "land"):
+        if self.nav.landing(self.mode.behaviour):
             return ON_GROUND if on_ground else LANDING
         return ON_GROUND if on_ground else IN_AIR
 
@@ -163,9 +162,7 @@ class Autopilot:
 
     def setpoints_fresh(self) -> bool:
         """An offboard setpoint came within the setpoint timeout (COM_OF_LOSS_T / GUID_TIMEOUT)."""
-        return (
-            self._sp is not None and self.sim.time_s - self._sp_time <= self.s["offboard_timeout_s"]
-        )
+        return self.nav.setpoints_fresh()
 
     # -- commands --------------------------------------------------------------------------
     def arm(self, force: bool = False) -> Result:
@@ -183,9 +180,9 @@ class Autopilot:
         self._ground_since = None
         b = self.mode.behaviour
         if b is Behaviour.HOLD:
-            self._hold = self._hold_here(st)
-        elif b is Behaviour.TAKEOFF and self._takeoff is None:
-            self._start_takeoff(self.s["takeoff_alt_m"])
+            self.nav.hold = self.nav.hold_here(st)
+        elif b is Behaviour.TAKEOFF and self.nav.takeoff is None:
+            self.nav.start_takeoff(self.s["takeoff_alt_m"])
         self.notify(INFO, "Armed by external command" + (" (forced)" if force else ""))
         return ACCEPTED, ""
 
@@ -197,7 +194,7 @@ class Autopilot:
             return self._refuse("Disarming denied: not landed")
         self.sim.disarm()
         self.armed = False
-        self._takeoff = None
+        self.nav.takeoff = None
         self._ground_since = None
         if self.mode.behaviour in (Behaviour.TAKEOFF, Behaviour.LAND, Behaviour.RTL):
             self._enter(self.flavour.mode(self.flavour.hold_mode))
@@ -241,8 +238,8 @@ class Autopilot:
             self.notify(CRITICAL, f"Takeoff denied: {rel:.1f} m above home is out of range")
             return DENIED, "altitude out of range"
         if f.takeoff_only_in_offboard_mode:
-            self._start_takeoff(rel)
-            self._sp, self._sp_time = None, -math.inf
+            self.nav.start_takeoff(rel)
+            self.nav.forget_setpoint()
         else:
             self._enter(f.mode(f.takeoff_mode), takeoff_alt=rel)
         self.notify(INFO, f"Takeoff to {rel:.1f} m above home")
@@ -269,7 +266,7 @@ class Autopilot:
         n = north if math.isfinite(north) else n0
         e = east if math.isfinite(east) else e0
         d = down if math.isfinite(down) else d0
-        if not self._in_range(n, e, d):
+        if not self.nav.in_range(n, e, d):
             return DENIED, "position out of range"
         yaw = yaw_ned if math.isfinite(yaw_ned) else yaw_enu_to_ned(st.euler[2])
         x, y, z = ned_to_enu(n, e, d)
@@ -277,10 +274,10 @@ class Autopilot:
         f = self.flavour
         if f.hold_on_setpoint_loss:
             self._enter(f.mode(f.hold_mode))
-            self._hold = sp
+            self.nav.hold = sp
         else:
             self._enter(f.mode(f.offboard_mode))
-            self._sp, self._sp_time, self._sp_velocity = sp, st.time_s, False
+            self.nav.fly(sp, st.time_s)
         self.failsafe = False
         return ACCEPTED, ""
 
@@ -289,7 +286,7 @@ class Autopilot:
         if not all(math.isfinite(v) for v in (north, east, down)):
             x, y, z = self.sim.state.position
             north, east, down = enu_to_ned(x, y, z)
-        if not self._in_range(north, east, down):
+        if not self.nav.in_range(north, east, down):
             return DENIED, "position out of range"
         self.home_ned = (north, east, down)
         return ACCEPTED, ""
@@ -300,17 +297,15 @@ class Autopilot:
 
     def offboard_setpoint(self, sp: Setpoint, velocity_only: bool) -> None:
         """A checked setpoint from SET_POSITION_TARGET_*: flown in OFFBOARD/GUIDED."""
-        self._sp = sp
-        self._sp_time = self.sim.time_s
-        self._sp_velocity = velocity_only
-        self._sp_stopped = False
+        self.nav.fly(sp, self.sim.time_s, velocity_only)
+        self.nav.sp_stopped = False
 
     # -- the clock -------------------------------------------------------------------------
     def before_step(self) -> None:
         """Give the simulator the setpoint the current mode flies."""
         if not self.armed:
             return
-        sp = self._setpoint()
+        sp = self.nav.setpoint(self.mode.behaviour)
         if sp is not None and sp is not self._applied:
             self.sim.set_setpoint(sp)
             self._applied = sp
@@ -328,16 +323,15 @@ class Autopilot:
             self._ground_since = t
         self._check_battery(st.battery.remaining)
         b = self.mode.behaviour
-        if self._takeoff is not None:
+        if self.nav.takeoff is not None:
             self._check_takeoff(st)
         elif b is Behaviour.OFFBOARD:
             self._check_setpoint_loss(st)
         elif b is Behaviour.RTL:
-            self._rtl_progress(st)
-        if not on_ground or self._takeoff is not None or not self.armed:
+            self.nav.rtl_progress(st)
+        if not on_ground or self.nav.takeoff is not None or not self.armed:
             return
-        b = self.mode.behaviour
-        landing = b is Behaviour.LAND or (b is Behaviour.RTL and self._rtl_phase == "land")
+        landing = self.nav.landing(self.mode.behaviour)
         if landing and self.flavour.disarm_on_touchdown_in_land:
             self.disarm(reason="landing")
         elif landing or self._took_off:
@@ -354,131 +348,36 @@ class Autopilot:
         self.notify(CRITICAL, text)
         return self.flavour.refused, text
 
-    def _in_range(self, n: float, e: float, d: float) -> bool:
-        lim = self.limits
-        return (
-            abs(n) <= lim.max_position_m
-            and abs(e) <= lim.max_position_m
-            and abs(d) <= lim.max_altitude_m
-        )
-
-    @staticmethod
-    def _hold_here(st: VehicleState) -> Setpoint:
-        x, y, z = st.position
-        return Setpoint.hold(x, y, z, st.euler[2])
-
     def _enter(self, mode: FlightMode, takeoff_alt: float | None = None) -> None:
-        st = self.sim.state
         self.mode = mode
-        b = mode.behaviour
-        self._takeoff = None
-        self._land = None
-        self._land_sp = None
-        self._rtl_phase = ""
-        if b is Behaviour.HOLD:
-            self._hold = self._hold_here(st)
-        elif b is Behaviour.OFFBOARD:
-            if not self.flavour.offboard_needs_setpoints and not self.setpoints_fresh():
-                self._sp, self._sp_time, self._sp_velocity = self._hold_here(st), st.time_s, False
-        elif b is Behaviour.TAKEOFF:
-            if self.armed:
-                self._start_takeoff(self.s["takeoff_alt_m"] if takeoff_alt is None else takeoff_alt)
-        elif b is Behaviour.LAND:
-            x, y, _ = st.position
-            self._land = (x, y, st.euler[2])
-        elif b is Behaviour.RTL:
-            self._rtl_phase = "climb"
-            home_up = -self.home_ned[2]
-            self._rtl_z = max(st.position[2], home_up + self.s["rtl_alt_m"])
-            x, y, _ = st.position
-            self._land = (x, y, st.euler[2])
+        needs_setpoints = self.flavour.offboard_needs_setpoints
+        self.nav.enter(mode.behaviour, self.armed, needs_setpoints, takeoff_alt)
         self.notify(INFO, f"Mode {mode.name}")
 
-    def _start_takeoff(self, rel_alt: float) -> None:
-        st = self.sim.state
-        x, y, z = st.position
-        target = max(-self.home_ned[2] + rel_alt, z)
-        self._takeoff = Setpoint.position(x, y, target, st.euler[2])
-
-    def _setpoint(self) -> Setpoint | None:
-        if self._takeoff is not None:
-            return self._takeoff
-        b = self.mode.behaviour
-        if b is Behaviour.OFFBOARD:
-            return self._sp if self._sp is not None else self._hold
-        if b is Behaviour.HOLD:
-            return self._hold
-        if b is Behaviour.LAND or (b is Behaviour.RTL and self._rtl_phase == "land"):
-            return self._land_setpoint()
-        if b is Behaviour.RTL:
-            return self._rtl_setpoint()
-        return None
-
-    def _land_setpoint(self) -> Setpoint:
-        x, y, yaw = self._land if self._land is not None else (*self.sim.state.position[:2], 0.0)
-        height = self.sim.state.position[2] + self.home_ned[2]
-        fast = height > self.s["land_slow_alt_m"]
-        speed = self.s["descent_speed_m_s"] if fast else self.s["land_speed_m_s"]
-        speed = max(speed, _MIN_SPEED)
-        sp = self._land_sp
-        if sp is None or sp.vz != -speed or sp.x != x or sp.y != y:
-            sp = self._land_sp = Setpoint(x=x, y=y, vz=-speed, yaw=yaw)
-        return sp
-
-    def _rtl_setpoint(self) -> Setpoint:
-        st = self.sim.state
-        x, y, z = st.position
-        _, _, yaw = self._land if self._land is not None else (0.0, 0.0, st.euler[2])
-        if self._rtl_phase == "climb":
-            lx, ly, _ = self._land if self._land is not None else (x, y, 0.0)
-            return Setpoint.position(lx, ly, self._rtl_z, yaw)
-        hx, hy, _ = ned_to_enu(*self.home_ned)
-        dx, dy = hx - x, hy - y
-        dist = math.hypot(dx, dy)
-        if dist <= _RTL_POSITION_RANGE_M:
-            return Setpoint.position(hx, hy, self._rtl_z, yaw)
-        v = max(self.s["cruise_speed_m_s"], _MIN_SPEED) / dist
-        return Setpoint(vx=dx * v, vy=dy * v, z=self._rtl_z, yaw=yaw)
-
-    def _rtl_progress(self, st: VehicleState) -> None:
-        x, y, z = st.position
-        if self._rtl_phase == "climb" and (
-            z >= self._rtl_z - self.limits.takeoff_tolerance_m or st.on_ground
-        ):
-            self._rtl_phase = "return"
-            self.notify(INFO, "RTL: return at %.0f m" % (self._rtl_z + self.home_ned[2]))
-        elif self._rtl_phase == "return":
-            hx, hy, _ = ned_to_enu(*self.home_ned)
-            if math.hypot(hx - x, hy - y) <= RTL_ARRIVED_M and st.horizontal_speed < 1.0:
-                self._rtl_phase = "land"
-                self._land = (hx, hy, st.euler[2])
-                self.notify(INFO, "RTL: landing")
-
     def _check_takeoff(self, st: VehicleState) -> None:
-        sp = self._takeoff
-        if sp is None or st.position[2] < sp.z - self.limits.takeoff_tolerance_m:
+        hold = self.nav.takeoff_reached(st)
+        if hold is None:
             return
-        self._takeoff = None
-        hold = Setpoint.hold(sp.x, sp.y, sp.z, sp.yaw)
         f = self.flavour
         self.notify(INFO, "Takeoff complete")
         if f.mode_after_takeoff is not None and self.mode.behaviour is Behaviour.TAKEOFF:
             self._enter(f.mode(f.mode_after_takeoff))
-            self._hold = hold
+            self.nav.hold = hold
         elif not self.setpoints_fresh():
-            self._sp, self._sp_time, self._sp_velocity = hold, st.time_s, False
+            self.nav.fly(hold, st.time_s)
 
     def _check_setpoint_loss(self, st: VehicleState) -> None:
-        if self._sp is None or self.setpoints_fresh():
+        nav = self.nav
+        if nav.sp is None or self.setpoints_fresh():
             return
         f = self.flavour
         if f.hold_on_setpoint_loss:
             self._enter(f.mode(f.hold_mode))
             self.failsafe = True
             self.notify(CRITICAL, "Failsafe: offboard setpoints lost, holding position")
-        elif self._sp_velocity and not self._sp_stopped:
-            self._sp = self._hold_here(st)
-            self._sp_stopped = True
+        elif nav.sp_velocity and not nav.sp_stopped:
+            nav.sp = nav.hold_here(st)
+            nav.sp_stopped = True
             self.notify(WARNING, f"{self.mode.name}: velocity setpoints timed out, stopping")
 
     @staticmethod
