@@ -1,0 +1,280 @@
+"""A MAVLink vehicle's input: decoding what a client sent and dispatching each message.
+
+``MessageDispatch`` is the part of ``vehicle.Vehicle`` that receives: it
+decodes a chunk of bytes, drops what is not for this system or component,
+and hands each message to its handler (commands, setpoints, mode changes,
+parameters, missions, time sync, ping). Any exception raised while handling
+one message is logged and the next message is handled.
+"""
+
+from __future__ import annotations
+
+import logging
+
+from pymavlink.dialects.v20 import common as mavlink
+
+from ..frames import enu_to_ned, yaw_enu_to_ned
+from .commands import Command, Reply
+from .flavour import MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+from .setpoints import SetpointError, decode_global_int, decode_local_ned
+
+logger = logging.getLogger("uav_sar_sim.mavlink")
+
+AUTOPILOT_COMPONENT = mavlink.MAV_COMP_ID_AUTOPILOT1
+
+
+class MessageDispatch:
+    """Message input of a ``Vehicle`` (its base class; it uses the vehicle's parts)."""
+
+    def _build_handlers(self) -> None:
+        """The handler of each message id (the vehicle's parts must exist)."""
+        m = mavlink
+        self._handlers = {
+            m.MAVLINK_MSG_ID_HEARTBEAT: self._on_heartbeat,
+            m.MAVLINK_MSG_ID_COMMAND_LONG: self._on_command_long,
+            m.MAVLINK_MSG_ID_COMMAND_INT: self._on_command_int,
+            m.MAVLINK_MSG_ID_SET_POSITION_TARGET_LOCAL_NED: self._on_local_setpoint,
+            m.MAVLINK_MSG_ID_SET_POSITION_TARGET_GLOBAL_INT: self._on_global_setpoint,
+            m.MAVLINK_MSG_ID_SET_MODE: self._on_set_mode,
+            m.MAVLINK_MSG_ID_PARAM_REQUEST_LIST: self._on_param_list,
+            m.MAVLINK_MSG_ID_PARAM_REQUEST_READ: self._on_param_read,
+            m.MAVLINK_MSG_ID_PARAM_SET: self._on_param_set,
+            m.MAVLINK_MSG_ID_PARAM_EXT_REQUEST_LIST: self._on_param_ext,
+            m.MAVLINK_MSG_ID_PARAM_EXT_REQUEST_READ: self._on_param_ext,
+            m.MAVLINK_MSG_ID_PARAM_EXT_SET: self._on_param_ext,
+            m.MAVLINK_MSG_ID_MISSION_REQUEST_LIST: self._on_mission,
+            m.MAVLINK_MSG_ID_MISSION_COUNT: self._on_mission,
+            m.MAVLINK_MSG_ID_MISSION_CLEAR_ALL: self._on_mission,
+            m.MAVLINK_MSG_ID_MISSION_REQUEST_INT: self._on_mission,
+            m.MAVLINK_MSG_ID_MISSION_REQUEST: self._on_mission,
+            m.MAVLINK_MSG_ID_MISSION_ITEM_INT: self._on_mission,
+            m.MAVLINK_MSG_ID_MISSION_ITEM: self._on_mission,
+            m.MAVLINK_MSG_ID_MISSION_ACK: self._ignore,
+            m.MAVLINK_MSG_ID_TIMESYNC: self._on_timesync,
+            m.MAVLINK_MSG_ID_PING: self._on_ping,
+            m.MAVLINK_MSG_ID_SYSTEM_TIME: self._ignore,
+        }
+        self._mission_handlers = {
+            m.MAVLINK_MSG_ID_MISSION_REQUEST_LIST: self.missions.request_list,
+            m.MAVLINK_MSG_ID_MISSION_COUNT: self.missions.count,
+            m.MAVLINK_MSG_ID_MISSION_CLEAR_ALL: self.missions.clear_all,
+            m.MAVLINK_MSG_ID_MISSION_REQUEST_INT: self.missions.request_item,
+            m.MAVLINK_MSG_ID_MISSION_REQUEST: self.missions.request_item,
+            m.MAVLINK_MSG_ID_MISSION_ITEM_INT: self.missions.item,
+            m.MAVLINK_MSG_ID_MISSION_ITEM: self.missions.item,
+        }
+        self._param_ext_handlers = {
+            m.MAVLINK_MSG_ID_PARAM_EXT_REQUEST_LIST: self.world.param_ext_request_list,
+            m.MAVLINK_MSG_ID_PARAM_EXT_REQUEST_READ: self.world.param_ext_request_read,
+            m.MAVLINK_MSG_ID_PARAM_EXT_SET: self.world.param_ext_set,
+        }
+
+    # -- input ----------------------------------------------------------------------------
+    def receive(self, data: bytes) -> None:
+        """Handle one chunk of bytes from the link (one datagram or one write)."""
+        try:
+            msgs = self.decoder.decode(data)
+        except Exception as exc:
+            self.log.warning("decode", "cannot decode %d bytes: %r", len(data), exc)
+            return
+        d = self.decoder
+        errors = d.bad_crc + d.garbage_bytes + d.unknown_ids
+        if errors != self._decoder_errors:
+            self._decoder_errors = errors
+            self.log.warning(
+                "bad-input",
+                "ignoring bad input: %d bad CRC, %d garbage bytes, %d unknown ids so far",
+                d.bad_crc,
+                d.garbage_bytes,
+                d.unknown_ids,
+            )
+        for msg in msgs:
+            try:
+                self._dispatch(msg)
+            except Exception as exc:
+                name = msg.get_type()
+                self.log.warning(f"error:{name}", "error handling %s: %r", name, exc)
+                logger.debug("handler failure", exc_info=True)
+        self.outbox.flush()
+
+    def _dispatch(self, msg) -> None:
+        hdr = msg._header
+        if hdr.srcSystem == self.system_id:
+            self.log.info(
+                "own-sysid", "ignoring a message from our own system id %d", hdr.srcSystem
+            )
+            return
+        handler = self._handlers.get(hdr.msgId)
+        if handler is None:
+            self.log.info(f"unhandled:{hdr.msgId}", "ignoring %s (not handled)", msg.get_type())
+            return
+        handler(msg)
+
+    def _for_system(self, msg, target_system: int) -> bool:
+        if target_system in (0, self.system_id):
+            return True
+        self.log.info(
+            f"other-system:{msg.get_type()}",
+            "ignoring %s for system %d",
+            msg.get_type(),
+            target_system,
+        )
+        return False
+
+    def _ignore(self, msg) -> None:
+        return None
+
+    def _on_heartbeat(self, msg) -> None:
+        if self.lockstep:
+            self.telemetry.send_heartbeat()
+
+    def _on_command_long(self, msg) -> None:
+        if self._for_system(msg, msg.target_system):
+            self._command(Command.from_long(msg))
+
+    def _on_command_int(self, msg) -> None:
+        if self._for_system(msg, msg.target_system):
+            self._command(Command.from_int(msg))
+
+    def _command(self, cmd: Command) -> None:
+        comp = cmd.target_component
+        if comp in (0, AUTOPILOT_COMPONENT):
+            reply = self.commands.handle(cmd)
+            source = AUTOPILOT_COMPONENT
+        elif comp == self.world.component and self.world.enabled:
+            reply = self.world.handle(cmd)
+            source = self.world.component
+        else:
+            self.log.info(f"other-comp:{comp}", "ignoring a command for component %d", comp)
+            return
+        if reply.result != mavlink.MAV_RESULT_ACCEPTED:
+            self.log.info(
+                f"refused:{cmd.command}",
+                "command %d refused (%d): %s",
+                cmd.command,
+                reply.result,
+                reply.text,
+            )
+        self._ack(cmd.command, reply, cmd.src_system, cmd.src_component, source)
+        if reply.after is not None:
+            reply.after()
+        self._publish_status()
+
+    def _publish_status(self) -> None:
+        """HEARTBEAT and EXTENDED_SYS_STATE at once when arming, mode or landed state changed."""
+        if self._status_changed():
+            self.telemetry.send_heartbeat()
+            self.telemetry.send_extended_sys_state()
+
+    def _on_set_mode(self, msg) -> None:
+        if not self._for_system(msg, msg.target_system):
+            return
+        ap = self.autopilot
+        if not msg.base_mode & MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
+            reply = Reply(mavlink.MAV_RESULT_DENIED, "only custom modes are supported")
+        else:
+            mode = self.flavour.mode_from_custom(msg.custom_mode)
+            if mode is None:
+                reply = Reply(mavlink.MAV_RESULT_DENIED, f"no mode 0x{msg.custom_mode:08x}")
+            else:
+                reply = Reply(*ap.set_mode(mode))
+        hdr = msg._header
+        self._ack(
+            self.flavour.set_mode_ack_command,
+            reply,
+            hdr.srcSystem,
+            hdr.srcComponent,
+            AUTOPILOT_COMPONENT,
+        )
+        self._publish_status()
+
+    def _setpoint_target_ok(self, msg) -> bool:
+        if not self._for_system(msg, msg.target_system):
+            return False
+        if msg.target_component not in (0, AUTOPILOT_COMPONENT):
+            self.log.info("sp-comp", "ignoring a setpoint for component %d", msg.target_component)
+            return False
+        return True
+
+    def _take_setpoint(self, msg, decode) -> None:
+        try:
+            sp, velocity_only = decode()
+        except SetpointError as exc:
+            self.log.warning(f"setpoint:{exc}", "setpoint refused, keeping the last one: %s", exc)
+        else:
+            self.autopilot.offboard_setpoint(sp, velocity_only)
+        if self.lockstep and not self.paused:
+            self.advance(1)
+
+    def _on_local_setpoint(self, msg) -> None:
+        if not self._setpoint_target_ok(msg):
+            return
+        st = self.sim.state
+
+        def decode():
+            return decode_local_ned(
+                msg, enu_to_ned(*st.position), yaw_enu_to_ned(st.euler[2]), self._sp_limits
+            )
+
+        self._take_setpoint(msg, decode)
+
+    def _on_global_setpoint(self, msg) -> None:
+        if not self._setpoint_target_ok(msg):
+            return
+
+        def decode():
+            return decode_global_int(msg, self.geo, self.autopilot.home_ned[2], self._sp_limits)
+
+        self._take_setpoint(msg, decode)
+
+    def _param_target_ok(self, msg) -> bool:
+        if not self._for_system(msg, msg.target_system):
+            return False
+        return msg.target_component in (0, AUTOPILOT_COMPONENT)
+
+    def _on_param_list(self, msg) -> None:
+        if self._param_target_ok(msg):
+            self.params.request_list(msg)
+
+    def _on_param_read(self, msg) -> None:
+        if self._param_target_ok(msg):
+            why = self.params.request_read(msg)
+            if why:
+                self.log.info("param-read", "PARAM_REQUEST_READ: %s", why)
+
+    def _on_param_set(self, msg) -> None:
+        if self._param_target_ok(msg):
+            why = self.params.set(msg)
+            if why:
+                self.log.info("param-set", "%s", why)
+            self._sp_limits = self._setpoint_limits()
+
+    def _on_param_ext(self, msg) -> None:
+        if not self._for_system(msg, msg.target_system):
+            return
+        if msg.target_component != self.world.component or not self.world.enabled:
+            return
+        why = self._param_ext_handlers[msg._header.msgId](msg)
+        if why:
+            self.log.info("param-ext", "%s", why)
+
+    def _on_mission(self, msg) -> None:
+        if not self._param_target_ok(msg):
+            return
+        why = self._mission_handlers[msg._header.msgId](msg)
+        if why:
+            self.log.info(f"mission:{msg.get_type()}", "%s: %s", msg.get_type(), why)
+
+    def _on_timesync(self, msg) -> None:
+        if msg.tc1 == 0:
+            now_ns = int(self.sim.time_s * 1e9)
+            self.send(mavlink.MAVLink_timesync_message(now_ns, msg.ts1))
+
+    def _on_ping(self, msg) -> None:
+        if msg.target_system == 0 and msg.target_component == 0:
+            hdr = msg._header
+            self.send(
+                mavlink.MAVLink_ping_message(
+                    msg.time_usec, msg.seq, hdr.srcSystem, hdr.srcComponent
+                )
+            )
