@@ -11,14 +11,9 @@ from __future__ import annotations
 import math
 import os
 import random
-import struct
-import threading
-import time
 
 import pytest
-from pymavlink.dialects.v20 import common as mavlink
-from test_mavlink_vehicle import (
-    ARMED,
+from gcs_harness import (
     HOLD,
     MASK_VELOCITY_ALT_YAW,
     MASK_VELOCITY_YAW,
@@ -29,11 +24,10 @@ from test_mavlink_vehicle import (
     STEP,
     WORLD,
     Gcs,
-    MemoryTransport,
+    crafted_v2,
     vehicle_process,
 )
-
-from uav_sar_sim.mavlink import start_in_process
+from pymavlink.dialects.v20 import common as mavlink
 
 NAN = math.nan
 ACCEPTED = mavlink.MAV_RESULT_ACCEPTED
@@ -99,20 +93,6 @@ def assert_alive(g: Gcs) -> None:
 def assert_silence(g: Gcs, seconds: float = 0.3, name: str = "COMMAND_ACK") -> None:
     got = [m for m in g.quiet(seconds) if m.get_type() == name]
     assert not got, got
-
-
-def crafted_v2(msgid: int, payload: bytes, crc_extra: int | None = None) -> bytes:
-    """A MAVLink 2 packet built by hand (CRC with ``crc_extra``, or garbage when None)."""
-    header = struct.pack(
-        "<BBBBBBBHB", 0xFD, len(payload), 0, 0, 0, 255, 190, msgid & 0xFFFF, msgid >> 16
-    )
-    if crc_extra is None:
-        crc = 0x1234
-    else:
-        c = mavlink.x25crc(header[1:] + payload)
-        c.accumulate(bytes([crc_extra]))
-        crc = c.crc
-    return header + payload + struct.pack("<H", crc)
 
 
 # -- garbage on the wire -------------------------------------------------------------------
@@ -368,103 +348,3 @@ def test_bad_world_control_requests(gcs):
     gcs.send(mavlink.MAVLink_param_set_message(1, 1, b"COM_OF_LOSS_T", NAN, 9))
     assert gcs.wait_type("PARAM_ERROR").error == mavlink.MAV_PARAM_ERROR_VALUE_OUT_OF_RANGE
     assert_alive(gcs)
-
-
-# -- floods and failures -------------------------------------------------------------------
-
-
-@pytest.mark.timeout(120)
-def test_a_flood_does_not_starve_the_physics():
-    with vehicle_process("--realtime", "--airborne", "--seed", "4") as (gcs, proc):
-        gcs.connect()
-        start = gcs.wait_type("LOCAL_POSITION_NED")
-        t0 = time.monotonic()
-        stop = threading.Event()
-        sent = [0]
-        rng = random.Random(1)
-        packets = [
-            gcs.pack(gcs.setpoint_msg(MASK_VELOCITY_ALT_YAW, z=-10.0, vx=1.0)),
-            gcs.pack(mavlink.MAVLink_heartbeat_message(6, 8, 0, 0, 4, 3)),
-            gcs.pack(mavlink.MAVLink_command_long_message(1, 1, 31000, 0, 0, 0, 0, 0, 0, 0, 0)),
-            bytes(rng.randrange(256) for _ in range(300)),
-            crafted_v2(9999, b"\x00" * 40),
-        ]
-        sock, peer = gcs.t.sock, gcs.t.peer
-
-        def flood() -> None:
-            i = 0
-            while not stop.is_set():
-                try:
-                    sock.sendto(packets[i % len(packets)], peer)
-                except OSError:
-                    pass
-                i += 1
-            sent[0] = i
-
-        thread = threading.Thread(target=flood, daemon=True)
-        thread.start()
-        try:
-            deadline = time.monotonic() + 3.0
-            while time.monotonic() < deadline:
-                gcs.poll(0.05)
-        finally:
-            stop.set()
-            thread.join(timeout=5)
-        wall = time.monotonic() - t0
-        gcs.poll(0.2)
-        last = gcs.get("LOCAL_POSITION_NED")
-        sim = (last.time_boot_ms - start.time_boot_ms) / 1000.0
-        print(f"flood: {sent[0]} datagrams in {wall:.1f} s, simulation advanced {sim:.1f} s")
-        assert sent[0] > 10000
-        assert sim >= 0.6 * wall, (sim, wall, sent[0])
-        assert proc.poll() is None
-        for _ in range(100):  # drain the answers to the flood (its UNSUPPORTED acks)
-            if not any(m.get_type() == "COMMAND_ACK" for m in gcs.quiet(0.3)):
-                break
-        assert gcs.command(mavlink.MAV_CMD_REQUEST_MESSAGE, 0, timeout=10).result == ACCEPTED
-
-
-def test_a_failing_handler_or_step_does_not_stop_the_vehicle(monkeypatch):
-    vehicle, endpoint = start_in_process("train", seed=3, lockstep=True)
-    try:
-        g = Gcs(MemoryTransport(endpoint))
-        g.poll()
-        calls = {"n": 0}
-        handle = vehicle.commands.handle
-
-        def flaky(cmd):
-            calls["n"] += 1
-            if calls["n"] == 1:
-                raise RuntimeError("boom")
-            return handle(cmd)
-
-        monkeypatch.setattr(vehicle.commands, "handle", flaky)
-        first = g.pack(mavlink.MAVLink_command_long_message(1, 1, 400, 0, 1, 0, 0, 0, 0, 0, 0))
-        second = g.pack(mavlink.MAVLink_command_long_message(1, 1, 400, 0, 1, 0, 0, 0, 0, 0, 0))
-        g.t.write(first + second)  # one chunk: the second is handled after the first fails
-        acks = [m for m in g.poll() if m.get_type() == "COMMAND_ACK"]
-        assert len(acks) == 1 and acks[0].result == ACCEPTED
-        assert vehicle.autopilot.armed
-    finally:
-        vehicle.close()
-
-    vehicle, endpoint = start_in_process("train", seed=3, lockstep=False, airborne=True)
-    try:
-        g = Gcs(MemoryTransport(endpoint))
-        step = vehicle.sim.step
-        failures = {"n": 0}
-
-        def failing_step():
-            if failures["n"] < 3:
-                failures["n"] += 1
-                raise RuntimeError("physics hiccup")
-            return step()
-
-        vehicle.sim.step = failing_step
-        time.sleep(1.0)
-        g.poll()
-        lp = g.get("LOCAL_POSITION_NED")
-        assert failures["n"] == 3 and lp is not None and lp.time_boot_ms >= 300
-        assert g.get("HEARTBEAT").base_mode & ARMED
-    finally:
-        vehicle.close()

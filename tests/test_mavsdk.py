@@ -15,7 +15,7 @@ import time
 
 import pytest
 from conftest import stop_process
-from test_mavlink_vehicle import ROOT, free_udp_port
+from gcs_harness import ROOT, free_udp_port
 
 mavsdk = pytest.importorskip("mavsdk", minversion="4.0")
 from mavsdk import ComponentType, Configuration, Mavsdk  # noqa: E402
