@@ -1,11 +1,15 @@
 """A gymnasium environment that flies the simulator through the MAVLink client.
 
 Inside one process (the default, for headless training) the simulator runs
-behind an in-memory link carrying the same encoded MAVLink bytes as UDP; given an
-``endpoint`` it talks to a simulator in another process (``uav-sar-sim
---lockstep``). Either way everything the agent knows arrives as telemetry and
-everything it does leaves as a SET_POSITION_TARGET_LOCAL_NED setpoint; the
-episode resets and events come from the simulator's world-control component.
+behind an in-memory link carrying the same encoded MAVLink bytes as UDP: the
+link is the one an installed package registers under the ``mavlink_links``
+entry points (``link``, default ``uav-sar-sim``), so nothing of the simulator
+is imported here. Given an ``endpoint`` it talks to a simulator in another
+process (``uav-sar-sim --lockstep``). Either way everything the agent knows
+arrives as telemetry and everything it does leaves as a
+SET_POSITION_TARGET_LOCAL_NED setpoint; the mission and the survivor's
+profile are chosen, and the episodes reset, through the simulator's
+world-control component, and events come from it.
 
 Action (paper section III-A): ``u1`` in [-1, 1] is the ratio of speed to the
 maximum speed along the commanded heading (negative flies backwards, 0 stops);
@@ -23,10 +27,12 @@ import gymnasium as gym
 import numpy as np
 
 from .ahp import load_ahp
+from .links import DEFAULT_LINK, open_link
 from .mavlink_client import MavlinkClient, VelocitySetpoint
 from .mission_info import MissionInfo, load_mission_info
 from .observation import lidar_ranges, observation_size, observe, survivor_offset
 from .outcome import Outcome, classify
+from .picture import lidar_hits, top_down
 from .reward import Reward, StepOutcome, load_reward_config
 from .sim_world import SimWorldControl
 
@@ -49,8 +55,14 @@ class SarEnv(gym.Env):
         max_turn_deg: float = 45.0,
         render_mode: str | None = None,
         gamma: float | None = None,
+        link: str = DEFAULT_LINK,
     ) -> None:
-        """``gamma``: the learner's discount, for the shaping term (default: reward.toml's)."""
+        """``gamma``: the learner's discount, for the shaping term (default: reward.toml's).
+
+        ``drone_profile`` is the survivor's profile (missions/humans.toml) instead
+        of the mission's; ``link`` the registered in-memory link used without an
+        ``endpoint``.
+        """
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
         if not 0.0 < max_turn_deg <= 180.0:
@@ -73,27 +85,28 @@ class SarEnv(gym.Env):
             self.info.arrival_radius_m,
             self.info.control_hz,
         )
-        self.vehicle = None
         if endpoint is None:
-            from uav_sar_sim.mavlink.inprocess import start_in_process
-            from uav_sar_sim.mission import load_mission
-
-            m = load_mission(self.info.path)
-            if drone_profile is not None:
-                m = m.with_human_profile(drone_profile)
-            self.vehicle, link = start_in_process(m, seed=0, lockstep=True, airborne=True)
-            self.client = MavlinkClient(link, lockstep=True)
+            port = open_link(link, mission=str(self.info.path), human_profile=drone_profile, seed=0)
+            self.client = MavlinkClient(port, lockstep=True)
         else:
-            if drone_profile is not None:
-                raise ValueError("drone_profile is set on the simulator process, not over UDP")
             self.client = MavlinkClient(endpoint, lockstep=True)
-        self.client.connect()
-        self.world = SimWorldControl(self.client)
+        try:
+            self.client.connect()
+            self.world = SimWorldControl(self.client)
+            self.running = self.world.select(
+                self.info.path.stem, self.info.name, drone_profile or self.info.human_profile
+            )
+        except BaseException:
+            self.client.close()
+            raise
         n = observation_size(self.info)
         self.observation_space = gym.spaces.Box(-1.0, 1.0, (n,), np.float32)
         self.action_space = gym.spaces.Box(-1.0, 1.0, (2,), np.float32)
         self._tel = None
         self._steps = 0
+        self._track: list[tuple[float, float]] = []
+        self._survivor: list[tuple[float, float]] = []
+        self._hits: list[tuple[float, float]] = []
 
     # -- gymnasium API --------------------------------------------------------------
     def reset(
@@ -116,6 +129,9 @@ class SarEnv(gym.Env):
         self._discomfort = 0
         self._flees = 0
         self.world_seed = world_seed
+        if self.render_mode is not None:
+            self._track, self._survivor, self._hits = [], [], []
+            self._draw(tel)
         obs = observe(tel, self.info, self._ranges)
         return obs, {"world_seed": world_seed, "survivor_distance_m": self._distance}
 
@@ -174,6 +190,8 @@ class SarEnv(gym.Env):
         self._discomfort += sum(e in DISCOMFORT_EVENTS for e in events)
         self._flees += events.count("fleeing")
         self._distance = distance
+        if self.render_mode is not None:
+            self._draw(tel)
         terminated = ending is not None
         truncated = not terminated and self._steps >= info_m.max_steps
         if truncated:
@@ -207,18 +225,18 @@ class SarEnv(gym.Env):
             return 0
         return self.reward_fn.label(float(self._ranges.min()), self._distance)
 
-    def render(self) -> np.ndarray | None:
-        """A top-down picture of the episode (in-process simulator only)."""
-        if self.render_mode != "rgb_array" or self.vehicle is None:
-            return None
-        from uav_sar_sim.render import top_down
+    def _draw(self, tel) -> None:
+        self._track.append(tel.position_ned[:2])
+        if tel.survivor_position_ned[0] == tel.survivor_position_ned[0]:
+            self._survivor.append(tel.survivor_position_ned[:2])
+        self._hits.extend(lidar_hits(tel))
 
-        sim = self.vehicle.sim
-        img = top_down(sim.layout, [], [], title=f"{self.info.name} seed {sim.seed}")
-        return img[:, :, ::-1].copy()
+    def render(self) -> np.ndarray | None:
+        """A top-down picture of the episode so far, from the agent's telemetry and lidar."""
+        if self.render_mode != "rgb_array":
+            return None
+        title = f"{self.info.name} seed {getattr(self, 'world_seed', '-')}"
+        return top_down(self.info.half_size_m, self._track, self._survivor, self._hits, title)
 
     def close(self) -> None:
         self.client.close()
-        if self.vehicle is not None:
-            self.vehicle.close()
-            self.vehicle = None

@@ -28,6 +28,7 @@ class MissionInfo:
     max_steps: int
     control_hz: float
     human_factors: bool
+    human_profile: str
     arrival_radius_m: float
     arrival_speed_mps: float
     thresholds: CategoryThresholds
@@ -76,6 +77,7 @@ def load_mission_info(name_or_path: str | os.PathLike[str]) -> MissionInfo:
         max_steps=int(get("episode", "max_steps")),
         control_hz=float(get("sim", "control_hz")),
         human_factors=bool(get("human", "enabled")),
+        human_profile=str(get("human", "profile")),
         arrival_radius_m=float(get("episode", "arrival_radius_m")),
         arrival_speed_mps=float(get("episode", "arrival_speed_mps")),
         thresholds=thresholds,

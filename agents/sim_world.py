@@ -8,7 +8,9 @@ without them. See docs/PROTOCOL.md for the vehicle's side:
 - COMMAND_LONG MAV_CMD_USER_1 reset (param1 seed or NaN, param2 airborne,
   param3 start in OFFBOARD), USER_2 pause / resume, USER_3 step N control
   periods, USER_4 report the episode; each answered by COMMAND_ACK.
-- PARAM_EXT_SET "MISSION" chooses the mission the next reset loads.
+- PARAM_EXT_SET "MISSION" chooses the mission the next reset loads,
+  "HUMAN_PROFILE" the survivor's profile; PARAM_EXT_ACK answers with what the
+  next reset runs, PARAM_EXT_REQUEST_READ asks for it.
 - Events arrive as NAMED_VALUE_INT (name, value = control step,
   time_boot_ms = event time).
 """
@@ -31,6 +33,7 @@ MAV_CMD_USER_3 = 31012
 MAV_CMD_USER_4 = 31013
 MSG_NAMED_VALUE_INT = 252
 MSG_STATUSTEXT = 253
+MSG_PARAM_EXT_VALUE = 322
 MSG_PARAM_EXT_ACK = 324
 PARAM_ACK_ACCEPTED = 0
 MAV_PARAM_EXT_TYPE_CUSTOM = 11
@@ -52,6 +55,10 @@ class WorldEvent:
         return self.name in TERMINAL_EVENTS
 
 
+class WorldMismatch(MavlinkError):
+    """The simulator runs another mission or profile than the agent's and cannot switch."""
+
+
 class SimWorldControl:
     """Simulator-only calls on a connected ``MavlinkClient``; events collect in ``events``."""
 
@@ -62,9 +69,12 @@ class SimWorldControl:
         self.texts: list[str] = []
         self.values: dict[str, int] = {}
         self._param_ack = None
+        self._param_values: dict[str, str] = {}
+        self._texts_before = 0
         client.add_listener(MSG_NAMED_VALUE_INT, self._on_named_value)
         client.add_listener(MSG_STATUSTEXT, self._on_statustext)
         client.add_listener(MSG_PARAM_EXT_ACK, self._on_param_ext_ack)
+        client.add_listener(MSG_PARAM_EXT_VALUE, self._on_param_ext_value)
 
     def _on_named_value(self, msg) -> None:
         if msg._header.srcComponent != self.component:
@@ -81,6 +91,10 @@ class SimWorldControl:
     def _on_param_ext_ack(self, msg) -> None:
         if msg._header.srcComponent == self.component:
             self._param_ack = msg
+
+    def _on_param_ext_value(self, msg) -> None:
+        if msg._header.srcComponent == self.component:
+            self._param_values[_text(msg.param_id)] = _text(msg.param_value)
 
     def pop_events(self) -> list[WorldEvent]:
         """The events received since the last call."""
@@ -102,25 +116,87 @@ class SimWorldControl:
         c.wait_frame(before, timeout_s)
         return c.live_telemetry.copy()
 
-    def set_mission(self, mission: str, timeout_s: float = 5.0) -> None:
-        """Choose the mission (name in the simulator's missions folder) the next reset loads."""
+    def _set_param(self, name: str, value: str, timeout_s: float):
         c = self.client
         self._param_ack = None
+        self._texts_before = len(self.texts)
         msg = mavlink.MAVLink_param_ext_set_message(
             c.target_system,
             self.component,
-            b"MISSION",
-            mission.encode(),
+            name.encode(),
+            value.encode(),
             MAV_PARAM_EXT_TYPE_CUSTOM,
         )
         deadline = time.monotonic() + timeout_s
         c.send(msg)
         while self._param_ack is None:
             if time.monotonic() >= deadline:
-                raise MavlinkError(f"no PARAM_EXT_ACK for MISSION={mission!r} on {c.endpoint}")
+                raise MavlinkError(f"no PARAM_EXT_ACK for {name}={value!r} on {c.endpoint}")
             c.poll(0.05)
-        if self._param_ack.param_result != PARAM_ACK_ACCEPTED:
+        return self._param_ack
+
+    def read_param(self, name: str, timeout_s: float = 5.0) -> str:
+        """A world-control string parameter (MISSION, HUMAN_PROFILE): what the next reset runs."""
+        c = self.client
+        self._param_values.pop(name, None)
+        c.send(
+            mavlink.MAVLink_param_ext_request_read_message(
+                c.target_system, self.component, name.encode(), -1
+            )
+        )
+        deadline = time.monotonic() + timeout_s
+        while name not in self._param_values:
+            if time.monotonic() >= deadline:
+                raise MavlinkError(
+                    f"no world-control answer for {name} on {c.endpoint} within {timeout_s:g} s"
+                )
+            c.poll(0.05)
+        return self._param_values[name]
+
+    def set_mission(self, mission: str, timeout_s: float = 5.0) -> str:
+        """Choose the mission (name in the simulator's missions folder) the next reset loads;
+        returns the mission's name as the simulator answers it."""
+        ack = self._set_param("MISSION", mission, timeout_s)
+        if ack.param_result != PARAM_ACK_ACCEPTED:
             raise MavlinkError(f"mission {mission!r} refused by the simulator: {self.texts[-1:]}")
+        return _text(ack.param_value)
+
+    def select(
+        self, file_name: str, mission: str, human_profile: str, timeout_s: float = 5.0
+    ) -> tuple[str, str]:
+        """Make the next reset run ``mission`` with the survivor ``human_profile``.
+
+        Asks what the simulator runs and switches only what differs: the
+        mission by ``file_name`` (a name in the simulator's missions folder),
+        then the profile. Returns (mission, profile) as the simulator answers;
+        raises ``WorldMismatch`` naming both when it cannot switch.
+        """
+        running = self.read_param("MISSION", timeout_s)
+        if running != mission:
+            ack = self._set_param("MISSION", file_name, timeout_s)
+            if ack.param_result != PARAM_ACK_ACCEPTED or _text(ack.param_value) != mission:
+                raise WorldMismatch(
+                    f"the simulator on {self.client.endpoint} runs mission {running!r} and "
+                    f"cannot switch to {mission!r} ({file_name!r}: {self._refusal(ack)})"
+                )
+            running = mission
+        profile = self.read_param("HUMAN_PROFILE", timeout_s)
+        if profile != human_profile:
+            ack = self._set_param("HUMAN_PROFILE", human_profile, timeout_s)
+            if ack.param_result != PARAM_ACK_ACCEPTED or _text(ack.param_value) != human_profile:
+                raise WorldMismatch(
+                    f"the simulator on {self.client.endpoint} runs mission {running!r} with "
+                    f"survivor profile {profile!r} and cannot switch to {human_profile!r} "
+                    f"({self._refusal(ack)})"
+                )
+            profile = human_profile
+        return running, profile
+
+    def _refusal(self, ack) -> str:
+        if ack.param_result == PARAM_ACK_ACCEPTED:
+            return f"it answered {_text(ack.param_value)!r}"
+        said = self.texts[self._texts_before :]
+        return "; ".join(said) if said else f"PARAM_EXT_ACK result {ack.param_result}"
 
     def reset(
         self,

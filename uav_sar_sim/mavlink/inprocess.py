@@ -5,13 +5,17 @@ the same numbers either way. In lockstep the vehicle handles each write
 synchronously: when ``client.write(setpoint)`` returns, the simulator has
 stepped and the telemetry frame waits in ``client.read()``. In real time a
 background thread runs the vehicle at wall-clock rate.
+
+``open_link`` is what the package registers under the ``mavlink_links``
+entry-point group (name ``uav-sar-sim``): the agent side looks it up by name
+and gets only a MAVLink link, never the simulator.
 """
 
 from __future__ import annotations
 
 import threading
 
-from ..mission import Mission
+from ..mission import Mission, load_mission
 from ..sim import Simulator
 from .config import VehicleConfig
 from .link import MemoryEndpoint, memory_link_pair
@@ -54,6 +58,7 @@ def start_in_process(
     system_id: int | None = None,
     config: VehicleConfig | None = None,
     gui: bool = False,
+    client_type: type[MemoryEndpoint] = MemoryEndpoint,
 ) -> tuple[InProcessVehicle, MemoryEndpoint]:
     """Build a simulator and its vehicle; return (vehicle, the client's endpoint).
 
@@ -61,7 +66,7 @@ def start_in_process(
     with its non-blocking ``read()``. The first telemetry frame (with a
     HEARTBEAT) is already waiting there. Call ``vehicle.close()`` when done.
     """
-    vehicle_end, client_end = memory_link_pair()
+    vehicle_end, client_end = memory_link_pair(client_type)
     sim = Simulator(mission, seed=seed, gui=gui)
     try:
         vehicle = InProcessVehicle(
@@ -82,3 +87,50 @@ def start_in_process(
     else:
         vehicle.start_realtime()
     return vehicle, client_end
+
+
+class InProcessLink(MemoryEndpoint):
+    """The client's end of an in-memory link whose ``close()`` also closes the vehicle."""
+
+    vehicle: InProcessVehicle | None = None
+
+    def close(self) -> None:
+        super().close()
+        vehicle, self.vehicle = self.vehicle, None
+        if vehicle is not None:
+            vehicle.close()
+
+    def describe(self) -> str:
+        return f"in-memory link to uav-sar-sim ({self.name})"
+
+
+def open_link(
+    mission: str = "train",
+    *,
+    human_profile: str | None = None,
+    seed: int = 0,
+    lockstep: bool = True,
+    airborne: bool = True,
+    autopilot: str = "px4",
+) -> InProcessLink:
+    """A simulator and its vehicle in this process; return only the client's link end.
+
+    ``mission`` is a name or a mission file, ``human_profile`` a survivor
+    profile of missions/humans.toml instead of the mission's. The link has
+    ``write(bytes)``, a non-blocking ``read()``, ``wait(timeout)`` and
+    ``close()``, which also closes the simulator.
+    """
+    m = load_mission(mission)
+    if human_profile is not None:
+        m = m.with_human_profile(human_profile)
+    vehicle, end = start_in_process(
+        m,
+        seed=seed,
+        lockstep=lockstep,
+        autopilot=autopilot,
+        airborne=airborne,
+        client_type=InProcessLink,
+    )
+    assert isinstance(end, InProcessLink)
+    end.vehicle = vehicle
+    return end

@@ -109,9 +109,11 @@ class MemoryEndpoint:
             self._delivering = False
 
 
-def memory_link_pair() -> tuple[MemoryEndpoint, MemoryEndpoint]:
-    """Two connected in-memory endpoints: (vehicle side, client side)."""
-    a, b = MemoryEndpoint("vehicle"), MemoryEndpoint("client")
+def memory_link_pair(
+    client_type: type[MemoryEndpoint] = MemoryEndpoint,
+) -> tuple[MemoryEndpoint, MemoryEndpoint]:
+    """Two connected in-memory endpoints: (vehicle side, client side of ``client_type``)."""
+    a, b = MemoryEndpoint("vehicle"), client_type("client")
     a._peer, b._peer = b, a
     return a, b
 

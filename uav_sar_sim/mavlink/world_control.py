@@ -6,7 +6,9 @@ real autopilot would never answer it and a client flies without it:
 - COMMAND_LONG to this component: MAV_CMD_USER_1 reset an episode, USER_2
   pause / resume, USER_3 step N control periods, USER_4 report the episode;
   each answered by COMMAND_ACK from this component.
-- PARAM_EXT_SET "MISSION" (a string) chooses the mission the next reset loads.
+- PARAM_EXT_SET "MISSION" (a string) chooses the mission the next reset loads,
+  "HUMAN_PROFILE" the survivor's profile (a drone design of missions/humans.toml);
+  each PARAM_EXT_ACK answers with what the next reset runs.
 - Events of the simulation (collision, arrival, human failure, battery empty,
   ...) go out as NAMED_VALUE_INT (machine-readable: name, value = control step,
   time_boot_ms = event time) and STATUSTEXT (for people) from this component.
@@ -14,6 +16,7 @@ real autopilot would never answer it and a client flies without it:
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 from typing import TYPE_CHECKING
@@ -22,7 +25,8 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from ..events import Event, EventKind
 from ..mission import Mission, load_mission
-from ..tomlconfig import ConfigError
+from ..survivor import load_profiles
+from ..tomlconfig import ConfigError, missions_dir
 from .commands import Command, Reply
 
 if TYPE_CHECKING:
@@ -59,6 +63,8 @@ _SEVERITY = {
 }
 
 PARAM_MISSION = "MISSION"
+PARAM_HUMAN_PROFILE = "HUMAN_PROFILE"
+_PARAMS = (PARAM_MISSION, PARAM_HUMAN_PROFILE)
 
 logger = logging.getLogger("uav_sar_sim.mavlink")
 
@@ -126,25 +132,46 @@ class WorldControl:
         count = int(n)
         return Reply(mavlink.MAV_RESULT_ACCEPTED, after=lambda: v.advance(count))
 
-    # -- mission choice (PARAM_EXT) ------------------------------------------------------
-    def _send_mission_value(self) -> None:
-        name = self.next_mission.name if self.next_mission is not None else self.v.sim.mission.name
+    # -- mission and profile choice (PARAM_EXT) -------------------------------------------
+    def _upcoming(self) -> Mission:
+        """The mission (with its survivor profile) the next reset runs."""
+        return self.next_mission if self.next_mission is not None else self.v.sim.mission
+
+    def _choose(self, mission: Mission) -> None:
+        """Run ``mission`` from the next reset on; the running one stays as it is."""
+        running = self.v.sim.mission
+        same = dataclasses.replace(mission, path=running.path) == running
+        self.next_mission = None if same else mission
+
+    def _value_of(self, name: str) -> str:
+        m = self._upcoming()
+        return m.name if name == PARAM_MISSION else m.human.profile
+
+    def _send_value(self, name: str, index: int) -> None:
         self.v.send(
             mavlink.MAVLink_param_ext_value_message(
-                PARAM_MISSION.encode(), name.encode()[:128], mavlink.MAV_PARAM_EXT_TYPE_CUSTOM, 1, 0
+                name.encode(),
+                self._value_of(name).encode()[:128],
+                mavlink.MAV_PARAM_EXT_TYPE_CUSTOM,
+                len(_PARAMS),
+                index,
             ),
             self.component,
         )
 
     def param_ext_request_list(self, msg: mavlink.MAVLink_message) -> str:
-        self._send_mission_value()
+        for index, name in enumerate(_PARAMS):
+            self._send_value(name, index)
         return ""
 
     def param_ext_request_read(self, msg: mavlink.MAVLink_message) -> str:
         name = _text(msg.param_id)
-        if name != PARAM_MISSION and msg.param_index not in (0,):
+        if name in _PARAMS:
+            self._send_value(name, _PARAMS.index(name))
+        elif not name and 0 <= msg.param_index < len(_PARAMS):
+            self._send_value(_PARAMS[msg.param_index], msg.param_index)
+        else:
             return f"no world-control parameter {name!r}"
-        self._send_mission_value()
         return ""
 
     def param_ext_set(self, msg: mavlink.MAVLink_message) -> str:
@@ -152,29 +179,42 @@ class WorldControl:
         value = _text(msg.param_value)
         result = mavlink.PARAM_ACK_ACCEPTED
         why = ""
-        if name != PARAM_MISSION:
+        if name not in _PARAMS:
             result, why = (
                 mavlink.PARAM_ACK_VALUE_UNSUPPORTED,
                 f"no world-control parameter {name!r}",
             )
         elif not value or any(c in value for c in "/\\.") or not value.isprintable():
-            result, why = mavlink.PARAM_ACK_VALUE_UNSUPPORTED, f"mission name {value!r} refused"
+            result, why = mavlink.PARAM_ACK_VALUE_UNSUPPORTED, f"{name} {value!r} refused"
         else:
             try:
-                self.next_mission = load_mission(value)
-            except (ConfigError, OSError) as exc:
-                result, why = mavlink.PARAM_ACK_FAILED, f"mission {value!r}: {exc}"
-        current = self.next_mission.name if self.next_mission is not None else value
+                if name == PARAM_MISSION:
+                    self._choose(load_mission(value))
+                else:
+                    self._choose(self._with_profile(value))
+            except (ValueError, OSError) as exc:
+                result, why = mavlink.PARAM_ACK_FAILED, f"{name} {value!r}: {exc}"
+        if why and name in _PARAMS:
+            self.v.statustext(mavlink.MAV_SEVERITY_WARNING, why[:200], self.component)
+        answer = self._value_of(name) if result == mavlink.PARAM_ACK_ACCEPTED else value
         self.v.send(
             mavlink.MAVLink_param_ext_ack_message(
-                PARAM_MISSION.encode(),
-                (current if result == mavlink.PARAM_ACK_ACCEPTED else value).encode()[:128],
+                name.encode()[:16],
+                answer.encode()[:128],
                 mavlink.MAV_PARAM_EXT_TYPE_CUSTOM,
                 result,
             ),
             self.component,
         )
         return why
+
+    def _with_profile(self, profile: str) -> Mission:
+        """The upcoming mission with another survivor profile; an unknown one is refused."""
+        profiles = load_profiles(missions_dir() / "humans.toml")
+        if profile not in profiles:
+            known = ", ".join(sorted(profiles))
+            raise ConfigError(f"not a profile of humans.toml (known: {known})")
+        return self._upcoming().with_human_profile(profile)
 
     # -- reports ---------------------------------------------------------------------------
     def _named_value(self, name: str, value: int, time_s: float) -> None:

@@ -1,0 +1,42 @@
+"""MAVLink links that installed packages offer by name (the ``mavlink_links`` entry points).
+
+A simulator package registers a factory that builds its world inside this
+process and returns only the client's end of an in-memory MAVLink link: an
+object with ``write(bytes)``, a non-blocking ``read() -> bytes`` and
+``close()``. The agent imports nothing of the simulator; it asks for a link
+by name and flies whatever answers on it.
+"""
+
+from __future__ import annotations
+
+from importlib.metadata import entry_points
+from typing import Any
+
+from .mavlink_transport import ByteEndpoint
+
+LINK_GROUP = "mavlink_links"
+DEFAULT_LINK = "uav-sar-sim"
+
+
+class LinkNotFound(LookupError):
+    """No installed package offers a MAVLink link of that name."""
+
+
+def registered_links() -> list[str]:
+    """The names of the links installed packages offer."""
+    return sorted(ep.name for ep in entry_points(group=LINK_GROUP))
+
+
+def open_link(name: str = DEFAULT_LINK, **options: Any) -> ByteEndpoint:
+    """Build the link registered as ``name``; ``options`` go to its factory."""
+    found = [ep for ep in entry_points(group=LINK_GROUP) if ep.name == name]
+    if not found:
+        known = ", ".join(registered_links()) or "none"
+        raise LinkNotFound(
+            f"no MAVLink link {name!r} in the {LINK_GROUP!r} entry points (installed: {known}); "
+            "install the simulator package (pip install -e .) or give an endpoint"
+        )
+    link = found[0].load()(**options)
+    if not isinstance(link, ByteEndpoint):
+        raise TypeError(f"MAVLink link {name!r} returned {link!r}, not a write()/read() object")
+    return link
