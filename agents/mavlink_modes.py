@@ -19,15 +19,19 @@ from __future__ import annotations
 
 import enum
 
-MAV_AUTOPILOT_ARDUPILOTMEGA = 3
-MAV_AUTOPILOT_INVALID = 8
-MAV_AUTOPILOT_PX4 = 12
+from pymavlink import mavutil
+from pymavlink.dialects.v20 import ardupilotmega as apm
+from pymavlink.dialects.v20 import common as mavlink
+
+MAV_AUTOPILOT_ARDUPILOTMEGA = mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA
+MAV_AUTOPILOT_INVALID = mavlink.MAV_AUTOPILOT_INVALID
+MAV_AUTOPILOT_PX4 = mavlink.MAV_AUTOPILOT_PX4
 
 
 class Autopilot(enum.IntEnum):
     """Autopilot flavour as HEARTBEAT.autopilot reports it."""
 
-    GENERIC = 0
+    GENERIC = mavlink.MAV_AUTOPILOT_GENERIC
     ARDUPILOT = MAV_AUTOPILOT_ARDUPILOTMEGA
     PX4 = MAV_AUTOPILOT_PX4
 
@@ -40,75 +44,49 @@ class Autopilot(enum.IntEnum):
             return cls.GENERIC
 
 
-PX4_MAIN_MODES = {
-    1: "MANUAL",
-    2: "ALTCTL",
-    3: "POSCTL",
-    4: "AUTO",
-    5: "ACRO",
-    6: "OFFBOARD",
-    7: "STABILIZED",
-    8: "RATTITUDE",
-    9: "SIMPLE",
-    10: "TERMINATION",
-}
-PX4_AUTO_SUB_MODES = {
-    1: "READY",
-    2: "TAKEOFF",
-    3: "LOITER",
-    4: "MISSION",
-    5: "RTL",
-    6: "LAND",
-    8: "FOLLOW_TARGET",
-    9: "PRECLAND",
-    10: "VTOL_TAKEOFF",
-}
+def _named(prefix: str) -> dict[int, str]:
+    """pymavlink's PX4 custom-mode constants of one prefix, by number."""
+    return {
+        getattr(mavutil, k): k.removeprefix(prefix)
+        for k in dir(mavutil)
+        if k.startswith(prefix) and isinstance(getattr(mavutil, k), int)
+    }
+
+
+PX4_MAIN_AUTO = mavutil.PX4_CUSTOM_MAIN_MODE_AUTO
+PX4_MAIN_MODES = _named("PX4_CUSTOM_MAIN_MODE_") | {9: "SIMPLE", 10: "TERMINATION"}
+PX4_AUTO_SUB_MODES = _named("PX4_CUSTOM_SUB_MODE_AUTO_") | {9: "PRECLAND", 10: "VTOL_TAKEOFF"}
 ARDUCOPTER_MODES = {
-    0: "STABILIZE",
-    1: "ACRO",
-    2: "ALT_HOLD",
-    3: "AUTO",
-    4: "GUIDED",
-    5: "LOITER",
-    6: "RTL",
-    7: "CIRCLE",
-    9: "LAND",
-    11: "DRIFT",
-    13: "SPORT",
-    14: "FLIP",
-    15: "AUTOTUNE",
-    16: "POSHOLD",
-    17: "BRAKE",
-    18: "THROW",
-    19: "AVOID_ADSB",
-    20: "GUIDED_NOGPS",
-    21: "SMART_RTL",
+    k: e.name.removeprefix("COPTER_MODE_")
+    for k, e in apm.enums["COPTER_MODE"].items()
+    if not e.name.endswith("ENUM_END")
 }
 
+_AUTO = PX4_MAIN_AUTO
 PX4_MODES: dict[str, tuple[int, int]] = {
-    "OFFBOARD": (6, 0),
-    "HOLD": (4, 3),
-    "LOITER": (4, 3),
-    "TAKEOFF": (4, 2),
-    "LAND": (4, 6),
-    "MISSION": (4, 4),
-    "RTL": (4, 5),
-    "POSCTL": (3, 0),
-    "ALTCTL": (2, 0),
-    "MANUAL": (1, 0),
+    "OFFBOARD": (mavutil.PX4_CUSTOM_MAIN_MODE_OFFBOARD, 0),
+    "HOLD": (_AUTO, mavutil.PX4_CUSTOM_SUB_MODE_AUTO_LOITER),
+    "LOITER": (_AUTO, mavutil.PX4_CUSTOM_SUB_MODE_AUTO_LOITER),
+    "TAKEOFF": (_AUTO, mavutil.PX4_CUSTOM_SUB_MODE_AUTO_TAKEOFF),
+    "LAND": (_AUTO, mavutil.PX4_CUSTOM_SUB_MODE_AUTO_LAND),
+    "MISSION": (_AUTO, mavutil.PX4_CUSTOM_SUB_MODE_AUTO_MISSION),
+    "RTL": (_AUTO, mavutil.PX4_CUSTOM_SUB_MODE_AUTO_RTL),
+    "POSCTL": (mavutil.PX4_CUSTOM_MAIN_MODE_POSCTL, 0),
+    "ALTCTL": (mavutil.PX4_CUSTOM_MAIN_MODE_ALTCTL, 0),
+    "MANUAL": (mavutil.PX4_CUSTOM_MAIN_MODE_MANUAL, 0),
 }
 ARDUCOPTER_GENERIC: dict[str, int] = {
-    "OFFBOARD": 4,
-    "GUIDED": 4,
-    "TAKEOFF": 4,
-    "HOLD": 17,
-    "BRAKE": 17,
-    "LOITER": 5,
-    "LAND": 9,
-    "RTL": 6,
-    "STABILIZE": 0,
-    "ALT_HOLD": 2,
-    "POSHOLD": 16,
+    "OFFBOARD": apm.COPTER_MODE_GUIDED,
+    "GUIDED": apm.COPTER_MODE_GUIDED,
+    "TAKEOFF": apm.COPTER_MODE_GUIDED,
+    "HOLD": apm.COPTER_MODE_BRAKE,
+    "BRAKE": apm.COPTER_MODE_BRAKE,
+    "LOITER": apm.COPTER_MODE_LOITER,
+    "LAND": apm.COPTER_MODE_LAND,
+    "RTL": apm.COPTER_MODE_RTL,
+    "STABILIZE": apm.COPTER_MODE_STABILIZE,
+    "ALT_HOLD": apm.COPTER_MODE_ALT_HOLD,
+    "POSHOLD": apm.COPTER_MODE_POSHOLD,
 }
 
 
@@ -151,7 +129,7 @@ def mode_name(autopilot: Autopilot, custom_mode: int) -> str:
         return ARDUCOPTER_MODES.get(custom_mode, f"MODE_{custom_mode}")
     main, sub = px4_split_custom_mode(custom_mode)
     name = PX4_MAIN_MODES.get(main, f"MAIN_{main}")
-    if main == 4:
+    if main == PX4_MAIN_AUTO:
         return f"AUTO.{PX4_AUTO_SUB_MODES.get(sub, f'SUB_{sub}')}"
     return name
 
@@ -163,4 +141,4 @@ def is_mode(autopilot: Autopilot, custom_mode: int, mode: str) -> bool:
         return custom_mode == custom_mode_for(autopilot, mode)
     main, sub = px4_split_custom_mode(custom_mode)
     want_main, want_sub = PX4_MODES[mode]
-    return main == want_main and (want_main != 4 or sub == want_sub)
+    return main == want_main and (want_main != PX4_MAIN_AUTO or sub == want_sub)

@@ -10,6 +10,8 @@ import copy
 import math
 from dataclasses import dataclass, field
 
+from pymavlink.dialects.v20 import common as mavlink
+
 from .mavlink_modes import Autopilot, mode_name
 
 NAN = math.nan
@@ -17,31 +19,31 @@ INF = math.inf
 NAN3 = (NAN, NAN, NAN)
 UINT16_MAX = 0xFFFF
 
-MAV_FRAME_GLOBAL = 0
-MAV_FRAME_LOCAL_NED = 1
-MAV_FRAME_BODY_NED = 8
-MAV_FRAME_BODY_FRD = 12
+MAV_FRAME_GLOBAL = mavlink.MAV_FRAME_GLOBAL
+MAV_FRAME_LOCAL_NED = mavlink.MAV_FRAME_LOCAL_NED
+MAV_FRAME_BODY_NED = mavlink.MAV_FRAME_BODY_NED
+MAV_FRAME_BODY_FRD = mavlink.MAV_FRAME_BODY_FRD
 _BODY_FRAMES = frozenset({MAV_FRAME_BODY_NED, MAV_FRAME_BODY_FRD})
 
-MAV_LANDED_STATE_UNDEFINED = 0
-MAV_LANDED_STATE_ON_GROUND = 1
-MAV_LANDED_STATE_IN_AIR = 2
-MAV_LANDED_STATE_TAKEOFF = 3
-MAV_LANDED_STATE_LANDING = 4
+MAV_LANDED_STATE_UNDEFINED = mavlink.MAV_LANDED_STATE_UNDEFINED
+MAV_LANDED_STATE_ON_GROUND = mavlink.MAV_LANDED_STATE_ON_GROUND
+MAV_LANDED_STATE_IN_AIR = mavlink.MAV_LANDED_STATE_IN_AIR
+MAV_LANDED_STATE_TAKEOFF = mavlink.MAV_LANDED_STATE_TAKEOFF
+MAV_LANDED_STATE_LANDING = mavlink.MAV_LANDED_STATE_LANDING
 
-MAV_MODE_FLAG_SAFETY_ARMED = 128
+MAV_MODE_FLAG_SAFETY_ARMED = mavlink.MAV_MODE_FLAG_SAFETY_ARMED
 
-MSG_HEARTBEAT = 0
-MSG_SYS_STATUS = 1
-MSG_ATTITUDE = 30
-MSG_LOCAL_POSITION_NED = 32
-MSG_GLOBAL_POSITION_INT = 33
-MSG_GPS_GLOBAL_ORIGIN = 49
-MSG_FOLLOW_TARGET = 144
-MSG_BATTERY_STATUS = 147
-MSG_HOME_POSITION = 242
-MSG_EXTENDED_SYS_STATE = 245
-MSG_OBSTACLE_DISTANCE = 330
+MSG_HEARTBEAT = mavlink.MAVLINK_MSG_ID_HEARTBEAT
+MSG_SYS_STATUS = mavlink.MAVLINK_MSG_ID_SYS_STATUS
+MSG_ATTITUDE = mavlink.MAVLINK_MSG_ID_ATTITUDE
+MSG_LOCAL_POSITION_NED = mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED
+MSG_GLOBAL_POSITION_INT = mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT
+MSG_GPS_GLOBAL_ORIGIN = mavlink.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN
+MSG_FOLLOW_TARGET = mavlink.MAVLINK_MSG_ID_FOLLOW_TARGET
+MSG_BATTERY_STATUS = mavlink.MAVLINK_MSG_ID_BATTERY_STATUS
+MSG_HOME_POSITION = mavlink.MAVLINK_MSG_ID_HOME_POSITION
+MSG_EXTENDED_SYS_STATE = mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE
+MSG_OBSTACLE_DISTANCE = mavlink.MAVLINK_MSG_ID_OBSTACLE_DISTANCE
 
 
 @dataclass(slots=True)
@@ -190,6 +192,29 @@ def geo_to_ned(
     )
 
 
+def obstacle_ranges(
+    distances: list[int] | tuple[int, ...], max_distance_cm: int
+) -> tuple[float, ...]:
+    """Ranges (m) of OBSTACLE_DISTANCE.distances: ``max_distance + 1`` means nothing seen
+    (``inf``), ``UINT16_MAX`` an unknown beam (NaN); trailing unknown beams are dropped."""
+    n = len(distances)
+    while n and distances[n - 1] == UINT16_MAX:
+        n -= 1
+    none_seen = max_distance_cm + 1
+    return tuple(
+        INF if d == none_seen else (NAN if d == UINT16_MAX else d * 0.01) for d in distances[:n]
+    )
+
+
+def beam_angles(
+    n: int, increment_deg: int, increment_f_deg: float, angle_offset_deg: float
+) -> tuple[float, ...]:
+    """Angles (rad, clockwise) of ``n`` OBSTACLE_DISTANCE beams; ``increment_f`` wins when
+    non-zero."""
+    inc = increment_f_deg if increment_f_deg else float(increment_deg)
+    return tuple(math.radians(angle_offset_deg + i * inc) for i in range(n))
+
+
 def decode_obstacle_distance(
     distances: list[int] | tuple[int, ...],
     increment_deg: int,
@@ -197,22 +222,10 @@ def decode_obstacle_distance(
     angle_offset_deg: float,
     max_distance_cm: int,
 ) -> tuple[tuple[float, ...], tuple[float, ...]]:
-    """Ranges (m) and beam angles (rad, clockwise) of an OBSTACLE_DISTANCE message.
-
-    ``max_distance + 1`` means nothing seen (``inf``), ``UINT16_MAX`` an unknown
-    beam (NaN); trailing unknown beams are dropped. ``increment_f`` wins over
-    ``increment`` when non-zero.
-    """
-    n = len(distances)
-    while n and distances[n - 1] == UINT16_MAX:
-        n -= 1
-    none_seen = max_distance_cm + 1
-    ranges = tuple(
-        INF if d == none_seen else (NAN if d == UINT16_MAX else d * 0.01) for d in distances[:n]
-    )
-    inc = increment_f_deg if increment_f_deg else float(increment_deg)
-    angles = tuple(math.radians(angle_offset_deg + i * inc) for i in range(n))
-    return ranges, angles
+    """Ranges (m) and beam angles (rad, clockwise) of an OBSTACLE_DISTANCE message, as
+    ``TelemetryDecoder`` folds them in (``obstacle_ranges``, ``beam_angles``)."""
+    ranges = obstacle_ranges(distances, max_distance_cm)
+    return ranges, beam_angles(len(ranges), increment_deg, increment_f_deg, angle_offset_deg)
 
 
 class TelemetryDecoder:
@@ -362,19 +375,11 @@ class TelemetryDecoder:
 
     def _obstacle_distance(self, msg) -> None:
         t = self.telemetry
-        d = msg.distances
-        n = len(d)
-        while n and d[n - 1] == UINT16_MAX:
-            n -= 1
-        none_seen = msg.max_distance + 1
-        t.lidar_ranges_m = tuple(
-            INF if v == none_seen else (NAN if v == UINT16_MAX else v * 0.01) for v in d[:n]
-        )
-        key = (n, msg.increment, msg.increment_f, msg.angle_offset)
+        ranges = obstacle_ranges(msg.distances, msg.max_distance)
+        t.lidar_ranges_m = ranges
+        key = (len(ranges), msg.increment, msg.increment_f, msg.angle_offset)
         if key != self._lidar_key:
-            inc = msg.increment_f if msg.increment_f else float(msg.increment)
-            off = msg.angle_offset
-            self._lidar_angles = tuple(math.radians(off + i * inc) for i in range(n))
+            self._lidar_angles = beam_angles(*key)
             self._lidar_key = key
         t.lidar_angles_rad = self._lidar_angles
         t.lidar_frame = msg.frame

@@ -195,6 +195,21 @@ def test_obstacle_distance_increment_f_offset_and_trailing_unknown():
     assert ranges == pytest.approx((1.0, 2.0, 3.0))
 
 
+def test_the_decoder_folds_obstacle_distance_in_as_decode_obstacle_distance_does():
+    d = [500, 3001, 0xFFFF, 250] + [0xFFFF] * 68
+    msg = mavlink.MAVLink_obstacle_distance_message(
+        7, mavlink.MAV_DISTANCE_SENSOR_LASER, d, 5, 20, 3000, 2.5, -90.0, mavlink.MAV_FRAME_BODY_FRD
+    )
+    msg._header = mavlink.MAVLink_header(msg.id, srcSystem=1, srcComponent=1)
+    dec = TelemetryDecoder(1)
+    assert dec.handle(msg)
+    ranges, angles = decode_obstacle_distance(d, 5, 2.5, -90.0, 3000)
+    assert dec.telemetry.lidar_angles_rad == angles
+    got = dec.telemetry.lidar_ranges_m
+    assert len(got) == len(ranges) == 4 and math.isnan(got[2]) and math.isnan(ranges[2])
+    assert got[:2] + got[3:] == ranges[:2] + ranges[3:] == (5.0, math.inf, 2.5)
+
+
 def test_telemetry_decoding_units():
     mav = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
     buf = b"".join(

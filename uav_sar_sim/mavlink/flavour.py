@@ -11,14 +11,16 @@ import enum
 import math
 from dataclasses import dataclass
 
+from pymavlink import mavutil
+from pymavlink.dialects.v20 import ardupilotmega as apm
 from pymavlink.dialects.v20 import common as mavlink
 
-MAV_MODE_FLAG_CUSTOM_MODE_ENABLED = 1
-MAV_MODE_FLAG_AUTO_ENABLED = 4
-MAV_MODE_FLAG_GUIDED_ENABLED = 8
-MAV_MODE_FLAG_STABILIZE_ENABLED = 16
-MAV_MODE_FLAG_MANUAL_INPUT_ENABLED = 64
-MAV_MODE_FLAG_SAFETY_ARMED = 128
+MAV_MODE_FLAG_CUSTOM_MODE_ENABLED = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+MAV_MODE_FLAG_AUTO_ENABLED = mavlink.MAV_MODE_FLAG_AUTO_ENABLED
+MAV_MODE_FLAG_GUIDED_ENABLED = mavlink.MAV_MODE_FLAG_GUIDED_ENABLED
+MAV_MODE_FLAG_STABILIZE_ENABLED = mavlink.MAV_MODE_FLAG_STABILIZE_ENABLED
+MAV_MODE_FLAG_MANUAL_INPUT_ENABLED = mavlink.MAV_MODE_FLAG_MANUAL_INPUT_ENABLED
+MAV_MODE_FLAG_SAFETY_ARMED = mavlink.MAV_MODE_FLAG_SAFETY_ARMED
 
 _AUTO = MAV_MODE_FLAG_AUTO_ENABLED | MAV_MODE_FLAG_GUIDED_ENABLED | MAV_MODE_FLAG_STABILIZE_ENABLED
 _MANUAL = MAV_MODE_FLAG_MANUAL_INPUT_ENABLED | MAV_MODE_FLAG_STABILIZE_ENABLED
@@ -118,7 +120,7 @@ class Flavour:
         return self.mode_from_custom(int(param2))
 
 
-PX4_MAIN_AUTO = 4
+PX4_MAIN_AUTO = mavutil.PX4_CUSTOM_MAIN_MODE_AUTO
 
 
 def px4_custom_mode(main: int, sub: int = 0) -> int:
@@ -126,35 +128,62 @@ def px4_custom_mode(main: int, sub: int = 0) -> int:
     return (main & 0xFF) << 16 | (sub & 0xFF) << 24
 
 
+class _PX4:
+    """PX4's main and AUTO sub mode numbers, as pymavlink's mavutil names them."""
+
+    MANUAL = mavutil.PX4_CUSTOM_MAIN_MODE_MANUAL
+    ALTCTL = mavutil.PX4_CUSTOM_MAIN_MODE_ALTCTL
+    POSCTL = mavutil.PX4_CUSTOM_MAIN_MODE_POSCTL
+    ACRO = mavutil.PX4_CUSTOM_MAIN_MODE_ACRO
+    OFFBOARD = mavutil.PX4_CUSTOM_MAIN_MODE_OFFBOARD
+    STABILIZED = mavutil.PX4_CUSTOM_MAIN_MODE_STABILIZED
+    AUTO_TAKEOFF = mavutil.PX4_CUSTOM_SUB_MODE_AUTO_TAKEOFF
+    AUTO_LOITER = mavutil.PX4_CUSTOM_SUB_MODE_AUTO_LOITER
+    AUTO_MISSION = mavutil.PX4_CUSTOM_SUB_MODE_AUTO_MISSION
+    AUTO_RTL = mavutil.PX4_CUSTOM_SUB_MODE_AUTO_RTL
+    AUTO_LAND = mavutil.PX4_CUSTOM_SUB_MODE_AUTO_LAND
+
+
 _PX4_MODES = (
-    FlightMode("MANUAL", px4_custom_mode(1), Behaviour.MANUAL, _MANUAL),
-    FlightMode("ALTCTL", px4_custom_mode(2), Behaviour.MANUAL, _MANUAL),
+    FlightMode("MANUAL", px4_custom_mode(_PX4.MANUAL), Behaviour.MANUAL, _MANUAL),
+    FlightMode("ALTCTL", px4_custom_mode(_PX4.ALTCTL), Behaviour.MANUAL, _MANUAL),
     FlightMode(
-        "POSCTL", px4_custom_mode(3), Behaviour.MANUAL, _MANUAL | MAV_MODE_FLAG_GUIDED_ENABLED
+        "POSCTL",
+        px4_custom_mode(_PX4.POSCTL),
+        Behaviour.MANUAL,
+        _MANUAL | MAV_MODE_FLAG_GUIDED_ENABLED,
     ),
-    FlightMode("ACRO", px4_custom_mode(5), Behaviour.MANUAL, MAV_MODE_FLAG_MANUAL_INPUT_ENABLED),
-    FlightMode("OFFBOARD", px4_custom_mode(6), Behaviour.OFFBOARD, _AUTO),
-    FlightMode("STABILIZED", px4_custom_mode(7), Behaviour.MANUAL, _MANUAL),
-    FlightMode("AUTO.TAKEOFF", px4_custom_mode(4, 2), Behaviour.TAKEOFF, _AUTO),
-    FlightMode("AUTO.LOITER", px4_custom_mode(4, 3), Behaviour.HOLD, _AUTO),
-    FlightMode("AUTO.MISSION", px4_custom_mode(4, 4), Behaviour.MISSION, _AUTO),
-    FlightMode("AUTO.RTL", px4_custom_mode(4, 5), Behaviour.RTL, _AUTO),
-    FlightMode("AUTO.LAND", px4_custom_mode(4, 6), Behaviour.LAND, _AUTO),
+    FlightMode(
+        "ACRO", px4_custom_mode(_PX4.ACRO), Behaviour.MANUAL, MAV_MODE_FLAG_MANUAL_INPUT_ENABLED
+    ),
+    FlightMode("OFFBOARD", px4_custom_mode(_PX4.OFFBOARD), Behaviour.OFFBOARD, _AUTO),
+    FlightMode("STABILIZED", px4_custom_mode(_PX4.STABILIZED), Behaviour.MANUAL, _MANUAL),
+    FlightMode(
+        "AUTO.TAKEOFF", px4_custom_mode(PX4_MAIN_AUTO, _PX4.AUTO_TAKEOFF), Behaviour.TAKEOFF, _AUTO
+    ),
+    FlightMode(
+        "AUTO.LOITER", px4_custom_mode(PX4_MAIN_AUTO, _PX4.AUTO_LOITER), Behaviour.HOLD, _AUTO
+    ),
+    FlightMode(
+        "AUTO.MISSION", px4_custom_mode(PX4_MAIN_AUTO, _PX4.AUTO_MISSION), Behaviour.MISSION, _AUTO
+    ),
+    FlightMode("AUTO.RTL", px4_custom_mode(PX4_MAIN_AUTO, _PX4.AUTO_RTL), Behaviour.RTL, _AUTO),
+    FlightMode("AUTO.LAND", px4_custom_mode(PX4_MAIN_AUTO, _PX4.AUTO_LAND), Behaviour.LAND, _AUTO),
 )
 
 _ARDUCOPTER_MODES = (
-    FlightMode("STABILIZE", 0, Behaviour.MANUAL, _AP_BASE),
-    FlightMode("ACRO", 1, Behaviour.MANUAL, MAV_MODE_FLAG_MANUAL_INPUT_ENABLED),
-    FlightMode("ALT_HOLD", 2, Behaviour.MANUAL, _AP_BASE),
-    FlightMode("AUTO", 3, Behaviour.MISSION, _AP_GUIDED),
-    FlightMode("GUIDED", 4, Behaviour.OFFBOARD, _AP_GUIDED),
-    FlightMode("LOITER", 5, Behaviour.HOLD, _AP_GUIDED),
-    FlightMode("RTL", 6, Behaviour.RTL, _AP_GUIDED),
-    FlightMode("LAND", 9, Behaviour.LAND, _AP_BASE),
-    FlightMode("SPORT", 13, Behaviour.MANUAL, _AP_BASE),
-    FlightMode("POSHOLD", 16, Behaviour.HOLD, _AP_GUIDED),
-    FlightMode("BRAKE", 17, Behaviour.HOLD, _AP_GUIDED),
-    FlightMode("SMART_RTL", 21, Behaviour.RTL, _AP_GUIDED),
+    FlightMode("STABILIZE", apm.COPTER_MODE_STABILIZE, Behaviour.MANUAL, _AP_BASE),
+    FlightMode("ACRO", apm.COPTER_MODE_ACRO, Behaviour.MANUAL, MAV_MODE_FLAG_MANUAL_INPUT_ENABLED),
+    FlightMode("ALT_HOLD", apm.COPTER_MODE_ALT_HOLD, Behaviour.MANUAL, _AP_BASE),
+    FlightMode("AUTO", apm.COPTER_MODE_AUTO, Behaviour.MISSION, _AP_GUIDED),
+    FlightMode("GUIDED", apm.COPTER_MODE_GUIDED, Behaviour.OFFBOARD, _AP_GUIDED),
+    FlightMode("LOITER", apm.COPTER_MODE_LOITER, Behaviour.HOLD, _AP_GUIDED),
+    FlightMode("RTL", apm.COPTER_MODE_RTL, Behaviour.RTL, _AP_GUIDED),
+    FlightMode("LAND", apm.COPTER_MODE_LAND, Behaviour.LAND, _AP_BASE),
+    FlightMode("SPORT", apm.COPTER_MODE_SPORT, Behaviour.MANUAL, _AP_BASE),
+    FlightMode("POSHOLD", apm.COPTER_MODE_POSHOLD, Behaviour.HOLD, _AP_GUIDED),
+    FlightMode("BRAKE", apm.COPTER_MODE_BRAKE, Behaviour.HOLD, _AP_GUIDED),
+    FlightMode("SMART_RTL", apm.COPTER_MODE_SMART_RTL, Behaviour.RTL, _AP_GUIDED),
 )
 
 _CAPS = (
