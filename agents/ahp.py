@@ -31,7 +31,6 @@ import json
 import math
 import os
 import sys
-import tomllib
 from collections.abc import Sequence
 from dataclasses import dataclass
 from fractions import Fraction
@@ -40,8 +39,9 @@ from typing import Any
 
 import numpy as np
 
+from sar_config import ConfigError, missions_dir, read_toml
+
 from .cli_help import HelpFormatter
-from .config import missions_dir
 
 CRITERIA = ("time_efficiency", "energy_efficiency", "obstacle_avoidance", "human_preference")
 CATEGORIES = ("l1", "l2", "l3", "l4")
@@ -88,7 +88,7 @@ _CATEGORY_KEYS = {"obstacle_near_m", "survivor_near_m"}
 _TOP_KEYS = {"criteria", "categories", *MATRIX_TABLES}
 
 
-class AHPError(ValueError):
+class AHPError(ConfigError):
     """An AHP file or matrix is missing, malformed, off Saaty's scale or too inconsistent."""
 
 
@@ -351,15 +351,7 @@ def _thresholds(table: Any, path: Path) -> CategoryThresholds:
 def read_ahp_file(path: str | os.PathLike[str]) -> AHPFile:
     """Read and validate every matrix and the thresholds of an AHP TOML file."""
     path = Path(path)
-    try:
-        with open(path, "rb") as fh:
-            data = tomllib.load(fh)
-    except FileNotFoundError:
-        raise AHPError(f"{path}: AHP file not found") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise AHPError(f"{path}: not valid TOML: {exc}") from None
-    except OSError as exc:
-        raise AHPError(f"{path}: cannot read: {exc}") from None
+    data = read_toml(path, lambda p, reason: AHPError(f"{p}: {reason}"), "AHP file not found")
     unknown = sorted(set(data) - _TOP_KEYS)
     if unknown:
         raise AHPError(f"{path}: unknown table(s) or field(s) {', '.join(unknown)}")

@@ -10,36 +10,15 @@ from __future__ import annotations
 
 import dataclasses
 import os
-import sys
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-MISSIONS_ENV_VAR = "UAV_SAR_MISSIONS"
+from sar_config import MISSIONS_ENV_VAR, ConfigError, missions_dir, read_toml
+
 ALGORITHMS_FILE = "algorithms.toml"
 ACTIVATIONS = ("relu", "tanh", "elu")
 OUTPUT_ACTIVATIONS = ("tanh",)
-
-
-class ConfigError(ValueError):
-    """A configuration file is missing, malformed, or has a bad field."""
-
-
-def missions_dir() -> Path:
-    """Return the folder holding mission data.
-
-    Order: the `UAV_SAR_MISSIONS` environment variable if set; else `missions/` next to the
-    `agents` package (a source checkout); else `<sys.prefix>/share/uav-sar-sim/missions`
-    (an installed copy).
-    """
-    env = os.environ.get(MISSIONS_ENV_VAR)
-    if env:
-        return Path(env).expanduser()
-    repo = Path(__file__).resolve().parents[1] / "missions"
-    if repo.is_dir():
-        return repo
-    return Path(sys.prefix) / "share" / "uav-sar-sim" / "missions"
 
 
 @dataclass(frozen=True)
@@ -182,13 +161,7 @@ def load_algorithm_config(name: str, path: str | os.PathLike | None = None) -> A
     mistyped field, or an out-of-range value.
     """
     file = Path(path) if path is not None else missions_dir() / ALGORITHMS_FILE
-    try:
-        with open(file, "rb") as f:
-            tables = tomllib.load(f)
-    except FileNotFoundError as e:
-        raise ConfigError(f"{file}: file not found (set {MISSIONS_ENV_VAR}?)") from e
-    except tomllib.TOMLDecodeError as e:
-        raise ConfigError(f"{file}: invalid TOML: {e}") from e
+    tables = read_toml(file, missing=f"file not found (set {MISSIONS_ENV_VAR}?)")
     raw = _resolve(file, tables, name, ())
     where = f"{file}: [{name}]"
     unknown = sorted(set(raw) - set(_FIELDS))

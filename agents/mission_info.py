@@ -11,9 +11,9 @@ import os
 from dataclasses import dataclass
 from pathlib import Path
 
+from sar_config import ConfigError, read_toml, resolve
+
 from .ahp import CategoryThresholds, load_ahp
-from .config import ConfigError, missions_dir
-from .tomlread import read_toml
 
 
 @dataclass(frozen=True)
@@ -35,11 +35,9 @@ class MissionInfo:
 
 
 def mission_path(name_or_path: str | os.PathLike[str]) -> Path:
-    """``"e2"`` -> missions/e2.toml; a path stays a path."""
-    text = os.fspath(name_or_path)
-    if text.endswith(".toml") or os.sep in text:
-        return Path(text)
-    return missions_dir() / f"{text}.toml"
+    """``"e2"`` -> missions/e2.toml; a path stays a path (``sar_config.resolve``, as the
+    simulator reads it)."""
+    return resolve(name_or_path)
 
 
 def load_mission_info(name_or_path: str | os.PathLike[str]) -> MissionInfo:

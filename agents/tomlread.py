@@ -1,25 +1,18 @@
-"""Small checked TOML reads for the agent's data files; errors name the file and field."""
+"""Small checked TOML reads for the agent's data files; errors name the file and field.
+
+Parsing is ``sar_config.read_toml``, the one the simulator uses too.
+"""
 
 from __future__ import annotations
 
 import math
-import tomllib
 from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any
 
-from .config import ConfigError
+from sar_config import ConfigError, read_toml
 
-
-def read_toml(path: Path) -> dict[str, Any]:
-    """Parse a file; missing files and bad syntax become ConfigError."""
-    try:
-        with open(path, "rb") as fh:
-            return tomllib.load(fh)
-    except FileNotFoundError:
-        raise ConfigError(f"{path}: file not found") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{path}: not valid TOML: {exc}") from None
+__all__ = ["read_table", "read_toml", "require_numbers"]
 
 
 def read_table(path: Path, name: str, required: bool = True) -> dict[str, Any]:

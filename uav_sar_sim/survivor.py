@@ -24,7 +24,6 @@ from __future__ import annotations
 import enum
 import math
 import random
-import tomllib
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, fields
 from pathlib import Path
@@ -32,6 +31,7 @@ from typing import Any
 
 from .events import EventKind
 from .state import SurvivorState
+from .tomlconfig import ConfigError, missions_dir, read_toml
 
 SURVEY_SPEEDS_MPS: tuple[float, float, float] = (5.0 / 3.6, 20.0 / 3.6, 50.0 / 3.6)
 """The survey's three drone speeds, 5, 20 and 50 km/h, where ``proximity_scale`` is given."""
@@ -39,12 +39,13 @@ SURVEY_SPEEDS_MPS: tuple[float, float, float] = (5.0 / 3.6, 20.0 / 3.6, 50.0 / 3
 DEFAULT_PROFILE_NAME = "paper"
 DESIGN_NAMES: tuple[str, ...] = ("A", "B", "C", "D1", "D2")
 DEFAULT_PROFILES_PATH = Path(__file__).resolve().parent.parent / "missions" / "humans.toml"
+"""The profiles of a source checkout; ``load_profiles`` reads the missions folder's."""
 
 _PUSH_OUT_M = 1e-9  # puts a projected point strictly outside its circle despite rounding
 _CONSTRAIN_PASSES = 4
 
 
-class ProfileError(ValueError):
+class ProfileError(ConfigError):
     """A human profile is malformed; the message names the file and the field."""
 
     def __init__(
@@ -212,19 +213,15 @@ PAPER_PROFILE = HumanProfile(
 _PROFILE_KEYS = frozenset(f.name for f in fields(HumanProfile)) - {"name"}
 
 
-def load_profiles(path: str | Path = DEFAULT_PROFILES_PATH) -> dict[str, HumanProfile]:
-    """Read ``[profiles.<name>]`` tables from a TOML file; every field is required.
+def load_profiles(path: str | Path | None = None) -> dict[str, HumanProfile]:
+    """Read ``[profiles.<name>]`` tables from a TOML file (default: humans.toml of the
+    missions folder, ``sar_config.missions_dir``); every field is required.
 
     Raises ``ProfileError`` naming the file and the field for an unreadable
     file, a missing, unknown, mistyped or out-of-range value.
     """
-    path = Path(path)
-    try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except OSError as exc:
-        raise ProfileError(f"cannot read: {exc}", path=path) from exc
-    except tomllib.TOMLDecodeError as exc:
-        raise ProfileError(f"not valid TOML: {exc}", path=path) from exc
+    path = missions_dir() / "humans.toml" if path is None else Path(path)
+    data = read_toml(path, lambda p, reason: ProfileError(reason, path=p))
     unknown = sorted(set(data) - {"profiles"})
     if unknown:
         raise ProfileError("unknown key (expected only [profiles.*])", path=path, field=unknown[0])

@@ -1,56 +1,17 @@
-"""Checked reading of TOML configuration: every error names the file and the field."""
+"""Checked reading of TOML configuration: every error names the file and the field.
+
+Finding the files and parsing them is ``sar_config``'s, shared with the agent side.
+"""
 
 from __future__ import annotations
 
 import math
-import os
-import sys
-import tomllib
 from pathlib import Path
 from typing import Any
 
+from sar_config import ConfigError, missions_dir, read_toml, resolve
 
-class ConfigError(ValueError):
-    """A configuration file is missing, unreadable or has a bad field."""
-
-
-def missions_dir() -> Path:
-    """The folder holding mission, airframe and profile files.
-
-    ``UAV_SAR_MISSIONS`` wins; then the ``missions/`` folder beside the package (a
-    source checkout or editable install); then the copy a wheel installs under
-    ``<prefix>/share/uav-sar-sim/missions``.
-    """
-    env = os.environ.get("UAV_SAR_MISSIONS")
-    if env:
-        return Path(env)
-    here = Path(__file__).resolve().parents[1] / "missions"
-    if here.is_dir():
-        return here
-    return Path(sys.prefix) / "share" / "uav-sar-sim" / "missions"
-
-
-def resolve(name_or_path: str | os.PathLike[str], subdir: str = "") -> Path:
-    """A file given by path, or by bare name (``"e2"``) inside the missions folder."""
-    text = os.fspath(name_or_path)
-    path = Path(text)
-    if path.suffix == ".toml" or os.sep in text or path.exists():
-        return path
-    base = missions_dir() / subdir if subdir else missions_dir()
-    return base / f"{text}.toml"
-
-
-def read_toml(path: Path) -> dict[str, Any]:
-    """Parse a TOML file, turning I/O and syntax problems into ConfigError."""
-    try:
-        with open(path, "rb") as fh:
-            return tomllib.load(fh)
-    except FileNotFoundError:
-        raise ConfigError(f"{path}: file not found") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{path}: not valid TOML: {exc}") from None
-    except OSError as exc:
-        raise ConfigError(f"{path}: cannot read: {exc}") from None
+__all__ = ["ConfigError", "Table", "missions_dir", "read_toml", "resolve"]
 
 
 class Table:
