@@ -39,9 +39,8 @@ from typing import Any
 
 import numpy as np
 
-from sar_config import ConfigError, missions_dir, read_toml
-
-from .cli_help import HelpFormatter
+from sar_common.cli_help import HelpFormatter
+from sar_common.config import ConfigError, missions_dir, read_toml
 
 CRITERIA = ("time_efficiency", "energy_efficiency", "obstacle_avoidance", "human_preference")
 CATEGORIES = ("l1", "l2", "l3", "l4")

@@ -9,9 +9,10 @@ import shlex
 import sys
 from pathlib import Path
 
+from sar_common.cli_help import HelpFormatter
+
 from . import ahp as ahp_module
 from . import fly as fly_module
-from .cli_help import HelpFormatter
 from .interrupt import Interrupted, signals_raise
 
 ALGORITHMS = ("ddpg", "td3", "ahp_td3", "td3_ahp", "td3_ser")

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from sar_config import MISSIONS_ENV_VAR, ConfigError, missions_dir, read_toml
+from sar_common.config import MISSIONS_ENV_VAR, ConfigError, missions_dir, read_toml
 
 ALGORITHMS_FILE = "algorithms.toml"
 ACTIVATIONS = ("relu", "tanh", "elu")

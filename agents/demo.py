@@ -20,7 +20,8 @@ import time
 from pathlib import Path
 from typing import Any
 
-from .cli_help import HelpFormatter
+from sar_common.cli_help import HelpFormatter
+
 from .evaluate import EVAL_SEED_BASE, format_table, run_episodes, write_results
 from .interrupt import Interrupted, signals_raise
 from .mavlink_client import MavlinkError

@@ -11,7 +11,7 @@ import os
 from dataclasses import dataclass
 from pathlib import Path
 
-from sar_config import ConfigError, read_toml, resolve
+from sar_common.config import ConfigError, read_toml, resolve
 
 from .ahp import CategoryThresholds, load_ahp
 
@@ -35,7 +35,7 @@ class MissionInfo:
 
 
 def mission_path(name_or_path: str | os.PathLike[str]) -> Path:
-    """``"e2"`` -> missions/e2.toml; a path stays a path (``sar_config.resolve``, as the
+    """``"e2"`` -> missions/e2.toml; a path stays a path (``sar_common.config.resolve``, as the
     simulator reads it)."""
     return resolve(name_or_path)
 

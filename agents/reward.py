@@ -184,9 +184,7 @@ class Reward:
         if terminal:
             return 0.0
         c = self.cfg
-        n = max(survivor_distance_m - self.arrival_radius_m, 0.0) / (
-            c.approach_speed_mps * self.dt_s
-        )
+        n = max(survivor_distance_m - self.arrival_radius_m, 0.0) / (c.approach_speed_mps * self.dt_s)
         if c.gamma == 1.0:
             return -c.approach_cost_per_step * n + c.arrival_bonus
         g = c.gamma**n

@@ -1,6 +1,6 @@
 """Small checked TOML reads for the agent's data files; errors name the file and field.
 
-Parsing is ``sar_config.read_toml``, the one the simulator uses too.
+Parsing is ``sar_common.config.read_toml``, the one the simulator uses too.
 """
 
 from __future__ import annotations
@@ -10,7 +10,7 @@ from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any
 
-from sar_config import ConfigError, read_toml
+from sar_common.config import ConfigError, read_toml
 
 __all__ = ["read_table", "read_toml", "require_numbers"]
 

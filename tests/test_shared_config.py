@@ -9,7 +9,7 @@ import pytest
 
 import agents.config
 import agents.mission_info
-import sar_config
+import sar_common.config as sar_config
 import uav_sar_sim.tomlconfig
 from agents.ahp import AHPError
 from uav_sar_sim.mission import load_mission

@@ -28,7 +28,7 @@ from fractions import Fraction
 
 import numpy as np
 
-from agents.cli_help import HelpFormatter
+from sar_common.cli_help import HelpFormatter
 
 CRITERIA = ("time_efficiency", "energy_efficiency", "obstacle_avoidance", "human_preference")
 

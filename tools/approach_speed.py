@@ -14,10 +14,10 @@ import json
 
 import numpy as np
 
-from agents.cli_help import HelpFormatter
 from agents.env import SarEnv
 from agents.evaluate import EVAL_SEED_BASE
 from agents.policy_io import load_policy
+from sar_common.cli_help import HelpFormatter
 
 
 def peak_speeds(policy: str, mission: str, episodes: int, range_m: float) -> np.ndarray:

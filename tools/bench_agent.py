@@ -24,10 +24,10 @@ import time
 import numpy as np
 import torch
 
-from agents.cli_help import HelpFormatter
 from agents.config import load_algorithm_config
 from agents.env import SarEnv
 from agents.td3 import TD3Agent
+from sar_common.cli_help import HelpFormatter
 
 
 def env_rate(env: SarEnv, steps: int) -> float:

@@ -18,7 +18,7 @@ import time
 
 import pybullet as p
 
-from uav_sar_sim.cli_help import HelpFormatter
+from sar_common.cli_help import HelpFormatter
 from uav_sar_sim.sim import Simulator
 from uav_sar_sim.state import Setpoint
 

@@ -25,9 +25,9 @@ import gymnasium as gym
 import numpy as np
 import torch
 
-from agents.cli_help import HelpFormatter
 from agents.config import load_algorithm_config
 from agents.td3 import TD3Agent
+from sar_common.cli_help import HelpFormatter
 
 OBS_DIM, ACT_DIM = 84, 2
 

@@ -23,9 +23,9 @@ import gymnasium as gym
 import numpy as np
 import torch
 
-from agents.cli_help import HelpFormatter
 from agents.config import load_algorithm_config
 from agents.td3 import TD3Agent, evaluate_gym, train_gym
+from sar_common.cli_help import HelpFormatter
 
 ROOT = Path(__file__).resolve().parents[1]
 ENV_ID = "Pendulum-v1"

@@ -26,7 +26,6 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from agents.cli_help import HelpFormatter  # noqa: E402
 from agents.config import ConfigError  # noqa: E402
 from agents.interrupt import Interrupted, signals_raise  # noqa: E402
 from agents.mavlink_client import MavlinkClient, MavlinkError, VelocitySetpoint  # noqa: E402
@@ -35,6 +34,7 @@ from agents.scripted import ScriptedConfig, ScriptedPolicy  # noqa: E402
 from agents.sim_process import REPO_ROOT, SimProcess  # noqa: E402
 from agents.sim_world import SimWorldControl  # noqa: E402
 from agents.telemetry import Telemetry  # noqa: E402
+from sar_common.cli_help import HelpFormatter  # noqa: E402
 
 OUTCOMES = {
     "arrival": "arrived",

@@ -37,9 +37,9 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from agents.cli import ALGORITHMS  # noqa: E402
-from agents.cli_help import HelpFormatter  # noqa: E402
 from agents.evaluate import EVAL_SEED_BASE, METRICS  # noqa: E402
 from agents.interrupt import Interrupted, signals_raise  # noqa: E402
+from sar_common.cli_help import HelpFormatter  # noqa: E402
 
 MISSIONS = ("e1", "e2", "e3")
 PROFILES = ("survey", "A", "B", "C", "D1", "D2", "paper")

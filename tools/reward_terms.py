@@ -17,11 +17,11 @@ import json
 import numpy as np
 
 from agents.ahp import load_ahp
-from agents.cli_help import HelpFormatter
 from agents.env import SarEnv
 from agents.evaluate import EVAL_SEED_BASE
 from agents.policy_io import load_policy
 from agents.reward import EQUAL_WEIGHTS
+from sar_common.cli_help import HelpFormatter
 
 OBJECTIVES = ("r_time", "r_energy", "r_obstacle", "r_human")
 

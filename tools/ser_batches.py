@@ -20,10 +20,10 @@ import numpy as np
 import torch
 from gymnasium import spaces
 
-from agents.cli_help import HelpFormatter
 from agents.config import load_algorithm_config
 from agents.td3 import TD3Agent
 from agents.torch_files import load_dict
+from sar_common.cli_help import HelpFormatter
 
 
 def load_run(path: str | Path) -> tuple[TD3Agent, object, dict]:

@@ -19,8 +19,8 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from agents.cli_help import HelpFormatter
 from agents.policy_io import load_policy
+from sar_common.cli_help import HelpFormatter
 
 REPO = Path(__file__).resolve().parent.parent
 POLICIES = REPO / "agents" / "policies"

@@ -11,7 +11,7 @@ import dataclasses
 import json
 import math
 
-from uav_sar_sim.cli_help import HelpFormatter
+from sar_common.cli_help import HelpFormatter
 from uav_sar_sim.mission import load_mission
 from uav_sar_sim.response import record, step_metrics
 from uav_sar_sim.sim import Simulator

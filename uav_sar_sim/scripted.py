@@ -14,7 +14,8 @@ import math
 import sys
 from pathlib import Path
 
-from .cli_help import HelpFormatter
+from sar_common.cli_help import HelpFormatter
+
 from .events import EventKind
 from .render import save_png, top_down
 from .sim import Simulator

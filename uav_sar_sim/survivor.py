@@ -215,7 +215,7 @@ _PROFILE_KEYS = frozenset(f.name for f in fields(HumanProfile)) - {"name"}
 
 def load_profiles(path: str | Path | None = None) -> dict[str, HumanProfile]:
     """Read ``[profiles.<name>]`` tables from a TOML file (default: humans.toml of the
-    missions folder, ``sar_config.missions_dir``); every field is required.
+    missions folder, ``sar_common.config.missions_dir``); every field is required.
 
     Raises ``ProfileError`` naming the file and the field for an unreadable
     file, a missing, unknown, mistyped or out-of-range value.

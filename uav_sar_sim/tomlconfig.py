@@ -1,6 +1,6 @@
 """Checked reading of TOML configuration: every error names the file and the field.
 
-Finding the files and parsing them is ``sar_config``'s, shared with the agent side.
+Finding the files and parsing them is ``sar_common.config``'s, shared with the agent side.
 """
 
 from __future__ import annotations
@@ -9,7 +9,7 @@ import math
 from pathlib import Path
 from typing import Any
 
-from sar_config import ConfigError, missions_dir, read_toml, resolve
+from sar_common.config import ConfigError, missions_dir, read_toml, resolve
 
 __all__ = ["ConfigError", "Table", "missions_dir", "read_toml", "resolve"]
 

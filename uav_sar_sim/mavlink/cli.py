@@ -9,7 +9,8 @@ import signal
 import sys
 import threading
 
-from ..cli_help import HelpFormatter
+from sar_common.cli_help import HelpFormatter
+
 from ..recorder import EpisodeRecorder
 from ..sim import Simulator
 from .config import load_vehicle_config
