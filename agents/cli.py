@@ -12,7 +12,7 @@ from pathlib import Path
 from sar_common.cli_help import HelpFormatter
 
 from . import ahp as ahp_module
-from . import fly as fly_module
+from . import fly_cli
 from .interrupt import Interrupted, signals_raise
 
 ALGORITHMS = ("ddpg", "td3", "ahp_td3", "td3_ahp", "td3_ser")
@@ -168,7 +168,7 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
     e.set_defaults(func=_evaluate)
 
-    fly_module.add_parser(sub)
+    fly_cli.add_parser(sub)
 
     sub.add_parser(
         "ahp",

@@ -22,7 +22,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from agents.fly import AreaFrame, area_frame, parse_lat_lon, parse_pair, policy_ranges
+from agents.fly_area import AreaFrame, area_frame, policy_ranges
+from agents.fly_cli import parse_lat_lon, parse_pair
 from agents.mavlink_client import MavlinkClient, MavlinkError
 from agents.mission_info import load_mission_info
 from agents.sim_process import SimProcess
