@@ -11,8 +11,7 @@ from pathlib import Path
 
 from sar_common.cli_help import HelpFormatter
 
-from . import ahp as ahp_module
-from . import fly_cli
+from . import ahp_report, fly_cli
 from .interrupt import Interrupted, signals_raise
 
 ALGORITHMS = ("ddpg", "td3", "ahp_td3", "td3_ahp", "td3_ser")
@@ -182,7 +181,7 @@ def main(argv: list[str] | None = None) -> int:
     """Run a subcommand; 2 with a one-line reason for bad input, 128 + N on signal N."""
     argv = sys.argv[1:] if argv is None else list(argv)
     if argv[:1] == ["ahp"]:
-        return ahp_module.main(argv[1:])
+        return ahp_report.main(argv[1:])
     ap = build_parser()
     args = ap.parse_args(argv)
     args.argv = argv

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from conftest import load_tool
 
-from agents import ahp
+from agents import ahp, ahp_report
 from agents.ahp import AHPError, CategoryThresholds, categorize, load_ahp, read_ahp_file
 
 REPO = Path(__file__).resolve().parents[1]
@@ -337,7 +337,7 @@ def test_shipped_thresholds() -> None:
 
 
 def test_cli_prints_the_table(capsys: pytest.CaptureFixture[str]) -> None:
-    assert ahp.main(["--file", str(SHIPPED)]) == 0
+    assert ahp_report.main(["--file", str(SHIPPED)]) == 0
     out = capsys.readouterr().out
     for name in ("l1", "l2", "l3", "l4", "l4_consistent", "lambda_max", "CR override: yes"):
         assert name in out
@@ -348,7 +348,7 @@ def test_cli_prints_the_table(capsys: pytest.CaptureFixture[str]) -> None:
 
 
 def test_cli_json(capsys: pytest.CaptureFixture[str]) -> None:
-    assert ahp.main(["--file", str(SHIPPED), "--l4", "consistent", "--json"]) == 0
+    assert ahp_report.main(["--file", str(SHIPPED), "--l4", "consistent", "--json"]) == 0
     report = json.loads(capsys.readouterr().out)
     rows = report["categories"]
     assert report["l4_variant"] == "consistent"
@@ -363,5 +363,5 @@ def test_cli_json(capsys: pytest.CaptureFixture[str]) -> None:
 
 def test_cli_bad_file(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     path = write(tmp_path, ahp_text(l4=f"upper = {INCONSISTENT_UPPER}"))
-    assert ahp.main(["--file", str(path)]) == 2
+    assert ahp_report.main(["--file", str(path)]) == 2
     assert "cr_override_reason" in capsys.readouterr().err
