@@ -146,3 +146,16 @@ def test_mission_and_profile_agree_with_a_simulator_started_on_another(tmp_path:
     local = SarEnv("e2", ahp=False, drone_profile="D1")
     assert np.array_equal(_episode(local, 9), e2_d1_remote)
     local.close()
+
+
+def test_evaluate_over_udp_flies_each_mission_it_names() -> None:
+    from agents.evaluate import evaluate
+    from agents.policy_io import load_policy
+
+    agent, _ = load_policy(ROOT / "agents" / "policies" / "ahp_td3.pt")
+    missions = ["e1", "e2", "e3"]
+    port = _free_port()
+    with SimProcess(port, mission="e2", seed=0, lockstep=True, airborne=True):
+        remote = evaluate(agent, missions, 1, endpoint=f"udpin:127.0.0.1:{port}")
+    local = evaluate(agent, missions, 1)
+    assert json.dumps(remote, sort_keys=True) == json.dumps(local, sort_keys=True)
