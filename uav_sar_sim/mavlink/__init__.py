@@ -2,15 +2,18 @@
 
 Public API: ``memory_link_pair`` / ``MemoryEndpoint`` and ``UdpLink`` (the
 transports), ``start_in_process`` (a simulator and its vehicle in this
-process), ``Vehicle`` (the MAVLink node over any link) and ``load_vehicle_config``.
+process), ``open_link`` (the same, handing back only the client's link end: the
+``uav-sar-sim`` entry point of the ``mavlink_links`` group), ``Vehicle`` (the
+MAVLink node over any link) and ``load_vehicle_config``.
 """
 
 from .config import VehicleConfig, load_vehicle_config
-from .inprocess import InProcessVehicle, start_in_process
+from .inprocess import InProcessLink, InProcessVehicle, open_link, start_in_process
 from .link import MemoryEndpoint, UdpLink, memory_link_pair
 from .vehicle import Vehicle
 
 __all__ = [
+    "InProcessLink",
     "InProcessVehicle",
     "MemoryEndpoint",
     "UdpLink",
@@ -18,5 +21,6 @@ __all__ = [
     "VehicleConfig",
     "load_vehicle_config",
     "memory_link_pair",
+    "open_link",
     "start_in_process",
 ]
