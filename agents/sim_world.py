@@ -171,7 +171,14 @@ class SimWorldControl:
         then the profile. Returns (mission, profile) as the simulator answers;
         raises ``WorldMismatch`` naming both when it cannot switch.
         """
-        running = self.read_param("MISSION", timeout_s)
+        try:
+            running = self.read_param("MISSION", timeout_s)
+        except MavlinkError:
+            raise WorldMismatch(
+                f"the simulator on {self.client.endpoint} does not say which mission it runs "
+                f"(no world control on component {self.component}?), so it cannot be asked "
+                f"for {mission!r}"
+            ) from None
         if running != mission:
             ack = self._set_param("MISSION", file_name, timeout_s)
             if ack.param_result != PARAM_ACK_ACCEPTED or _text(ack.param_value) != mission:

@@ -159,3 +159,10 @@ def test_evaluate_over_udp_flies_each_mission_it_names() -> None:
         remote = evaluate(agent, missions, 1, endpoint=f"udpin:127.0.0.1:{port}")
     local = evaluate(agent, missions, 1)
     assert json.dumps(remote, sort_keys=True) == json.dumps(local, sort_keys=True)
+
+
+def test_a_simulator_without_world_control_is_refused_by_name() -> None:
+    port = _free_port()
+    with SimProcess(port, mission="e2", airborne=True, extra_args=("--no-world-control",)):
+        with pytest.raises(WorldMismatch, match="does not say which mission.*'e3'"):
+            SarEnv("e3", endpoint=f"udpin:127.0.0.1:{port}", ahp=False)
