@@ -9,9 +9,9 @@ import shlex
 import sys
 from pathlib import Path
 
-from . import ahp as ahp_module
-from . import fly as fly_module
-from .cli_help import HelpFormatter
+from sar_common.cli_help import HelpFormatter
+
+from . import ahp_report, fly_cli
 from .interrupt import Interrupted, signals_raise
 
 ALGORITHMS = ("ddpg", "td3", "ahp_td3", "td3_ahp", "td3_ser")
@@ -167,7 +167,7 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
     e.set_defaults(func=_evaluate)
 
-    fly_module.add_parser(sub)
+    fly_cli.add_parser(sub)
 
     sub.add_parser(
         "ahp",
@@ -181,7 +181,7 @@ def main(argv: list[str] | None = None) -> int:
     """Run a subcommand; 2 with a one-line reason for bad input, 128 + N on signal N."""
     argv = sys.argv[1:] if argv is None else list(argv)
     if argv[:1] == ["ahp"]:
-        return ahp_module.main(argv[1:])
+        return ahp_report.main(argv[1:])
     ap = build_parser()
     args = ap.parse_args(argv)
     args.argv = argv

@@ -11,9 +11,9 @@ import os
 from dataclasses import dataclass
 from pathlib import Path
 
+from sar_common.config import ConfigError, read_toml, resolve
+
 from .ahp import CategoryThresholds, load_ahp
-from .config import ConfigError, missions_dir
-from .tomlread import read_toml
 
 
 @dataclass(frozen=True)
@@ -28,17 +28,16 @@ class MissionInfo:
     max_steps: int
     control_hz: float
     human_factors: bool
+    human_profile: str
     arrival_radius_m: float
     arrival_speed_mps: float
     thresholds: CategoryThresholds
 
 
 def mission_path(name_or_path: str | os.PathLike[str]) -> Path:
-    """``"e2"`` -> missions/e2.toml; a path stays a path."""
-    text = os.fspath(name_or_path)
-    if text.endswith(".toml") or os.sep in text:
-        return Path(text)
-    return missions_dir() / f"{text}.toml"
+    """``"e2"`` -> missions/e2.toml; a path stays a path (``sar_common.config.resolve``, as the
+    simulator reads it)."""
+    return resolve(name_or_path)
 
 
 def load_mission_info(name_or_path: str | os.PathLike[str]) -> MissionInfo:
@@ -76,6 +75,7 @@ def load_mission_info(name_or_path: str | os.PathLike[str]) -> MissionInfo:
         max_steps=int(get("episode", "max_steps")),
         control_hz=float(get("sim", "control_hz")),
         human_factors=bool(get("human", "enabled")),
+        human_profile=str(get("human", "profile")),
         arrival_radius_m=float(get("episode", "arrival_radius_m")),
         arrival_speed_mps=float(get("episode", "arrival_speed_mps")),
         thresholds=thresholds,

@@ -16,6 +16,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from .tomlconfig import ConfigError
+
 SURVEY_SPEEDS_MPS: tuple[float, float, float] = (5.0 / 3.6, 20.0 / 3.6, 50.0 / 3.6)
 """The survey's three drone speeds, 5, 20 and 50 km/h, where ``proximity_scale`` is given."""
 
@@ -23,7 +25,7 @@ DEFAULT_PROFILE_NAME = "paper"
 DESIGN_NAMES: tuple[str, ...] = ("A", "B", "C", "D1", "D2")
 
 
-class ProfileError(ValueError):
+class ProfileError(ConfigError):
     """A human profile is malformed; the message names the file and the field."""
 
     def __init__(

@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import math
 import random
-import tomllib
 from collections.abc import Iterable, Sequence
 from dataclasses import fields
 from pathlib import Path
@@ -40,12 +39,14 @@ from .human_profile import (
     ProfileError,
 )
 from .state import SurvivorState
+from .tomlconfig import missions_dir, read_toml
 
 __all__ = ["DEFAULT_PROFILE_NAME", "DEFAULT_PROFILES_PATH", "DESIGN_NAMES", "PAPER_PROFILE"]
 __all__ += ["SURVEY_SPEEDS_MPS", "ComfortZone", "HumanProfile", "ProfileError", "Survivor"]
 __all__ += ["load_profiles"]
 
 DEFAULT_PROFILES_PATH = Path(__file__).resolve().parent.parent / "missions" / "humans.toml"
+"""The profiles of a source checkout; ``load_profiles`` reads the missions folder's."""
 
 _PUSH_OUT_M = 1e-9  # puts a projected point strictly outside its circle despite rounding
 _CONSTRAIN_PASSES = 4
@@ -54,19 +55,15 @@ _CONSTRAIN_PASSES = 4
 _PROFILE_KEYS = frozenset(f.name for f in fields(HumanProfile)) - {"name"}
 
 
-def load_profiles(path: str | Path = DEFAULT_PROFILES_PATH) -> dict[str, HumanProfile]:
-    """Read ``[profiles.<name>]`` tables from a TOML file; every field is required.
+def load_profiles(path: str | Path | None = None) -> dict[str, HumanProfile]:
+    """Read ``[profiles.<name>]`` tables from a TOML file (default: humans.toml of the
+    missions folder, ``sar_common.config.missions_dir``); every field is required.
 
     Raises ``ProfileError`` naming the file and the field for an unreadable
     file, a missing, unknown, mistyped or out-of-range value.
     """
-    path = Path(path)
-    try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except OSError as exc:
-        raise ProfileError(f"cannot read: {exc}", path=path) from exc
-    except tomllib.TOMLDecodeError as exc:
-        raise ProfileError(f"not valid TOML: {exc}", path=path) from exc
+    path = missions_dir() / "humans.toml" if path is None else Path(path)
+    data = read_toml(path, lambda p, reason: ProfileError(reason, path=p))
     unknown = sorted(set(data) - {"profiles"})
     if unknown:
         raise ProfileError("unknown key (expected only [profiles.*])", path=path, field=unknown[0])
