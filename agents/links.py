@@ -9,7 +9,7 @@ by name and flies whatever answers on it.
 
 from __future__ import annotations
 
-from importlib.metadata import entry_points
+from importlib.metadata import distributions, entry_points
 from typing import Any
 
 from .mavlink_transport import ByteEndpoint
@@ -35,8 +35,22 @@ def open_link(name: str = DEFAULT_LINK, **options: Any) -> ByteEndpoint:
         raise LinkNotFound(
             f"no MAVLink link {name!r} in the {LINK_GROUP!r} entry points (installed: {known}); "
             "install the simulator package (pip install -e .) or give an endpoint"
+            + _stale_metadata_hint(name)
         )
     link = found[0].load()(**options)
     if not isinstance(link, ByteEndpoint):
         raise TypeError(f"MAVLink link {name!r} returned {link!r}, not a write()/read() object")
     return link
+
+
+def _stale_metadata_hint(name: str = DEFAULT_LINK) -> str:
+    """Where a package of that name has metadata without the link: old metadata (an
+    ``*.egg-info`` folder in the current directory) hides the installed package's."""
+    places = [
+        str(d.locate_file(""))
+        for d in distributions(name=name)
+        if not d.entry_points.select(group=LINK_GROUP, name=name)
+    ]
+    if not places:
+        return ""
+    return f"; metadata of {name} without it found in {', '.join(places)} (remove stale *.egg-info)"
