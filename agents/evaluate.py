@@ -7,26 +7,27 @@ cannot flatter it. Episodes use fixed world seeds, the same for every policy.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+import torch
 from tqdm import tqdm
 
 from .env import SarEnv
-from .outcome import Outcome
+from .outcome import FLAGS, flags
+from .rollout import Episode, Transition, fly, greedy
 from .td3 import TD3Agent
 
 EVAL_SEED_BASE = 1_000_000
+EVAL_THREADS = 1
+"""Torch threads of an evaluation unless told otherwise: the same numbers on every machine."""
 METRICS = (
-    "success_rate",
-    "collision_rate",
-    "human_failure_rate",
-    "out_of_area_rate",
-    "battery_empty_rate",
-    "timeout_rate",
+    *(f"{flag}_rate" for flag in FLAGS),
     "flee_rate",
     "mean_reward",
     "path_length_m",
@@ -34,6 +35,22 @@ METRICS = (
     "energy_j",
     "discomfort_events",
 )
+
+
+def episode_row(ep: Episode) -> dict[str, Any]:
+    """One ended episode's numbers: its seed, return, outcome and its flags, path, energy."""
+    info = ep.info
+    return {
+        "seed": ep.reset_seed,
+        "reward": ep.ret,
+        "outcome": info["outcome"].value,
+        **flags(info["outcome"]),
+        "fled": info["flee_events"] > 0,
+        "path_length_m": info["path_length_m"],
+        "flight_time_s": info["flight_time_s"],
+        "energy_j": info["energy_j"],
+        "discomfort_events": info["discomfort_events"],
+    }
 
 
 def run_episodes(
@@ -44,37 +61,17 @@ def run_episodes(
     record_paths: bool = False,
 ) -> dict[str, Any]:
     """Deterministic rollouts on seeds seed_base .. seed_base + episodes - 1."""
-    rows = []
-    paths = []
-    for k in range(episodes):
-        obs, _ = env.reset(seed=seed_base + k)
-        total, done, info = 0.0, False, {}
-        path = []
-        while not done:
-            obs, reward, terminated, truncated, info = env.step(agent.act(obs, explore=False))
-            total += reward
-            done = terminated or truncated
-            if record_paths:
-                path.append((info["position_ned"], info["survivor_position_ned"]))
-        rows.append(
-            {
-                "seed": seed_base + k,
-                "reward": total,
-                "outcome": info["outcome"].value,
-                "success": info["is_success"],
-                "collision": info["collision"],
-                "human_failure": info["human_failure"],
-                "out_of_area": info["out_of_area"],
-                "battery_empty": info["battery_empty"],
-                "timeout": info["outcome"] is Outcome.STEP_LIMIT,
-                "fled": info["flee_events"] > 0,
-                "path_length_m": info["path_length_m"],
-                "flight_time_s": info["flight_time_s"],
-                "energy_j": info["energy_j"],
-                "discomfort_events": info["discomfort_events"],
-            }
-        )
-        paths.append(path)
+    paths: list[list[tuple[Any, Any]]] = []
+
+    def record(ep: Episode, t: Transition) -> None:
+        if ep.length == 1:
+            paths.append([])
+        paths[-1].append((t.info["position_ned"], t.info["survivor_position_ned"]))
+
+    ended = fly(
+        env, greedy(agent), range(seed_base, seed_base + episodes), record if record_paths else None
+    )
+    rows = [episode_row(ep) for ep in ended]
     out = summarise(rows)
     out["episodes"] = rows
     if record_paths:
@@ -92,12 +89,7 @@ def summarise(rows: list[dict[str, Any]]) -> dict[str, Any]:
     ok = [r for r in rows if r["success"]]
     return {
         "n": n,
-        "success_rate": rate("success"),
-        "collision_rate": rate("collision"),
-        "human_failure_rate": rate("human_failure"),
-        "out_of_area_rate": rate("out_of_area"),
-        "battery_empty_rate": rate("battery_empty"),
-        "timeout_rate": rate("timeout"),
+        **{f"{flag}_rate": rate(flag) for flag in FLAGS},
         "flee_rate": rate("fled"),
         "mean_reward": rate("reward"),
         "path_length_m": float(np.mean([r["path_length_m"] for r in ok])) if ok else math.nan,
@@ -105,6 +97,22 @@ def summarise(rows: list[dict[str, Any]]) -> dict[str, Any]:
         "energy_j": float(np.mean([r["energy_j"] for r in ok])) if ok else math.nan,
         "discomfort_events": rate("discomfort_events"),
     }
+
+
+@contextlib.contextmanager
+def torch_threads(n: int | None) -> Iterator[None]:
+    """Run with ``n`` torch threads (None: leave them), then restore the previous count."""
+    if n is None:
+        yield
+        return
+    if n < 1:
+        raise ValueError(f"threads must be at least 1, got {n}")
+    before = torch.get_num_threads()
+    torch.set_num_threads(n)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(before)
 
 
 def evaluate(
@@ -115,18 +123,28 @@ def evaluate(
     drone_profile: str | None = None,
     endpoint: str | None = None,
     progress: bool = False,
+    threads: int | None = EVAL_THREADS,
 ) -> dict[str, dict[str, Any]]:
-    """Metrics per mission; ``progress`` shows a bar per mission on stderr."""
+    """Metrics per mission; ``progress`` shows a bar per mission on stderr.
+
+    The policy runs on ``threads`` torch threads (None: as many as the process has), so
+    the numbers do not depend on the machine's core count.
+    """
     results = {}
-    for mission in missions:
-        env = SarEnv(mission, endpoint=endpoint, ahp=False, drone_profile=drone_profile)
-        try:
-            rows = []
-            for k in tqdm(range(episodes), desc=mission, unit="ep", disable=not progress):
-                rows += run_episodes(env, agent, 1, seed_base + k)["episodes"]
-        finally:
-            env.close()
-        results[mission] = summarise(rows)
+    with torch_threads(threads):
+        for mission in missions:
+            env = SarEnv(mission, endpoint=endpoint, ahp=False, drone_profile=drone_profile)
+            try:
+                with tqdm(total=episodes, desc=mission, unit="ep", disable=not progress) as bar:
+                    ended = fly(
+                        env,
+                        greedy(agent),
+                        range(seed_base, seed_base + episodes),
+                        on_step=lambda ep, t: bar.update(1) if t.done else None,
+                    )
+            finally:
+                env.close()
+            results[mission] = summarise([episode_row(ep) for ep in ended])
     return results
 
 

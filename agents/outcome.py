@@ -25,6 +25,28 @@ class Outcome(enum.Enum):
     def success(self) -> bool:
         return self is Outcome.ARRIVAL
 
+    @property
+    def flag(self) -> str:
+        """Its name as a column of episode rows and as a rate (``FLAG_rate``)."""
+        return _FLAGS[self]
+
+
+_FLAGS = {
+    Outcome.ARRIVAL: "success",
+    Outcome.COLLISION: "collision",
+    Outcome.HUMAN_FAILURE: "human_failure",
+    Outcome.OUT_OF_AREA: "out_of_area",
+    Outcome.BATTERY_EMPTY: "battery_empty",
+    Outcome.STEP_LIMIT: "timeout",
+}
+FLAGS = tuple(_FLAGS.values())
+"""Every outcome's flag, in the order of ``Outcome``: success, collision, ..., timeout."""
+
+
+def flags(outcome: Outcome | None) -> dict[str, bool]:
+    """One flag per outcome, in ``FLAGS`` order; exactly one holds for an ended episode."""
+    return {o.flag: o is outcome for o in Outcome}
+
 
 # world-control event names, most decisive first
 _PRIORITY: tuple[tuple[str, Outcome], ...] = (

@@ -25,6 +25,7 @@ flushed to zero while updating (see `update`).
 from __future__ import annotations
 
 import copy
+import itertools
 import math
 from collections.abc import Callable, Sequence
 from typing import Any
@@ -35,6 +36,7 @@ from torch import nn
 
 from agents.config import AlgorithmConfig
 from agents.replay import Batch, ReplayBuffer
+from agents.rollout import Episode, StopRollout, Transition, fly, greedy, rollout
 
 _ACTIVATIONS: dict[str, type[nn.Module]] = {"relu": nn.ReLU, "tanh": nn.Tanh, "elu": nn.ELU}
 
@@ -352,46 +354,50 @@ def train_gym(
     buffer: ReplayBuffer,
     total_steps: int,
     seed: int = 0,
-    label_fn: Callable[[np.ndarray, dict], int] | None = None,
     callback: Callable[[int], None] | None = None,
 ) -> list[float]:
     """Minimal off-policy loop for a gymnasium env: act, store, update once per step.
 
-    `label_fn(obs, info)` gives a state's label (0 if None); the label of the state an action
-    was taken in is stored with the experience and drives SER. `callback(step)` runs after
-    every step (e.g. periodic evaluation). Returns the training episodes' returns.
+    The first episode resets with ``seed``, the rest from the env's generator. The
+    label of the state an action was taken in is stored with the experience and the
+    label of the state it led to drives SER (``agents.rollout``'s protocol; 0 for an
+    env without labels). ``callback(step)`` runs after every step (e.g. periodic
+    evaluation). Returns the returns of the episodes that ended.
     """
-    obs, info = env.reset(seed=seed)
-    label = label_fn(obs, info) if label_fn else 0
-    returns, ep_ret = [], 0.0
-    for step in range(1, total_steps + 1):
-        action = agent.act(obs, explore=True)
-        next_obs, reward, terminated, truncated, info = env.step(action)
-        buffer.add(obs, action, float(reward), next_obs, bool(terminated), label)
-        ep_ret += float(reward)
-        obs = next_obs
-        if terminated or truncated:
-            returns.append(ep_ret)
-            ep_ret = 0.0
-            obs, info = env.reset()
-        label = label_fn(obs, info) if label_fn else 0
+    returns: list[float] = []
+    steps = 0
+
+    def on_step(ep: Episode, t: Transition) -> None:
+        nonlocal steps
+        buffer.add(t.obs, t.action, float(t.reward), t.next_obs, bool(t.terminated), t.label)
+        steps += 1
         if agent.ready_to_update(buffer):
-            agent.update(buffer, label)
+            agent.update(buffer, t.next_label)
         if callback is not None:
-            callback(step)
+            callback(steps)
+        if steps >= total_steps:
+            raise StopRollout
+
+    if total_steps > 0:
+        rollout(
+            env,
+            lambda obs: agent.act(obs, explore=True),
+            itertools.chain([seed], itertools.repeat(None)),
+            on_step=on_step,
+            on_episode=lambda ep: returns.append(ep.ret),
+        )
     return returns
 
 
 def evaluate_gym(env: Any, agent: TD3Agent, episodes: int, seed: int) -> float:
     """Mean undiscounted return of the deterministic policy over `episodes` episodes."""
     total = 0.0
-    for k in range(episodes):
-        obs, _ = env.reset(seed=seed + k)
-        done = False
-        while not done:
-            obs, reward, terminated, truncated, _ = env.step(agent.act(obs, explore=False))
-            total += float(reward)
-            done = terminated or truncated
+
+    def on_step(ep: Episode, t: Transition) -> None:
+        nonlocal total
+        total += float(t.reward)
+
+    fly(env, greedy(agent), range(seed, seed + episodes), on_step)
     return total / max(1, episodes)
 
 

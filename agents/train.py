@@ -21,13 +21,13 @@ evaluation on fixed seeds), TensorBoard where it is installed, and ``policy.pt``
 
 from __future__ import annotations
 
-import copy
 import csv
 import json
 import logging
 import shutil
 import time
 from collections import deque
+from collections.abc import Iterator
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -40,7 +40,9 @@ from .config import load_algorithm_config
 from .env import SarEnv
 from .evaluate import EVAL_SEED_BASE, run_episodes
 from .interrupt import Interrupted, StopSignals
+from .outcome import flags
 from .policy_io import save_policy
+from .rollout import Episode, Transition, rollout
 from .td3 import TD3Agent
 from .torch_files import FileError, load_dict, save_atomic
 
@@ -240,30 +242,31 @@ def _loop(
     ckpt_path = out / "checkpoint.pt"
     counters = {"step": 0, "episode": 0, "eval_rows": 0, "wall_s": 0.0}
     recent: deque[tuple[float, bool]] = deque(maxlen=100)
-    next_ckpt = cfg.checkpoint_every
-    next_eval = cfg.eval_every
+    schedule = {"next_ckpt": cfg.checkpoint_every, "next_eval": cfg.eval_every}
     pending_eval = False
+    first: Episode | None = None
     out.mkdir(parents=True, exist_ok=True)
     if ck is not None:
         agent.load_state_dict(ck["agent"])
         buffer.load_state_dict(ck["buffer"])
         counters = ck["counters"]
         recent.extend(tuple(x) for x in ck["recent"])
-        schedule = ck.get("schedule", {})
+        saved = ck.get("schedule", {})
         step = counters["step"]
-        next_ckpt = schedule.get(
+        schedule["next_ckpt"] = saved.get(
             "next_ckpt", (step // cfg.checkpoint_every + 1) * cfg.checkpoint_every
         )
-        next_eval = schedule.get("next_eval", (step // cfg.eval_every + 1) * cfg.eval_every)
-        pending_eval = bool(schedule.get("pending_eval", False))
+        schedule["next_eval"] = saved.get(
+            "next_eval", (step // cfg.eval_every + 1) * cfg.eval_every
+        )
+        pending_eval = bool(saved.get("pending_eval", False))
         episode = ck.get("episode", {"reset_seed": None, "actions": []})
         _truncate_csv(out / "episodes.csv", counters["episode"])
         _truncate_csv(out / "eval.csv", counters["eval_rows"])
         if pending_eval:  # stopped in an evaluation after an episode: the reset is to come
             env.np_random.bit_generator.state = ck["env_rng"]
-            ep = _Episode(None, copy.deepcopy(ck["env_rng"]), 0)
         else:
-            obs, info, ep = _replay(env, ckpt_path, ck["env_rng"], episode)
+            first = _replay(env, ckpt_path, ck["env_rng"], episode)
         log.info("resumed %s at step %d, episode %d", ckpt_path, step, counters["episode"])
     else:
         for stale in ("episodes.csv", "eval.csv"):
@@ -271,8 +274,7 @@ def _loop(
         (out / "config.json").write_text(
             json.dumps({"train": asdict(cfg), "algorithm": algo.to_dict()}, indent=2)
         )
-        obs, info = env.reset(seed=cfg.seed)
-        ep = _Episode(cfg.seed, None, info["world_seed"])
+        first = Episode(env, cfg.seed, keep_rng=True)
     board = _Board(out)
     t_start = time.perf_counter() - counters["wall_s"]
     bar = tqdm(
@@ -285,55 +287,74 @@ def _loop(
     )
     losses: dict[str, torch.Tensor] = {}
 
-    def save(episode: _Episode | None, pending: bool) -> None:
+    def save(episode: Episode | None, pending: bool) -> None:
         counters["wall_s"] = time.perf_counter() - t_start
-        schedule = {"next_ckpt": next_ckpt, "next_eval": next_eval, "pending_eval": pending}
-        _checkpoint(ckpt_path, cfg, agent, buffer, env, counters, recent, episode, schedule)
+        _checkpoint(
+            ckpt_path, cfg, agent, buffer, env, counters, recent, episode,
+            {**schedule, "pending_eval": pending},
+        )  # fmt: skip
 
-    def interrupted(signum: int) -> TrainingInterrupted:
+    def stop_if_signalled(ep: Episode) -> None:
+        if stops.received is not None:
+            save(ep, False)
+            raise _interrupted(stops.received)
+
+    def _interrupted(signum: int) -> TrainingInterrupted:
         return TrainingInterrupted(signum, ckpt_path, counters["step"], cfg.steps)
+
+    def on_step(ep: Episode, t: Transition) -> None:
+        nonlocal losses
+        buffer.add(t.obs, t.action, t.reward, t.next_obs, t.terminated, t.label)
+        counters["step"] += 1
+        bar.update(1)
+        if agent.ready_to_update(buffer):
+            losses = agent.update(buffer, t.next_label)
+        if not t.done:
+            stop_if_signalled(ep)
+
+    def after_episode(pending: bool) -> None:
+        """The periodic evaluation (when due) and checkpoint between two episodes."""
+        nonlocal eval_env
+        if pending:
+            if eval_env is None:
+                eval_env = SarEnv(cfg.eval_mission, ahp=False)
+            try:
+                with stops.raising():
+                    stats = run_episodes(eval_env, agent, cfg.eval_episodes, EVAL_SEED_BASE)
+            except Interrupted as exc:
+                save(None, True)
+                raise _interrupted(exc.signum) from None
+            _eval_row(cfg, out, counters, stats, t_start, board)
+        if counters["step"] >= schedule["next_ckpt"] or counters["step"] >= cfg.steps:
+            schedule["next_ckpt"] += cfg.checkpoint_every
+            save(None, False)
+
+    def on_episode(ep: Episode) -> None:
+        _episode_end(out, counters, recent, ep, t_start, bar, board, losses)
+        pending = counters["step"] >= schedule["next_eval"] or counters["step"] >= cfg.steps
+        if pending:
+            schedule["next_eval"] += cfg.eval_every
+        after_episode(pending)
+
+    def seeds() -> Iterator[None]:
+        # a run ends with its episode, so the last checkpoint and evaluation are at the end
+        while counters["step"] < cfg.steps:
+            yield None
 
     try:
         with stops.held():
-            # a run ends with its episode, so the last checkpoint and evaluation are at the end
-            while counters["step"] < cfg.steps or ep.length > 0 or pending_eval:
-                if stops.received is not None:
-                    save(ep, pending_eval)
-                    raise interrupted(stops.received)
-                if not pending_eval:
-                    label = env.label
-                    action = agent.act(obs, explore=True)
-                    next_obs, reward, terminated, truncated, info = env.step(action)
-                    buffer.add(obs, action, reward, next_obs, terminated, label)
-                    obs = next_obs
-                    ep.add(action, reward, obs)
-                    counters["step"] += 1
-                    bar.update(1)
-                    if agent.ready_to_update(buffer):
-                        losses = agent.update(buffer, env.label)
-                    if not (terminated or truncated):
-                        continue
-                    _episode_end(cfg, out, counters, recent, ep, info, t_start, bar, board, losses)
-                    pending_eval = counters["step"] >= next_eval or counters["step"] >= cfg.steps
-                    if pending_eval:
-                        next_eval += cfg.eval_every
-                if pending_eval:
-                    if eval_env is None:
-                        eval_env = SarEnv(cfg.eval_mission, ahp=False)
-                    try:
-                        with stops.raising():
-                            stats = run_episodes(eval_env, agent, cfg.eval_episodes, EVAL_SEED_BASE)
-                    except Interrupted as exc:
-                        save(None, True)
-                        raise interrupted(exc.signum) from None
-                    _eval_row(cfg, out, counters, stats, t_start, board)
-                    pending_eval = False
-                if counters["step"] >= next_ckpt or counters["step"] >= cfg.steps:
-                    next_ckpt += cfg.checkpoint_every
-                    save(None, False)
-                rng = copy.deepcopy(env.np_random.bit_generator.state)
-                obs, info = env.reset()
-                ep = _Episode(None, rng, info["world_seed"])
+            if pending_eval:
+                after_episode(True)
+            rollout(
+                env,
+                lambda obs: agent.act(obs, explore=True),
+                seeds(),
+                on_start=stop_if_signalled,
+                on_step=on_step,
+                on_episode=on_episode,
+                first=first,
+                keep_rng=True,
+            )
     finally:
         bar.close()
         board.close()
@@ -352,64 +373,45 @@ def _loop(
     return card
 
 
-class _Episode:
-    """The episode in progress: how it was reset and the actions taken since."""
-
-    def __init__(self, reset_seed: int | None, env_rng: dict | None, world_seed: int) -> None:
-        self.reset_seed = reset_seed
-        self.env_rng = env_rng
-        self.world_seed = world_seed
-        self.actions: list[np.ndarray] = []
-        self.ret = 0.0
-        self.obs: np.ndarray | None = None
-
-    @property
-    def length(self) -> int:
-        return len(self.actions)
-
-    def add(self, action: np.ndarray, reward: float, obs: np.ndarray) -> None:
-        self.actions.append(np.asarray(action, np.float32).copy())
-        self.ret += reward
-        self.obs = obs
-
-    def state(self) -> dict[str, Any]:
-        actions = torch.from_numpy(np.array(self.actions, np.float32).reshape(-1, 2))
-        obs = None if self.obs is None else torch.from_numpy(np.array(self.obs, np.float32))
-        return {"reset_seed": self.reset_seed, "actions": actions, "return": self.ret, "obs": obs}
+def _episode_state(ep: Episode | None) -> dict[str, Any]:
+    """How the episode in progress was reset and the actions taken since (None: no episode)."""
+    actions = [] if ep is None else ep.actions
+    tensor = torch.from_numpy(np.array(actions, np.float32).reshape(-1, 2))
+    obs = None if ep is None or ep.length == 0 else torch.from_numpy(np.array(ep.obs, np.float32))
+    return {
+        "reset_seed": None if ep is None else ep.reset_seed,
+        "actions": tensor,
+        "return": 0.0 if ep is None else ep.ret,
+        "obs": obs,
+    }
 
 
-def _replay(
-    env: SarEnv, path: Path, env_rng: dict, saved: dict[str, Any]
-) -> tuple[np.ndarray, dict[str, Any], _Episode]:
+def _replay(env: SarEnv, path: Path, env_rng: dict, saved: dict[str, Any]) -> Episode:
     """Reset as the saved episode was reset and fly its actions again; FileError if it differs."""
     if saved["reset_seed"] is None:
         env.np_random.bit_generator.state = env_rng
-    obs, info = env.reset(seed=saved["reset_seed"])
-    ep = _Episode(saved["reset_seed"], copy.deepcopy(env_rng), info["world_seed"])
+    ep = Episode(env, saved["reset_seed"], keep_rng=True)
     for a in np.asarray(saved["actions"], np.float32).reshape(-1, 2):
-        obs, reward, terminated, truncated, info = env.step(a)
-        ep.add(a, reward, obs)
-        if terminated or truncated:
+        ep.step(a)
+        if ep.done:
             break
     if ep.length != len(saved["actions"]) or (
         saved.get("obs") is not None
-        and not (np.array_equal(obs, saved["obs"].numpy()) and ep.ret == saved["return"])
+        and not (np.array_equal(ep.obs, saved["obs"].numpy()) and ep.ret == saved["return"])
     ):
         raise FileError(
             f"{path}: flying the episode in progress again did not reproduce it (after "
             f"{ep.length} of {len(saved['actions'])} steps); the environment has changed "
             "since it was saved; --force starts the run afresh"
         )
-    return obs, info, ep
+    return ep
 
 
 def _episode_end(
-    cfg: TrainConfig,
     out: Path,
     counters: dict[str, Any],
     recent: deque,
-    ep: _Episode,
-    info: dict[str, Any],
+    ep: Episode,
     t_start: float,
     bar: tqdm,
     board: _Board,
@@ -418,19 +420,17 @@ def _episode_end(
     """Count the episode, write its row, update the bar and the board."""
     counters["episode"] += 1
     counters["wall_s"] = time.perf_counter() - t_start
-    recent.append((ep.ret, bool(info["is_success"])))
+    info = ep.info
+    ended = flags(ep.outcome)
+    recent.append((ep.ret, ended["success"]))
     row = {
         "episode": counters["episode"],
         "step": counters["step"],
         "world_seed": ep.world_seed,
         "return": round(ep.ret, 4),
         "length": ep.length,
-        "success": int(info["is_success"]),
-        "collision": int(info["collision"]),
-        "human_failure": int(info["human_failure"]),
+        **{k: int(v) for k, v in ended.items() if k in EPISODE_FIELDS},
         "flee_events": info["flee_events"],
-        "out_of_area": int(info["out_of_area"]),
-        "battery_empty": int(info["battery_empty"]),
         "path_length_m": round(info["path_length_m"], 2),
         "energy_j": round(info["energy_j"], 1),
         "discomfort_events": info["discomfort_events"],
@@ -479,16 +479,15 @@ def _checkpoint(
     env: SarEnv,
     counters: dict[str, Any],
     recent: deque,
-    episode: _Episode | None,
+    episode: Episode | None,
     schedule: dict[str, Any],
 ) -> None:
     """Write everything to resume from; ``episode`` None: between episodes, reset pending."""
     if episode is None:
         env_rng = env.np_random.bit_generator.state
-        ep_state = _Episode(None, None, 0).state()
     else:
         env_rng = episode.env_rng if episode.env_rng is not None else {}
-        ep_state = episode.state()
+    ep_state = _episode_state(episode)
     save_atomic(
         {
             "train_config": asdict(cfg),

@@ -10,6 +10,7 @@ import numpy as np
 from agents.demo import DEFAULT_POLICY
 from agents.env import SarEnv
 from agents.policy_io import load_policy
+from agents.rollout import fly, greedy
 
 
 def test_shipped_policy_has_a_card_and_flies_e2() -> None:
@@ -22,16 +23,9 @@ def test_shipped_policy_has_a_card_and_flies_e2() -> None:
     env = SarEnv("e2", ahp=False)
     try:
         assert agent.obs_dim == env.observation_space.shape[0]
-        obs, _ = env.reset(seed=card["evaluation"]["seed_base"])
-        done, steps, actions = False, 0, []
-        while not done:
-            a = agent.act(obs, explore=False)
-            actions.append(a)
-            obs, _, terminated, truncated, info = env.step(a)
-            done = terminated or truncated
-            steps += 1
+        (ep,) = fly(env, greedy(agent), [card["evaluation"]["seed_base"]])
     finally:
         env.close()
-    actions = np.array(actions)
+    assert ep.outcome is not None
     # a trained policy moves: it flies a path, not a hover on the spot
-    assert info["path_length_m"] > 30.0 and np.all(np.abs(actions) <= 1.0)
+    assert ep.info["path_length_m"] > 30.0 and np.all(np.abs(np.array(ep.actions)) <= 1.0)

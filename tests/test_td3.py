@@ -14,6 +14,7 @@ import torch
 
 from agents.config import AlgorithmConfig, ConfigError, load_algorithm_config, missions_dir
 from agents.replay import Batch, ReplayBuffer
+from agents.rollout import fly
 from agents.td3 import TD3Agent, evaluate_gym, train_gym
 
 OBS, ACT = 5, 2
@@ -380,14 +381,8 @@ def test_short_pendulum_run_beats_random_policy() -> None:
     agent = TD3Agent.from_spaces(env.observation_space, env.action_space, cfg, seed=0)
     buf = agent.make_buffer(seed=0)
     eval_env.action_space.seed(0)
-    rand = []
-    for k in range(10):
-        eval_env.reset(seed=500 + k)
-        done, ret = False, 0.0
-        while not done:
-            _, r, term, trunc, _ = eval_env.step(eval_env.action_space.sample())
-            ret, done = ret + float(r), term or trunc
-        rand.append(ret)
+    sample = lambda _: eval_env.action_space.sample()  # noqa: E731
+    rand = [ep.ret for ep in fly(eval_env, sample, range(500, 510))]
     train_gym(env, agent, buf, total_steps=7000, seed=0)
     trained = evaluate_gym(eval_env, agent, episodes=10, seed=500)
     assert np.mean(rand) < -900

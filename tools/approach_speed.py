@@ -18,6 +18,7 @@ from agents.cli_help import HelpFormatter
 from agents.env import SarEnv
 from agents.evaluate import EVAL_SEED_BASE
 from agents.policy_io import load_policy
+from agents.rollout import Episode, Transition, fly, greedy
 
 
 def peak_speeds(policy: str, mission: str, episodes: int, range_m: float) -> np.ndarray:
@@ -25,17 +26,16 @@ def peak_speeds(policy: str, mission: str, episodes: int, range_m: float) -> np.
     agent, _ = load_policy(policy)
     env = SarEnv(mission, ahp=False)
     vmax = env.info.max_speed_mps
-    peaks = []
+    peaks: list[float] = []
+
+    def on_step(ep: Episode, t: Transition) -> None:
+        if ep.length == 1:
+            peaks.append(0.0)
+        if t.info["survivor_distance_m"] < range_m:
+            peaks[-1] = max(peaks[-1], float(np.hypot(t.next_obs[2], t.next_obs[3])) * vmax)
+
     try:
-        for k in range(episodes):
-            obs, _ = env.reset(seed=EVAL_SEED_BASE + k)
-            done, peak = False, 0.0
-            while not done:
-                obs, _, terminated, truncated, info = env.step(agent.act(obs, explore=False))
-                done = terminated or truncated
-                if info["survivor_distance_m"] < range_m:
-                    peak = max(peak, float(np.hypot(obs[2], obs[3])) * vmax)
-            peaks.append(peak)
+        fly(env, greedy(agent), range(EVAL_SEED_BASE, EVAL_SEED_BASE + episodes), on_step)
     finally:
         env.close()
     return np.array(peaks)

@@ -15,6 +15,7 @@ processes falls on all alike; medians over rounds are reported.
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
 import os
 import platform
@@ -27,6 +28,7 @@ import torch
 from agents.cli_help import HelpFormatter
 from agents.config import load_algorithm_config
 from agents.env import SarEnv
+from agents.rollout import Episode, StopRollout, Transition, rollout
 from agents.td3 import TD3Agent
 
 
@@ -45,20 +47,25 @@ def ours_rate(env: SarEnv, algo: str, warmup: int, steps: int) -> float:
     cfg = load_algorithm_config(algo)
     agent = TD3Agent.from_spaces(env.observation_space, env.action_space, cfg, seed=0)
     buf = agent.make_buffer(seed=1)
-    obs, _ = env.reset(seed=0)
+    k = 0
     t0 = 0.0
-    for k in range(warmup + steps):
+
+    def act(obs: np.ndarray) -> np.ndarray:
+        nonlocal t0
         if k == warmup:
             t0 = time.perf_counter()
-        label = env.label
-        a = agent.act(obs, explore=True) if k >= warmup else env.action_space.sample()
-        nxt, r, term, trunc, _ = env.step(a)
-        buf.add(obs, a, r, nxt, term, label)
-        obs = nxt
+        return agent.act(obs, explore=True) if k >= warmup else env.action_space.sample()
+
+    def on_step(ep: Episode, t: Transition) -> None:
+        nonlocal k
+        buf.add(t.obs, t.action, t.reward, t.next_obs, t.terminated, t.label)
         if k >= warmup:
-            agent.update(buf, env.label)
-        if term or trunc:
-            obs, _ = env.reset()
+            agent.update(buf, t.next_label)
+        k += 1
+        if k >= warmup + steps:
+            raise StopRollout
+
+    rollout(env, act, itertools.chain([0], itertools.repeat(None)), on_step=on_step)
     return steps / (time.perf_counter() - t0)
 
 

@@ -13,6 +13,7 @@ With a sixth argument the final policy is saved there (``agents.policy_io``).
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import json
 import sys
 import time
@@ -24,6 +25,7 @@ from agents.config import load_algorithm_config
 from agents.env import SarEnv
 from agents.evaluate import run_episodes
 from agents.policy_io import save_policy
+from agents.rollout import Episode, StopRollout, Transition, rollout
 from agents.td3 import TD3Agent
 
 
@@ -41,19 +43,16 @@ def main(argv: list[str]) -> int:
     cfg = dataclasses.replace(load_algorithm_config("td3"), exploration_noise=noise)
     agent = TD3Agent.from_spaces(env.observation_space, env.action_space, cfg, seed=0)
     buf = agent.make_buffer(seed=1)
-    obs, _ = env.reset(seed=0)
     t = time.perf_counter()
-    for k in range(steps):
-        label = env.label
-        a = agent.act(obs, explore=True)
-        nxt, r, term, trunc, _ = env.step(a)
-        buf.add(obs, a, r, nxt, term, label)
-        obs = nxt
+    steps_done = 0
+
+    def on_step(ep: Episode, tr: Transition) -> None:
+        nonlocal steps_done
+        buf.add(tr.obs, tr.action, tr.reward, tr.next_obs, tr.terminated, tr.label)
         if agent.ready_to_update(buf):
-            agent.update(buf, env.label)
-        if term or trunc:
-            obs, _ = env.reset()
-        if (k + 1) % 10000 == 0:
+            agent.update(buf, tr.next_label)
+        steps_done += 1
+        if steps_done % 10000 == 0:
             ev = run_episodes(ev_env, agent, 10, 500)
             rows = range(0, len(buf), max(1, len(buf) // 200))
             acts = np.array([agent.act(buf.obs[i].numpy(), explore=False) for i in rows])
@@ -61,7 +60,7 @@ def main(argv: list[str]) -> int:
                 json.dumps(
                     {
                         "tag": tag,
-                        "step": k + 1,
+                        "step": steps_done,
                         "s": round(time.perf_counter() - t),
                         "ret": round(ev["mean_reward"], 1),
                         "success": ev["success_rate"],
@@ -71,6 +70,12 @@ def main(argv: list[str]) -> int:
                 ),
                 flush=True,
             )
+        if steps_done >= steps:
+            raise StopRollout
+
+    if steps > 0:
+        explore = lambda obs: agent.act(obs, explore=True)  # noqa: E731
+        rollout(env, explore, itertools.chain([0], itertools.repeat(None)), on_step=on_step)
     if len(argv) > 5:
         save_policy(agent, argv[5], {"algo": "td3", "mission": mission, "steps": steps})
     return 0

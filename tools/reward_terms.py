@@ -22,6 +22,7 @@ from agents.env import SarEnv
 from agents.evaluate import EVAL_SEED_BASE
 from agents.policy_io import load_policy
 from agents.reward import EQUAL_WEIGHTS
+from agents.rollout import Episode, Transition, fly, greedy
 
 OBJECTIVES = ("r_time", "r_energy", "r_obstacle", "r_human")
 
@@ -35,21 +36,20 @@ def episode_terms(policy: str, mission: str, episodes: int) -> dict[str, np.ndar
     keys = (*OBJECTIVES, "r_shaping", "r_terminal", "reward", "equal", "ahp", "steps")
     sums = {k: np.zeros(episodes) for k in keys}
     labels = np.zeros(4)
+
+    def on_step(ep: Episode, step: Transition) -> None:
+        k = ep.reset_seed - EVAL_SEED_BASE
+        t = step.info["terms"]
+        r = [t[name] for name in OBJECTIVES]
+        for name in (*OBJECTIVES, "r_shaping", "r_terminal", "reward"):
+            sums[name][k] += t[name]
+        sums["equal"][k] += reward.weighted(EQUAL_WEIGHTS, r)
+        sums["ahp"][k] += reward.weighted(table[step.next_label], r)
+        sums["steps"][k] += 1
+        labels[step.next_label] += 1
+
     try:
-        for k in range(episodes):
-            obs, _ = env.reset(seed=EVAL_SEED_BASE + k)
-            done = False
-            while not done:
-                obs, _, terminated, truncated, info = env.step(agent.act(obs, explore=False))
-                done = terminated or truncated
-                t = info["terms"]
-                r = [t[name] for name in OBJECTIVES]
-                for name in (*OBJECTIVES, "r_shaping", "r_terminal", "reward"):
-                    sums[name][k] += t[name]
-                sums["equal"][k] += reward.weighted(EQUAL_WEIGHTS, r)
-                sums["ahp"][k] += reward.weighted(table[t["label"]], r)
-                sums["steps"][k] += 1
-                labels[t["label"]] += 1
+        fly(env, greedy(agent), range(EVAL_SEED_BASE, EVAL_SEED_BASE + episodes), on_step)
     finally:
         env.close()
     sums["label_share"] = labels / labels.sum()
