@@ -65,6 +65,7 @@ def _evaluate(args: argparse.Namespace) -> int:
         args.drone_profile,
         args.endpoint,
         progress=not args.no_progress,
+        threads=args.threads,
     )
     print(format_table(results))
     meta = {
@@ -73,6 +74,7 @@ def _evaluate(args: argparse.Namespace) -> int:
         "episodes": args.episodes,
         "seed_base": args.seed_base,
         "drone_profile": args.drone_profile,
+        "threads": args.threads,
     }
     if args.json:
         write_results(results, Path(args.json), meta)
@@ -162,6 +164,12 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         help="fly a simulator process in lockstep over UDP, e.g. udpin:127.0.0.1:14540 "
         "(default: an in-process simulator)",
+    )
+    e.add_argument(
+        "--threads",
+        type=int,
+        default=1,
+        help="torch threads of the policy (pinned, so the numbers do not depend on the machine)",
     )
     e.add_argument("--json", default=None, help="write all numbers to this JSON file")
     e.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
