@@ -169,7 +169,8 @@ def build_parser() -> argparse.ArgumentParser:
         "--threads",
         type=int,
         default=1,
-        help="torch threads of the policy (pinned, so the numbers do not depend on the machine)",
+        help="torch threads (the policy's per-step inference runs on one, so the numbers "
+        "are the same for every N and machine)",
     )
     e.add_argument("--json", default=None, help="write all numbers to this JSON file")
     e.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")

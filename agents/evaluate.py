@@ -20,12 +20,12 @@ from tqdm import tqdm
 
 from .env import SarEnv
 from .outcome import FLAGS, flags
-from .rollout import Episode, Transition, fly, greedy
+from .rollout import Episode, Policy, Transition, fly, greedy
 from .td3 import TD3Agent
 
 EVAL_SEED_BASE = 1_000_000
 EVAL_THREADS = 1
-"""Torch threads of an evaluation unless told otherwise: the same numbers on every machine."""
+"""Torch threads of an evaluation unless told otherwise."""
 METRICS = (
     *(f"{flag}_rate" for flag in FLAGS),
     "flee_rate",
@@ -100,11 +100,8 @@ def summarise(rows: list[dict[str, Any]]) -> dict[str, Any]:
 
 
 @contextlib.contextmanager
-def torch_threads(n: int | None) -> Iterator[None]:
-    """Run with ``n`` torch threads (None: leave them), then restore the previous count."""
-    if n is None:
-        yield
-        return
+def torch_threads(n: int) -> Iterator[None]:
+    """Run with ``n`` torch threads, then restore the previous count."""
     if n < 1:
         raise ValueError(f"threads must be at least 1, got {n}")
     before = torch.get_num_threads()
@@ -115,6 +112,23 @@ def torch_threads(n: int | None) -> Iterator[None]:
         torch.set_num_threads(before)
 
 
+def one_thread(act: Policy) -> Policy:
+    """``act`` computed on one torch thread, whatever the process's thread count.
+
+    A matrix-vector product rounds differently when torch splits it over more threads
+    (measured on the shipped policy: 2 of 600 action components differ between 1 and 2
+    threads), which changes episodes; one thread gives the same actions everywhere.
+    """
+
+    def act_1(obs: np.ndarray) -> np.ndarray:
+        if torch.get_num_threads() == 1:
+            return act(obs)
+        with torch_threads(1):
+            return act(obs)
+
+    return act_1
+
+
 def evaluate(
     agent: TD3Agent,
     missions: list[str],
@@ -123,14 +137,15 @@ def evaluate(
     drone_profile: str | None = None,
     endpoint: str | None = None,
     progress: bool = False,
-    threads: int | None = EVAL_THREADS,
+    threads: int = EVAL_THREADS,
 ) -> dict[str, dict[str, Any]]:
     """Metrics per mission; ``progress`` shows a bar per mission on stderr.
 
-    The policy runs on ``threads`` torch threads (None: as many as the process has), so
-    the numbers do not depend on the machine's core count.
+    Torch runs on ``threads`` threads and the policy's per-step inference on one
+    (``one_thread``), so the numbers depend neither on ``threads`` nor on the machine.
     """
     results = {}
+    act = one_thread(greedy(agent))
     with torch_threads(threads):
         for mission in missions:
             env = SarEnv(mission, endpoint=endpoint, ahp=False, drone_profile=drone_profile)
@@ -138,7 +153,7 @@ def evaluate(
                 with tqdm(total=episodes, desc=mission, unit="ep", disable=not progress) as bar:
                     ended = fly(
                         env,
-                        greedy(agent),
+                        act,
                         range(seed_base, seed_base + episodes),
                         on_step=lambda ep, t: bar.update(1) if t.done else None,
                     )

@@ -1,0 +1,168 @@
+"""Fig. 7 (training curves) and Fig. 8 (the seed-0 policies' paths on one E2 world)."""
+
+from __future__ import annotations
+
+import math
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .speed import read_episodes
+from .stats import moving_average
+from .store import NAMES, algo_order, display_path, run_dir
+
+
+def fig7_curves(
+    cells: dict[tuple[str, int], dict[str, Any]], runs: Path, out: Path, window: int
+) -> dict[str, Any] | None:
+    """Fig. 7: normalised smoothed training return and success ratio per episode.
+
+    Returns are smoothed by a trailing ``window``-episode mean and min-max normalised over
+    all runs together; the line is the mean over seeds, the band their min-max, both up to
+    the shortest run of the algorithm. None when no run has an episode log.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    curves: dict[str, list[tuple[np.ndarray, np.ndarray]]] = {}
+    for (algo, _), cell in sorted(cells.items()):
+        path = run_dir(cell, runs) / "episodes.csv"
+        if not path.exists():
+            continue
+        ret, ok, _ = read_episodes(path)
+        if len(ret):
+            curves.setdefault(algo, []).append(
+                (moving_average(ret, window), moving_average(ok, window))
+            )
+    if not curves:
+        return None
+    every = np.concatenate([r for runs_ in curves.values() for r, _ in runs_])
+    lo, hi = float(every.min()), float(every.max())
+    span = hi - lo if hi > lo else 1.0
+    fig, (ax_r, ax_s) = plt.subplots(1, 2, figsize=(12, 4.5))
+    summary: dict[str, Any] = {"window": window, "return_min": lo, "return_max": hi, "algos": {}}
+    for k, algo in enumerate(algo_order(curves)):
+        length = min(len(r) for r, _ in curves[algo])
+        x = np.arange(1, length + 1)
+        colour = f"C{k}"
+        for ax, idx in ((ax_r, 0), (ax_s, 1)):
+            y = np.stack([c[idx][:length] for c in curves[algo]])
+            if idx == 0:
+                y = (y - lo) / span
+            ax.plot(x, y.mean(axis=0), color=colour, lw=1.5, label=NAMES.get(algo, algo))
+            ax.fill_between(x, y.min(axis=0), y.max(axis=0), color=colour, alpha=0.2, lw=0)
+        summary["algos"][algo] = {"runs": len(curves[algo]), "episodes_plotted": length}
+    ax_r.set(xlabel="episode", ylabel="normalised average reward", ylim=(-0.02, 1.02))
+    ax_s.set(xlabel="episode", ylabel=f"success ratio ({window}-episode mean)", ylim=(-0.02, 1.02))
+    ax_r.set_title("(a) training reward")
+    ax_s.set_title("(b) success ratio")
+    for ax in (ax_r, ax_s):
+        ax.grid(alpha=0.3)
+        ax.legend(loc="lower right", fontsize=8)
+    fig.suptitle("Training curves: mean over seeds, band min-max")
+    fig.tight_layout()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=120)
+    plt.close(fig)
+    return summary
+
+
+def fig8_paths(
+    cells: dict[tuple[str, int], dict[str, Any]],
+    runs: Path,
+    out: Path,
+    world_seed: int,
+    policy_seed: int,
+    mission: str = "e2",
+) -> dict[str, Any] | None:
+    """Fig. 8: each algorithm's ``policy_seed`` policy flown once on one world, paths overlaid."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.patches import Circle, Rectangle
+
+    from agents.env import WORLD_SEEDS, SarEnv
+    from agents.evaluate import run_episodes
+    from agents.policy_io import load_policy
+    from uav_sar_sim.layout import generate_layout
+    from uav_sar_sim.mission import load_mission
+
+    flown: dict[str, dict[str, Any]] = {}
+    mission_path = None
+    for algo in algo_order({a for a, s in cells if s == policy_seed}):
+        policy = run_dir(cells[(algo, policy_seed)], runs) / "policy.pt"
+        if not policy.exists():
+            print(f"report: fig. 8 skips {algo}: no {display_path(policy)}", file=sys.stderr)
+            continue
+        agent, _ = load_policy(policy)
+        env = SarEnv(mission, ahp=False)
+        try:
+            res = run_episodes(env, agent, 1, seed_base=world_seed, record_paths=True)
+            mission_path = env.info.path
+            dt_s = 1.0 / env.info.control_hz
+        finally:
+            env.close()
+        row = res["episodes"][0]
+        flown[algo] = {
+            "policy": display_path(policy),
+            "outcome": row["outcome"],
+            "reward": row["reward"],
+            "path_length_m": row["path_length_m"],
+            "steps": len(res["paths"][0]),
+            "flight_time_s": len(res["paths"][0]) * dt_s,
+            "_path": res["paths"][0],
+        }
+    if mission_path is None:
+        return None
+    layout = generate_layout(load_mission(mission_path), world_seed % WORLD_SEEDS)
+    fig, ax = plt.subplots(figsize=(8, 8.4))
+    xmin, xmax, ymin, ymax = layout.area
+    ax.add_patch(Rectangle((xmin, ymin), xmax - xmin, ymax - ymin, fill=False, ec="0.4"))
+    for x, y, r in layout.cylinders:
+        ax.add_patch(Circle((x, y), r, color="0.6"))
+    sx, sy = layout.survivor
+    for ring in (2.0, 3.5, 20.0):
+        ax.add_patch(Circle((sx, sy), ring, fill=False, ec="tab:blue", ls=":", lw=0.8))
+    ax.plot(sx, sy, "o", color="tab:blue", ms=8, label="survivor (rings 2 / 3.5 / 20 m)")
+    ax.plot(*layout.start, "s", color="red", ms=8, label="UAV start")
+    ax.arrow(
+        *layout.start, 6 * math.cos(layout.start_yaw), 6 * math.sin(layout.start_yaw),
+        color="red", width=0.4,
+    )  # fmt: skip
+    for k, algo in enumerate(algo_order(flown)):
+        f = flown[algo]
+        # NED (north, east) -> world ENU (x east, y north)
+        uav = np.array([layout.start] + [(p[1], p[0]) for p, _ in f["_path"]])
+        hum = np.array([(s[1], s[0]) for _, s in f["_path"] if all(map(math.isfinite, s[:2]))])
+        colour = f"C{k}"
+        label = (
+            f"{NAMES.get(algo, algo)}: {f['outcome']}, {f['path_length_m']:.0f} m, "
+            f"{f['flight_time_s']:.0f} s"
+        )
+        ax.plot(uav[:, 0], uav[:, 1], color=colour, lw=2, label=label)
+        ax.plot(uav[-1, 0], uav[-1, 1], "o", color=colour, ms=5)
+        if len(hum) > 1:
+            ax.plot(hum[:, 0], hum[:, 1], color=colour, lw=1, ls="--", alpha=0.8)
+    ax.set_aspect("equal")
+    ax.set_xlim(xmin - 5, xmax + 5)
+    ax.set_ylim(ymin - 5, ymax + 5)
+    ax.set(xlabel="east, m", ylabel="north, m")
+    ax.set_title(
+        f"{mission.upper()} world seed {world_seed}: seed-{policy_seed} policies (dashed: survivor)"
+    )
+    ax.legend(loc="upper left", fontsize=8, framealpha=0.85)
+    fig.tight_layout()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return {
+        "mission": mission,
+        "world_seed": world_seed,
+        "policy_seed": policy_seed,
+        "algos": {a: {k: v for k, v in f.items() if k != "_path"} for a, f in flown.items()},
+    }

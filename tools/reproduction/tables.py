@@ -1,0 +1,262 @@
+"""Table III: cells aggregated over seeds, the targets, and the Markdown tables."""
+
+from __future__ import annotations
+
+import math
+import sys
+from collections.abc import Iterable, Sequence
+from pathlib import Path
+from typing import Any
+
+from agents.evaluate import EVAL_SEED_BASE, METRICS
+
+from .speed import learning_speed_markdown
+from .stats import fmt, mean_ci
+from .store import MISSIONS, NAMES, algo_order, cell_name, now, num, read_json
+
+TABLE_METRICS = (
+    ("success_rate", "success %", 100.0),
+    ("collision_rate", "collision %", 100.0),
+    ("mean_reward", "reward", 1.0),
+)
+# The paper's Table III (../paper/tables.json "table3_results"): success and collision
+# rates and the average reward, whose scale is the paper's reward and not comparable.
+PAPER_TABLE3: dict[str, dict[str, dict[str, float]]] = {
+    "ddpg": {
+        "success_rate": {"e1": 0.793, "e2": 0.682, "e3": 0.546},
+        "collision_rate": {"e1": 0.147, "e2": 0.226, "e3": 0.335},
+        "mean_reward": {"e1": 2.96, "e2": 2.64, "e3": 2.01},
+    },
+    "td3": {
+        "success_rate": {"e1": 0.884, "e2": 0.825, "e3": 0.769},
+        "collision_rate": {"e1": 0.073, "e2": 0.115, "e3": 0.158},
+        "mean_reward": {"e1": 3.56, "e2": 3.36, "e3": 2.82},
+    },
+    "ahp_td3": {
+        "success_rate": {"e1": 0.927, "e2": 0.891, "e3": 0.853},
+        "collision_rate": {"e1": 0.039, "e2": 0.063, "e3": 0.081},
+        "mean_reward": {"e1": 3.98, "e2": 3.69, "e3": 3.42},
+    },
+}
+
+
+def load_cells(cells_dir: Path) -> dict[tuple[str, int], dict[str, Any]]:
+    """Every readable cell JSON in ``cells_dir``, by (algorithm, seed)."""
+    cells = {}
+    for path in sorted(cells_dir.glob("*.json")):
+        cell = read_json(path)
+        if cell is None or "algo" not in cell or "results" not in cell:
+            print(f"report: ignoring unreadable {path}", file=sys.stderr)
+            continue
+        cells[(cell["algo"], int(cell["seed"]))] = cell
+    return cells
+
+
+def aggregate(cells: dict[tuple[str, int], dict[str, Any]]) -> dict[str, Any]:
+    """Per algorithm, mission and metric: mean, half-width, n and the per-seed values."""
+    out: dict[str, Any] = {}
+    for algo in algo_order({a for a, _ in cells}):
+        mine = sorted((s, c) for (a, s), c in cells.items() if a == algo)
+        out[algo] = {"seeds": [s for s, _ in mine], "missions": {}}
+        for mission in MISSIONS:
+            per = {}
+            for metric in METRICS:
+                values = [num(c["results"].get(mission, {}).get(metric)) for _, c in mine]
+                mean, half, n = mean_ci(values)
+                per[metric] = {"mean": mean, "half_width": half, "n": n, "values": values}
+            out[algo]["missions"][mission] = per
+        out[algo]["steps"] = sorted({c["steps"] for _, c in mine})
+        out[algo]["episodes"] = sorted({c["episodes"] for _, c in mine})
+    return out
+
+
+def targets(
+    agg: dict[str, Any], algo: str = "ahp_td3", rivals: Sequence[str] = ("td3", "ddpg")
+) -> list[dict[str, Any]]:
+    """Per world, ``algo``'s success rate against each rival's and the paper's.
+
+    ``ahead`` compares means; ``separated`` holds when ``algo``'s 95 % interval lies
+    wholly above the rival's, and is None (undecided) while either has fewer than two
+    seeds. ``at_or_above_paper`` compares the mean with the paper's Table III value.
+    """
+
+    def interval(name: str, mission: str) -> dict[str, float] | None:
+        v = agg.get(name, {}).get("missions", {}).get(mission, {}).get("success_rate")
+        if v is None or not math.isfinite(v["mean"]):
+            return None
+        half = v["half_width"]
+        lo, hi = (v["mean"] - half, v["mean"] + half) if math.isfinite(half) else (math.nan,) * 2
+        return {"mean": v["mean"], "low": lo, "high": hi, "n": v["n"]}
+
+    out = []
+    for mission in MISSIONS:
+        mine = interval(algo, mission)
+        paper = PAPER_TABLE3.get(algo, {}).get("success_rate", {}).get(mission)
+        row: dict[str, Any] = {"mission": mission, "algo": algo, "success": mine, "paper": paper}
+        row["at_or_above_paper"] = None if mine is None or paper is None else mine["mean"] >= paper
+        row["rivals"] = {}
+        for rival in rivals:
+            theirs = interval(rival, mission)
+            verdict: dict[str, Any] = {"success": theirs, "ahead": None, "separated": None}
+            if mine is not None and theirs is not None:
+                verdict["ahead"] = mine["mean"] > theirs["mean"]
+                if min(mine["n"], theirs["n"]) >= 2:
+                    verdict["separated"] = mine["low"] > theirs["high"]
+            row["rivals"][rival] = verdict
+        out.append(row)
+    return out
+
+
+def _interval_text(v: dict[str, float] | None) -> str:
+    if v is None:
+        return "–"
+    if not math.isfinite(v["low"]):
+        return f"{100 * v['mean']:.1f} (n = {v['n']})"
+    return f"{100 * v['mean']:.1f} [{100 * v['low']:.1f}, {100 * v['high']:.1f}] (n = {v['n']})"
+
+
+def _verdict_text(verdict: dict[str, Any]) -> str:
+    if verdict["ahead"] is None:
+        return "–"
+    word = "ahead" if verdict["ahead"] else "behind"
+    if verdict["separated"] is None:
+        return f"{word}; intervals undecided (fewer than 2 seeds)"
+    return f"{word}; intervals {'apart' if verdict['separated'] else 'overlap'}"
+
+
+def targets_markdown(rows: list[dict[str, Any]]) -> list[str]:
+    """The issue's targets as a table: who leads, whether the 95 % intervals separate."""
+    if not rows:
+        return []
+    algo = rows[0]["algo"]
+    rivals = list(rows[0]["rivals"])
+    head = ["World", f"{NAMES.get(algo, algo)} success % [95 % CI]"]
+    head += [f"{NAMES.get(r, r)} success %" for r in rivals]
+    head += [f"vs {NAMES.get(r, r)}" for r in rivals] + ["paper", "at or above paper"]
+    lines = [
+        "## Against the targets",
+        "",
+        f"{NAMES.get(algo, algo)}'s success rate should lead every rival's with 95 % intervals",
+        "that do not overlap, and reach the paper's. Intervals are over training seeds; from",
+        "few seeds they are wide (t = 12.7 for two, 4.3 for three) and are not clipped to",
+        "0-100 %.",
+        "",
+        "| " + " | ".join(head) + " |",
+        "|---|" + "---|" * (len(head) - 1),
+    ]
+    for row in rows:
+        cells = [row["mission"].upper(), _interval_text(row["success"])]
+        cells += [_interval_text(row["rivals"][r]["success"]) for r in rivals]
+        cells += [_verdict_text(row["rivals"][r]) for r in rivals]
+        paper, above = row["paper"], row["at_or_above_paper"]
+        cells.append("–" if paper is None else f"{100 * paper:.1f}")
+        cells.append("–" if above is None else ("yes" if above else "no"))
+        lines.append("| " + " | ".join(cells) + " |")
+    return lines + [""]
+
+
+def table3_markdown(
+    agg: dict[str, Any],
+    cells: dict[tuple[str, int], dict[str, Any]],
+    missing: list[str],
+    figures: dict[str, str | None],
+    speed: dict[str, Any] | None = None,
+) -> str:
+    """The Markdown report: aggregated table, paper numbers, targets, learning speed, cells."""
+    head = ["Algorithm", "n"] + [
+        f"{m.upper()} {label}" for m in MISSIONS for _, label, _ in TABLE_METRICS
+    ]
+    lines = [
+        "# Table III reproduction",
+        "",
+        f"Written by `python tools/reproduce.py report` at {now()}.",
+        "Each entry: mean ± 95 % confidence half-width over training seeds (Student t, n − 1",
+        "degrees of freedom; no half-width for n = 1). Rates in %; reward is the mean evaluation",
+        "return (equal objective weights for every algorithm). Evaluation worlds use fixed seeds",
+        f"from {EVAL_SEED_BASE:,}.",
+        "",
+        "| " + " | ".join(head) + " |",
+        "|---|---:|" + "---:|" * (len(head) - 2),
+    ]
+    for algo, a in agg.items():
+        row = [f"{NAMES.get(algo, algo)} (`{algo}`)", str(len(a["seeds"]))]
+        for mission in MISSIONS:
+            for metric, _, scale in TABLE_METRICS:
+                v = a["missions"][mission][metric]
+                row.append(fmt(v["mean"], v["half_width"], scale))
+        lines.append("| " + " | ".join(row) + " |")
+    for algo, numbers in PAPER_TABLE3.items():
+        row = [f"{NAMES.get(algo, algo)} (paper)", "–"]
+        for mission in MISSIONS:
+            for metric, _, scale in TABLE_METRICS:
+                v = numbers.get(metric, {}).get(mission)
+                row.append("–" if v is None else f"{scale * v:.1f}")
+        lines.append("| " + " | ".join(row) + " |")
+    mixed = [a for a, v in agg.items() if len(v["steps"]) > 1 or len(v["episodes"]) > 1]
+    lines += ["", "Training steps per cell: " + _set_text(c["steps"] for c in cells.values())]
+    lines += ["Evaluation episodes per world: " + _set_text(c["episodes"] for c in cells.values())]
+    if mixed:
+        lines += ["", f"**Warning**: cells of {', '.join(mixed)} differ in steps or episodes."]
+    lines += ["", *targets_markdown(targets(agg))]
+    lines += learning_speed_markdown(speed) if speed else []
+    lines += ["## Cells", ""]
+    head = ["cell", "steps", "episodes"]
+    head += [f"{m.upper()} {label}" for m in MISSIONS for _, label, _ in TABLE_METRICS]
+    head += ["train s", "eval s", "commit"]
+    lines += ["| " + " | ".join(head) + " |", "|---|" + "---:|" * (len(head) - 2) + "---|"]
+    for (algo, seed), c in sorted(
+        cells.items(), key=lambda kv: (algo_order(agg).index(kv[0][0]), kv[0][1])
+    ):
+        row = [cell_name(algo, seed), str(c["steps"]), str(c["episodes"])]
+        for mission in MISSIONS:
+            for metric, _, scale in TABLE_METRICS:
+                row.append(fmt(num(c["results"].get(mission, {}).get(metric)), math.nan, scale))
+        g = c.get("git", {})
+        commit = (g.get("commit") or "?")[:10] + (" (dirty)" if g.get("dirty") else "")
+        row += [str(c.get("train_wall_s")), str(c.get("eval_wall_s")), commit]
+        lines.append("| " + " | ".join(row) + " |")
+    lines += ["", "## Missing cells", ""]
+    lines += [f"- {m}" for m in missing] or ["none"]
+    lines += ["", "## Figures", ""]
+    for name, note in figures.items():
+        lines.append(f"- `{name}`" + (f": {note}" if note else ""))
+    return "\n".join(lines) + "\n"
+
+
+def _set_text(values: Iterable[Any]) -> str:
+    s = sorted(set(values))
+    return ", ".join(f"{v:,}" for v in s) if s else "–"
+
+
+def profiles_markdown(results: dict[str, Any], meta: dict[str, Any]) -> str:
+    """One row per profile: success, human-failure and collision rate, discomfort events."""
+    missions = meta["missions"]
+    cols = (
+        ("success_rate", "success %", 100.0),
+        ("human_failure_rate", "human failure %", 100.0),
+        ("flee_rate", "fled %", 100.0),
+        ("collision_rate", "collision %", 100.0),
+        ("discomfort_events", "discomfort / episode", 1.0),
+    )
+    head = ["profile"] + [f"{m.upper()} {label}" for m in missions for _, label, _ in cols]
+    card = meta["card"]
+    lines = [
+        "# Drone-design profiles",
+        "",
+        f"Policy `{meta['policy']}` ({card.get('algorithm', '?')} seed {card.get('seed', '?')}, "
+        f"{card.get('steps', '?')} steps), {meta['episodes']} episodes per world on fixed seeds "
+        f"from {meta['seed_base']:,}; written {meta['written']}. `survey` is the missions' default "
+        "(the mean of the designs); A, B, C, D1, D2 are estimates from the survey's prose "
+        "(`missions/humans.toml`); `paper` is the paper's printed 15 m/s threshold. "
+        "Fled: episodes in which the survivor ran at least once.",
+        "",
+        "| " + " | ".join(head) + " |",
+        "|---|" + "---:|" * (len(head) - 1),
+    ]
+    for profile, per in results.items():
+        row = [profile]
+        for m in missions:
+            for key, _, scale in cols:
+                row.append(f"{scale * per[m][key]:.{2 if scale == 1.0 else 1}f}")
+        lines.append("| " + " | ".join(row) + " |")
+    return "\n".join(lines) + "\n"
