@@ -1,9 +1,10 @@
-"""tools/reproduce.py: one tiny run/report round trip, skipping finished work, the CI helper."""
+"""tools/reproduce.py: one tiny run/report round trip, skipping finished work, results kept."""
 
 from __future__ import annotations
 
 import json
 import math
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -11,13 +12,10 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pytest
-from conftest import load_tool
+from reproduction import cli, speed, stats, store, tables
 
 ROOT = Path(__file__).resolve().parents[1]
 SCRIPT = ROOT / "tools" / "reproduce.py"
-
-
-rp = load_tool("reproduce")
 
 
 def _assert_picture(path: Path) -> None:
@@ -27,14 +25,14 @@ def _assert_picture(path: Path) -> None:
 
 
 def test_mean_ci_on_known_numbers() -> None:
-    mean, half, n = rp.mean_ci([1.0, 2.0, 3.0])
+    mean, half, n = stats.mean_ci([1.0, 2.0, 3.0])
     assert (mean, n) == (2.0, 3) and half == pytest.approx(2.484, abs=1e-3)
-    mean, half, n = rp.mean_ci([5.0, None, math.nan])
+    mean, half, n = stats.mean_ci([5.0, None, math.nan])
     assert (mean, n) == (5.0, 1) and math.isnan(half)
-    assert math.isnan(rp.mean_ci([])[0])
-    assert rp.t_quantile_975(1) == pytest.approx(12.706, abs=1e-3)
-    assert rp.t_quantile_975(31) == pytest.approx(2.0395, abs=1e-4)
-    assert rp.t_quantile_975(10**6) == pytest.approx(1.95997, abs=1e-4)
+    assert math.isnan(stats.mean_ci([])[0])
+    assert stats.t_quantile_975(1) == pytest.approx(12.706, abs=1e-3)
+    assert stats.t_quantile_975(31) == pytest.approx(2.0395, abs=1e-4)
+    assert stats.t_quantile_975(10**6) == pytest.approx(1.95997, abs=1e-4)
 
 
 def _fake_cells(rates: dict[str, list[float]]) -> dict:
@@ -43,7 +41,7 @@ def _fake_cells(rates: dict[str, list[float]]) -> dict:
         (algo, seed): {
             "steps": 10,
             "episodes": 200,
-            "results": {m: {"success_rate": r, "collision_rate": 0.0} for m in rp.MISSIONS},
+            "results": {m: {"success_rate": r, "collision_rate": 0.0} for m in store.MISSIONS},
         }
         for algo, values in rates.items()
         for seed, r in enumerate(values)
@@ -51,10 +49,10 @@ def _fake_cells(rates: dict[str, list[float]]) -> dict:
 
 
 def test_targets_verdicts() -> None:
-    agg = rp.aggregate(
+    agg = tables.aggregate(
         _fake_cells({"ahp_td3": [0.95, 0.94, 0.96], "td3": [0.80, 0.82, 0.81], "ddpg": [0.2]})
     )
-    rows = rp.targets(agg)
+    rows = tables.targets(agg)
     assert [r["mission"] for r in rows] == ["e1", "e2", "e3"]
     e1 = rows[0]
     assert e1["success"]["mean"] == pytest.approx(0.95) and e1["success"]["n"] == 3
@@ -64,19 +62,19 @@ def test_targets_verdicts() -> None:
     assert e1["at_or_above_paper"] is True  # 95.0 >= 92.7
 
     # TD3 with a wide spread: still behind on the mean, but the intervals overlap
-    agg = rp.aggregate(_fake_cells({"ahp_td3": [0.95, 0.94, 0.96], "td3": [0.6, 0.99, 0.9]}))
-    verdict = rp.targets(agg)[1]["rivals"]["td3"]
+    agg = tables.aggregate(_fake_cells({"ahp_td3": [0.95, 0.94, 0.96], "td3": [0.6, 0.99, 0.9]}))
+    verdict = tables.targets(agg)[1]["rivals"]["td3"]
     assert verdict["ahead"] is True and verdict["separated"] is False
-    assert rp.targets(agg)[1]["rivals"]["ddpg"] == {
+    assert tables.targets(agg)[1]["rivals"]["ddpg"] == {
         "success": None,
         "ahead": None,
         "separated": None,
     }
 
-    agg = rp.aggregate(_fake_cells({"ahp_td3": [0.5, 0.6], "td3": [0.9, 0.91]}))
-    row = rp.targets(agg)[2]
+    agg = tables.aggregate(_fake_cells({"ahp_td3": [0.5, 0.6], "td3": [0.9, 0.91]}))
+    row = tables.targets(agg)[2]
     assert row["rivals"]["td3"]["ahead"] is False and row["at_or_above_paper"] is False
-    md = "\n".join(rp.targets_markdown(rp.targets(agg)))
+    md = "\n".join(tables.targets_markdown(tables.targets(agg)))
     assert "| E3 | 55.0 [" in md and "behind; intervals overlap" in md
 
 
@@ -84,23 +82,23 @@ def test_run_speed_crossings_and_fall() -> None:
     # 10 failures, 10 successes, 5 failures, 5 successes; an episode ends every 100 steps
     ok = np.array([0] * 10 + [1] * 10 + [0] * 5 + [1] * 5, dtype=float)
     steps = 100 * np.arange(1, len(ok) + 1)
-    r = rp.run_speed(ok, steps, window=4)
+    r = speed.run_speed(ok, steps, window=4)
     # the 4-episode ratio first reaches 0.5 at episode 12 and 0.8 at episode 14
     assert r["steps_to"] == {"0.5": 1200, "0.8": 1400}
     assert r["largest_fall"] == pytest.approx(1.0)  # from 1.0 down to 0.0 at episode 24
     assert r["final_success"] == pytest.approx(1.0) and r["episodes"] == 30
-    never = rp.run_speed(np.zeros(10), 100 * np.arange(1, 11), window=4)
+    never = speed.run_speed(np.zeros(10), 100 * np.arange(1, 11), window=4)
     assert never["steps_to"] == {"0.5": None, "0.8": None} and never["largest_fall"] is None
     # a lucky first episode does not count: windows must be full
-    early = rp.run_speed(np.array([1.0, 0, 0, 0, 0, 0]), 100 * np.arange(1, 7), window=4)
+    early = speed.run_speed(np.array([1.0, 0, 0, 0, 0, 0]), 100 * np.arange(1, 7), window=4)
     assert early["steps_to"]["0.5"] is None
 
 
 def test_run_report_and_skip(tmp_path: Path, capsys) -> None:
     runs, results = tmp_path / "runs", tmp_path / "results"
-    common = ["--runs", str(runs), "--results", str(results), "--threads", "1"]
+    common = ["--runs", str(runs), "--out", str(results), "--threads", "1"]
     cell_args = ["--algos", "td3", "--seeds", "0,1", "--steps", "1100", "--episodes", "1"]
-    assert rp.main(["run", *cell_args, *common, "--no-progress"]) == 0
+    assert cli.main(["run", *cell_args, *common, "--no-progress"]) == 0
     cell_path = results / "cells" / "td3_s0.json"
     cell = json.loads(cell_path.read_text())
     assert (cell["steps"], cell["episodes"], cell["seed_base"]) == (1100, 1, 1_000_000)
@@ -110,7 +108,7 @@ def test_run_report_and_skip(tmp_path: Path, capsys) -> None:
     assert cell["train_session_wall_s"] > 0 and cell["eval_wall_s"] > 0
     assert (runs / "td3_s0" / "policy.pt").exists()
 
-    assert rp.main(["report", *common, "--window", "2"]) == 0
+    assert cli.main(["report", *common, "--cells", str(results / "cells"), "--window", "2"]) == 0
     table = (results / "table3.md").read_text()
     row = next(line for line in table.splitlines() if line.startswith("| TD3 (`td3`)"))
     assert row.count("±") == 9 and "| 2 |" in row
@@ -125,6 +123,7 @@ def test_run_report_and_skip(tmp_path: Path, capsys) -> None:
     assert set(data["learning_speed"]["algos"]["td3"]["runs"]) == {"0", "1"}
     assert "## Learning speed (Fig. 7)" in table
     assert data["targets"][1]["success"] is None  # no AHP-TD3 cells in this run
+    assert data["cells"]["td3_s0"]["run_dir"] == str(runs.resolve() / "td3_s0")
     _assert_picture(results / "fig7_curves.png")
     _assert_picture(results / "fig8_paths_e2.png")
     capsys.readouterr()
@@ -143,16 +142,70 @@ def test_run_report_and_skip(tmp_path: Path, capsys) -> None:
     # a lost cell file: re-evaluated, but training is not repeated
     (results / "cells" / "td3_s1.json").unlink()
     log_before = (runs / "td3_s1" / "episodes.csv").read_text()
-    assert rp.main(["run", "--only", "td3:1", "--steps", "1100", "--episodes", "1", *common]) == 0
+    assert cli.main(["run", "--only", "td3:1", "--steps", "1100", "--episodes", "1", *common]) == 0
     capsys.readouterr()
     assert (runs / "td3_s1" / "episodes.csv").read_text() == log_before
     assert (results / "cells" / "td3_s1.json").exists()
 
     policy = str(runs / "td3_s0" / "policy.pt")
-    assert rp.main(["profiles", "--policy", policy, "--episodes", "1", *common]) == 0
+    assert cli.main(["profiles", "--policy", policy, "--episodes", "1", *common]) == 0
     md = (results / "drone_profiles.md").read_text()
     names = ("survey", "A", "B", "C", "D1", "D2", "paper")
     assert all(f"| {p} |" in md for p in names)
     prof = json.loads((results / "drone_profiles.json").read_text())
     assert set(prof["results"]) == set(names)
     assert {"human_failure_rate", "flee_rate"} <= set(prof["results"]["D2"]["e2"])
+
+
+def test_dropped_names_what_a_write_would_lose() -> None:
+    old = {"cells": {"a_s0": {"x": 1}, "b_s0": {}}, "speed": {"algos": {"td3": 1, "ddpg": 2}}}
+    new = {"cells": {"a_s0": {"x": 2}}, "speed": {"algos": {"td3": 1}}}
+    assert store.dropped(old, new, 2) == ["speed.algos.ddpg"]  # b_s0 was empty: nothing lost
+    assert store.dropped(old, {"cells": {}}, 1) == ["cells", "speed"]
+    assert store.dropped(None, new, 3) == []
+
+
+def _git(repo: Path, *args: str) -> str:
+    proc = subprocess.run(
+        ["git", *args], cwd=repo, capture_output=True, text=True, check=True, timeout=120
+    )
+    return proc.stdout
+
+
+def test_report_and_profiles_keep_the_shipped_results(tmp_path: Path) -> None:
+    """On a fresh clone: the README's report leaves git clean; writing results/ is guarded."""
+    repo = tmp_path / "repo"
+    subprocess.run(["git", "clone", "-q", str(ROOT), str(repo)], check=True, timeout=300)
+    env = {**os.environ, "PYTHONPATH": str(repo)}
+
+    def reproduce(*args: str) -> subprocess.CompletedProcess:
+        return subprocess.run(
+            [sys.executable, str(repo / "tools" / "reproduce.py"), *args],
+            cwd=repo,
+            env=env,
+            capture_output=True,
+            text=True,
+            timeout=600,
+        )
+
+    proc = reproduce("report", "--fig8-seed", "1000001")
+    assert proc.returncode == 0, proc.stderr
+    assert (repo / "out" / "reproduce" / "table3.md").exists()
+    written = json.loads((repo / "out" / "reproduce" / "table3.json").read_text())
+    assert str(repo) not in json.dumps(written)  # paths inside the repository are relative
+    assert _git(repo, "status", "--porcelain") == ""
+
+    shipped = (repo / "results" / "reproduce" / "table3.json").read_bytes()
+    proc = reproduce("report", "--out", "results/reproduce")
+    assert proc.returncode == 2 and "--write-results" in proc.stderr
+    assert len(proc.stderr.strip().splitlines()) == 1, proc.stderr
+    proc = reproduce("report", "--out", "results/reproduce", "--write-results")
+    assert proc.returncode == 2 and "learning_speed" in proc.stderr and "--force" in proc.stderr
+    assert (repo / "results" / "reproduce" / "table3.json").read_bytes() == shipped
+    proc = reproduce("profiles", "--out", "results/human_aware", "--profiles", "survey")
+    assert proc.returncode == 2 and "--write-results" in proc.stderr
+    proc = reproduce(
+        "profiles", "--out", "results/human_aware", "--write-results", "--profiles", "survey"
+    )
+    assert proc.returncode == 2 and "profile A" in proc.stderr, proc.stderr
+    assert _git(repo, "status", "--porcelain") == ""
