@@ -12,6 +12,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pytest
+
 from reproduction import cli, speed, stats, store, tables
 
 ROOT = Path(__file__).resolve().parents[1]

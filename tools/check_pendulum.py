@@ -5,7 +5,8 @@ networks, actor/critic lr 1e-4/1e-3, batch 128, gamma 0.99, tau 0.005, policy no
 clipped at 0.5, exploration noise 0.1, policy delay 2, 1000 random steps first, one
 gradient step per environment step) on the same seeds. Every `--eval-every` steps the
 deterministic policy is evaluated over 10 episodes on fixed evaluation seeds. Writes
-results/pendulum/curves.csv, curves.png and summary.json and prints the summary as JSON.
+curves.csv, curves.png and summary.json to --out (default out/pendulum; the shipped
+results/pendulum/ only with --write-results) and prints the summary as JSON.
 Wall times are training only (evaluation time subtracted).
 """
 
@@ -25,7 +26,9 @@ import torch
 
 from agents.cli_help import HelpFormatter
 from agents.config import load_algorithm_config
+from agents.rollout import Episode, Transition, fly
 from agents.td3 import TD3Agent, evaluate_gym, train_gym
+from reproduction.store import check_out
 
 ROOT = Path(__file__).resolve().parents[1]
 ENV_ID = "Pendulum-v1"
@@ -35,13 +38,12 @@ EVAL_SEED = 10_000
 def evaluate_policy(env: gym.Env, policy: Any, episodes: int) -> float:
     """Mean return of `policy(obs) -> action` over `episodes` episodes on fixed seeds."""
     total = 0.0
-    for k in range(episodes):
-        obs, _ = env.reset(seed=EVAL_SEED + k)
-        done = False
-        while not done:
-            obs, r, term, trunc, _ = env.step(policy(obs))
-            total += float(r)
-            done = term or trunc
+
+    def on_step(ep: Episode, t: Transition) -> None:
+        nonlocal total
+        total += float(t.reward)
+
+    fly(env, policy, range(EVAL_SEED, EVAL_SEED + episodes), on_step)
     return total / episodes
 
 
@@ -172,8 +174,15 @@ def main() -> None:
     ap.add_argument("--eval-every", type=int, default=2_000, help="steps between evaluations")
     ap.add_argument("--episodes", type=int, default=10, help="episodes per evaluation")
     ap.add_argument("--threads", type=int, default=1, help="torch threads for both")
-    ap.add_argument("--out", type=Path, default=ROOT / "results" / "pendulum", help="output folder")
+    ap.add_argument("--out", type=Path, default=ROOT / "out" / "pendulum", help="output folder")
+    ap.add_argument(
+        "--write-results", action="store_true", help="allow --out inside results/ (shipped)"
+    )
     args = ap.parse_args()
+    try:
+        check_out(args.out, args.write_results)
+    except ValueError as exc:
+        ap.exit(2, f"check_pendulum.py: {exc}\n")
     torch.set_num_threads(args.threads)
     args.out.mkdir(parents=True, exist_ok=True)
 

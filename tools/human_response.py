@@ -16,6 +16,7 @@ import json
 import sys
 from pathlib import Path
 
+from reproduction.store import check_out
 from uav_sar_sim.approach_probe import response_curve
 from uav_sar_sim.survivor import DESIGN_NAMES, SURVEY_SPEEDS_MPS, load_profiles
 
@@ -89,7 +90,14 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seeds", type=int, default=500, help="episode seeds per speed and profile")
     ap.add_argument("--start-m", type=float, default=40.0, help="start distance, m")
     ap.add_argument("--out", type=Path, default=Path("out/human_response"), help="output folder")
+    ap.add_argument(
+        "--write-results", action="store_true", help="allow --out inside results/ (shipped)"
+    )
     args = ap.parse_args(argv)
+    try:
+        check_out(args.out, args.write_results)
+    except ValueError as exc:
+        ap.exit(2, f"human_response.py: {exc}\n")
     if args.seeds < 1:
         ap.error("--seeds must be at least 1")
     if not args.start_m > 20.0:

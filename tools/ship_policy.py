@@ -3,7 +3,8 @@
 The card (``NAME.json`` beside ``NAME.pt``) says how the policy was trained and how it
 scored: the training command and settings from the run's ``config.json``, the
 training card inside ``policy.pt``, and, given ``--cell``, the evaluation that
-``tools/reproduce.py`` wrote for that run. Prints the card as JSON.
+``tools/reproduce.py`` wrote for that run, with its torch thread count. Prints the card
+as JSON.
 
     python tools/ship_policy.py runs/reproduce/ahp_td3_s0 \\
         --cell results/reproduce/cells/ahp_td3_s0.json --name ahp_td3
@@ -65,6 +66,7 @@ def build_card(run: Path, cell: Path | None) -> dict[str, Any]:
         card["evaluation"] = {
             "episodes_per_world": data["episodes"],
             "seed_base": data["seed_base"],
+            "threads": data.get("threads"),
             "commit": data["git"],
             "results": {
                 m: {k: data["results"][m][k] for k in SUMMARY_KEYS} for m in data["results"]
