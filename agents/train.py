@@ -267,6 +267,8 @@ def _loop(
             env.np_random.bit_generator.state = ck["env_rng"]
         else:
             first = _replay(env, ckpt_path, ck["env_rng"], episode)
+            if first.length == 0 and step >= cfg.steps:
+                first = None  # a finished run: its last episode is over, nothing to fly
         log.info("resumed %s at step %d, episode %d", ckpt_path, step, counters["episode"])
     else:
         for stale in ("episodes.csv", "eval.csv"):
