@@ -29,3 +29,16 @@ def test_shipped_policy_has_a_card_and_flies_e2() -> None:
     assert ep.outcome is not None
     # a trained policy moves: it flies a path, not a hover on the spot
     assert ep.info["path_length_m"] > 30.0 and np.all(np.abs(np.array(ep.actions)) <= 1.0)
+
+
+def test_evaluation_numbers_do_not_depend_on_the_thread_count(tmp_path: Path) -> None:
+    from agents.cli import main as cli_main
+
+    runs = {}
+    for n in (1, 2):
+        out = tmp_path / f"t{n}.json"
+        args = ["evaluate", DEFAULT_POLICY, "--missions", "e2", "--episodes", "3"]
+        assert cli_main([*args, "--threads", str(n), "--json", str(out), "--no-progress"]) == 0
+        runs[n] = json.loads(out.read_text())
+    assert runs[1]["meta"].pop("threads") == 1 and runs[2]["meta"].pop("threads") == 2
+    assert json.dumps(runs[1]) == json.dumps(runs[2])
