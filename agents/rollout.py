@@ -64,7 +64,7 @@ class Episode:
 
     ``seed`` None lets the environment's own generator choose the world; ``keep_rng``
     then records that generator's state before the reset (``env_rng``), which with the
-    actions is enough to fly the episode again.
+    actions (kept as float32, as a policy gives them) is enough to fly the episode again.
     """
 
     def __init__(self, env: Any, seed: int | None = None, keep_rng: bool = False) -> None:

@@ -233,7 +233,7 @@ def test_fly_mission_tool_flies_an_external_vehicle(tmp_path):
             timeout=50,
         )
     result = json.loads(out.stdout.strip().splitlines()[-1])
-    assert result["outcome"] == "arrived", result
+    assert result["outcome"] == "arrival", result
     assert result["endpoint"].endswith(str(client_port))
 
 

@@ -480,7 +480,7 @@ def test_scripted_agent_reaches_survivor_in_lockstep():
     )
     assert out.returncode == 0, out.stderr
     result = json.loads(out.stdout.strip().splitlines()[-1])
-    assert result["outcome"] == "arrived", result
+    assert result["outcome"] == "arrival", result
     assert result["final_distance_m"] < 3.5
     assert 0 < result["path_length_m"] < 300 and result["flight_time_s"] > 0
     assert Path(result["log"]).is_file()

@@ -70,7 +70,7 @@ def test_label_protocol_and_exact_replay() -> None:
         rng = np.random.default_rng(0)
         for _ in range(30):
             before = env.label
-            t = ep.step(rng.uniform(-1, 1, 2))
+            t = ep.step(rng.uniform(-1, 1, 2).astype(np.float32))  # as a policy acts
             assert t.label == before and t.next_label == env.label == t.info["label"]
             if t.done:
                 break

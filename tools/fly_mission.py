@@ -8,9 +8,9 @@ vehicle that is already running, judging arrival itself), then over MAVLink only
 take off, enter OFFBOARD, fly ``agents.scripted.ScriptedPolicy`` (go to the
 survivor, avoid what the lidar sees, slow down near the survivor) until the
 simulator reports an episode end or the time runs out. Prints one JSON object:
-outcome (arrived / collision / human_failure / battery_empty / out_of_area /
-timeout), flight time, path length and the per-step log (JSON lines). Bad input
-(an unknown mission, a busy port) is one line on stderr and exit status 2;
+outcome (``agents.outcome.Outcome``: arrival / collision / human failure / battery
+empty / out of area / step limit), flight time, path length and the per-step log
+(JSON lines). Bad input (an unknown mission, a busy port) is one line on stderr and exit status 2;
 SIGINT or SIGTERM stop the simulator and exit on one line.
 """
 
@@ -31,18 +31,12 @@ from agents.config import ConfigError  # noqa: E402
 from agents.interrupt import Interrupted, signals_raise  # noqa: E402
 from agents.mavlink_client import MavlinkClient, MavlinkError, VelocitySetpoint  # noqa: E402
 from agents.mission_info import load_mission_info  # noqa: E402
+from agents.outcome import Outcome, classify  # noqa: E402
 from agents.scripted import ScriptedConfig, ScriptedPolicy  # noqa: E402
 from agents.sim_process import REPO_ROOT, SimProcess  # noqa: E402
 from agents.sim_world import SimWorldControl  # noqa: E402
 from agents.telemetry import Telemetry  # noqa: E402
 
-OUTCOMES = {
-    "arrival": "arrived",
-    "collision": "collision",
-    "human_fail": "human_failure",
-    "batt_empty": "battery_empty",
-    "out_area": "out_of_area",
-}
 ARRIVAL_RADIUS_M = 3.5
 ARRIVAL_SPEED_MPS = 3.0
 
@@ -91,7 +85,7 @@ def fly(
     prev = t.position_ned
     steps = 0
     min_lidar = math.inf
-    outcome, event = "timeout", None
+    outcome, event = Outcome.STEP_LIMIT.value, None
     log_path.parent.mkdir(parents=True, exist_ok=True)
     with open(log_path, "w") as log:
         while t.time_s - t0 < max_time_s:
@@ -106,14 +100,15 @@ def fly(
             ev = world.terminal_event() if world is not None else None
             if ev is not None:
                 event = ev.name
-                outcome = OUTCOMES.get(ev.name, ev.name)
+                ended = classify([ev.name])
+                outcome = ended.value if ended is not None else ev.name
                 break
             if world is None and t.survivor_known:
                 if (
                     t.survivor_distance_m() < ARRIVAL_RADIUS_M
                     and t.horizontal_speed < ARRIVAL_SPEED_MPS
                 ):
-                    outcome = "arrived"
+                    outcome = Outcome.ARRIVAL.value
                     break
     if not client.lockstep:
         try:
