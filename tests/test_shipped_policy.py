@@ -37,7 +37,7 @@ def test_evaluation_numbers_do_not_depend_on_the_thread_count(tmp_path: Path) ->
     runs = {}
     for n in (1, 2):
         out = tmp_path / f"t{n}.json"
-        args = ["evaluate", DEFAULT_POLICY, "--missions", "e2", "--episodes", "3"]
+        args = ["evaluate", str(DEFAULT_POLICY), "--missions", "e2", "--episodes", "3"]
         assert cli_main([*args, "--threads", str(n), "--json", str(out), "--no-progress"]) == 0
         runs[n] = json.loads(out.read_text())
     assert runs[1]["meta"].pop("threads") == 1 and runs[2]["meta"].pop("threads") == 2
