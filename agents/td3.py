@@ -25,9 +25,8 @@ flushed to zero while updating (see `update`).
 from __future__ import annotations
 
 import copy
-import itertools
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -36,7 +35,6 @@ from torch import nn
 
 from agents.config import AlgorithmConfig
 from agents.replay import Batch, ReplayBuffer
-from agents.rollout import Episode, StopRollout, Transition, fly, greedy, rollout
 
 _ACTIVATIONS: dict[str, type[nn.Module]] = {"relu": nn.ReLU, "tanh": nn.Tanh, "elu": nn.ELU}
 
@@ -348,63 +346,8 @@ class TD3Agent:
         self.np_rng.bit_generator.state = state["np_rng"]
 
 
-def train_gym(
-    env: Any,
-    agent: TD3Agent,
-    buffer: ReplayBuffer,
-    total_steps: int,
-    seed: int = 0,
-    callback: Callable[[int], None] | None = None,
-) -> list[float]:
-    """Minimal off-policy loop for a gymnasium env: act, store, update once per step.
-
-    The first episode resets with ``seed``, the rest from the env's generator. The
-    label of the state an action was taken in is stored with the experience and the
-    label of the state it led to drives SER (``agents.rollout``'s protocol; 0 for an
-    env without labels). ``callback(step)`` runs after every step (e.g. periodic
-    evaluation). Returns the returns of the episodes that ended.
-    """
-    returns: list[float] = []
-    steps = 0
-
-    def on_step(ep: Episode, t: Transition) -> None:
-        nonlocal steps
-        buffer.add(t.obs, t.action, float(t.reward), t.next_obs, bool(t.terminated), t.label)
-        steps += 1
-        if agent.ready_to_update(buffer):
-            agent.update(buffer, t.next_label)
-        if callback is not None:
-            callback(steps)
-        if steps >= total_steps:
-            raise StopRollout
-
-    if total_steps > 0:
-        rollout(
-            env,
-            lambda obs: agent.act(obs, explore=True),
-            itertools.chain([seed], itertools.repeat(None)),
-            on_step=on_step,
-            on_episode=lambda ep: returns.append(ep.ret),
-        )
-    return returns
-
-
-def evaluate_gym(env: Any, agent: TD3Agent, episodes: int, seed: int) -> float:
-    """Mean undiscounted return of the deterministic policy over `episodes` episodes."""
-    total = 0.0
-
-    def on_step(ep: Episode, t: Transition) -> None:
-        nonlocal total
-        total += float(t.reward)
-
-    fly(env, greedy(agent), range(seed, seed + episodes), on_step)
-    return total / max(1, episodes)
-
-
 __all__ = [
     "Actor",
     "Critics",
     "TD3Agent",
-    "evaluate_gym",
-    "train_gym",
 ]

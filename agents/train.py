@@ -21,7 +21,6 @@ evaluation on fixed seeds), TensorBoard where it is installed, and ``policy.pt``
 
 from __future__ import annotations
 
-import csv
 import json
 import logging
 import shutil
@@ -43,41 +42,18 @@ from .interrupt import Interrupted, StopSignals
 from .outcome import flags
 from .policy_io import save_policy
 from .rollout import Episode, Transition, rollout
+from .run_folder import (
+    EPISODE_FIELDS,
+    EVAL_FIELDS,
+    Board,
+    existing_run,
+    truncate_csv,
+    write_csv_rows,
+)
 from .td3 import TD3Agent
-from .torch_files import FileError, load_dict, save_atomic
+from .torch_files import FileError, save_atomic
 
 log = logging.getLogger("agents.train")
-
-EPISODE_FIELDS = (
-    "episode",
-    "step",
-    "world_seed",
-    "return",
-    "length",
-    "success",
-    "collision",
-    "human_failure",
-    "flee_events",
-    "out_of_area",
-    "battery_empty",
-    "path_length_m",
-    "energy_j",
-    "discomfort_events",
-    "wall_s",
-)
-IDENTITY = ("algo", "mission", "seed", "l4_variant")
-"""What makes a run that run: a folder resumed with any of these changed is refused."""
-RUN_FILES = ("checkpoint.pt", "config.json", "episodes.csv", "eval.csv", "policy.pt")
-EVAL_FIELDS = (
-    "step",
-    "episode",
-    "episodes",
-    "success_rate",
-    "collision_rate",
-    "human_failure_rate",
-    "mean_return",
-    "wall_s",
-)
 
 
 @dataclass(frozen=True)
@@ -98,46 +74,6 @@ class TrainConfig:
     progress: bool = True
 
 
-def _write_csv_rows(path: Path, fields: tuple[str, ...], rows: list[dict[str, Any]]) -> None:
-    new = not path.exists()
-    with open(path, "a", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=fields)
-        if new:
-            w.writeheader()
-        w.writerows(rows)
-
-
-def _truncate_csv(path: Path, keep: int) -> None:
-    """Keep the header and the first ``keep`` rows (a resume drops what came after)."""
-    if not path.exists():
-        return
-    with open(path, newline="") as fh:
-        rows = list(csv.reader(fh))
-    with open(path, "w", newline="") as fh:
-        csv.writer(fh).writerows(rows[: keep + 1])
-
-
-class _Board:
-    """TensorBoard scalars where the package is installed; silently nothing otherwise."""
-
-    def __init__(self, out: Path) -> None:
-        try:
-            from torch.utils.tensorboard import SummaryWriter
-        except ImportError:
-            self.w = None
-        else:
-            self.w = SummaryWriter(str(out / "tb"))
-
-    def scalars(self, step: int, **values: float) -> None:
-        if self.w is not None:
-            for k, v in values.items():
-                self.w.add_scalar(k, v, step)
-
-    def close(self) -> None:
-        if self.w is not None:
-            self.w.close()
-
-
 class TrainingInterrupted(Interrupted):
     """SIGINT or SIGTERM stopped training; the checkpoint to resume from is saved."""
 
@@ -146,54 +82,6 @@ class TrainingInterrupted(Interrupted):
         self.checkpoint = checkpoint
         self.step = step
         self.steps = steps
-
-
-def _identity_problem(saved: dict[str, Any], cfg: TrainConfig, where: Path) -> str | None:
-    """Why a saved run is not this configuration's run, or None."""
-    wanted = asdict(cfg)
-    changed = [k for k in IDENTITY if k in saved and saved[k] != wanted[k]]
-    if not changed:
-        return None
-    was = ", ".join(f"{k} {saved[k]}" for k in changed)
-    now = ", ".join(f"{k} {wanted[k]}" for k in changed)
-    return (
-        f"{where} is a run of {was}, not {now}; choose another --out, or --force to start it afresh"
-    )
-
-
-def _existing_run(out: Path, cfg: TrainConfig, force: bool) -> dict[str, Any] | None:
-    """The checkpoint to resume from, or None to start afresh (``force`` clears the folder)."""
-    ckpt_path = out / "checkpoint.pt"
-    if force:
-        for name in RUN_FILES:
-            (out / name).unlink(missing_ok=True)
-        shutil.rmtree(out / "tb", ignore_errors=True)
-        return None
-    if ckpt_path.exists():
-        try:
-            ck = load_dict(ckpt_path, "checkpoint")
-        except FileError as exc:
-            raise FileError(f"{exc}; --force starts the run afresh") from exc
-        missing = [k for k in ("train_config", "agent", "buffer", "counters") if k not in ck]
-        if missing:
-            raise FileError(
-                f"{ckpt_path}: not a training checkpoint (no {missing[0]!r}); "
-                "--force starts the run afresh"
-            )
-        problem = _identity_problem(ck["train_config"], cfg, ckpt_path)
-        if problem:
-            raise ValueError(problem)
-        return ck
-    config = out / "config.json"
-    if config.exists():
-        try:
-            saved = json.loads(config.read_text())["train"]
-        except (OSError, ValueError, KeyError, TypeError) as exc:
-            raise ValueError(f"{config}: unreadable run configuration ({exc})") from exc
-        problem = _identity_problem(saved, cfg, out)
-        if problem:
-            raise ValueError(problem)
-    return None
 
 
 def train(cfg: TrainConfig, force: bool = False) -> dict[str, Any]:
@@ -208,7 +96,7 @@ def train(cfg: TrainConfig, force: bool = False) -> dict[str, Any]:
         raise ValueError(f"threads must be at least 1, got {cfg.threads}")
     out = Path(cfg.out)
     algo = load_algorithm_config(cfg.algo)
-    ck = _existing_run(out, cfg, force)
+    ck = existing_run(out, asdict(cfg), force)
     created = not out.exists()
     try:
         return _train(cfg, algo, out, ck)
@@ -261,8 +149,8 @@ def _loop(
         )
         pending_eval = bool(saved.get("pending_eval", False))
         episode = ck.get("episode", {"reset_seed": None, "actions": []})
-        _truncate_csv(out / "episodes.csv", counters["episode"])
-        _truncate_csv(out / "eval.csv", counters["eval_rows"])
+        truncate_csv(out / "episodes.csv", counters["episode"])
+        truncate_csv(out / "eval.csv", counters["eval_rows"])
         if pending_eval:  # stopped in an evaluation after an episode: the reset is to come
             env.np_random.bit_generator.state = ck["env_rng"]
         else:
@@ -277,7 +165,7 @@ def _loop(
             json.dumps({"train": asdict(cfg), "algorithm": algo.to_dict()}, indent=2)
         )
         first = Episode(env, cfg.seed, keep_rng=True)
-    board = _Board(out)
+    board = Board(out)
     t_start = time.perf_counter() - counters["wall_s"]
     bar = tqdm(
         total=cfg.steps,
@@ -416,7 +304,7 @@ def _episode_end(
     ep: Episode,
     t_start: float,
     bar: tqdm,
-    board: _Board,
+    board: Board,
     losses: dict[str, torch.Tensor],
 ) -> None:
     """Count the episode, write its row, update the bar and the board."""
@@ -438,7 +326,7 @@ def _episode_end(
         "discomfort_events": info["discomfort_events"],
         "wall_s": round(counters["wall_s"], 2),
     }
-    _write_csv_rows(out / "episodes.csv", EPISODE_FIELDS, [row])
+    write_csv_rows(out / "episodes.csv", EPISODE_FIELDS, [row])
     success = float(np.mean([s for _, s in recent]))
     mean_ret = float(np.mean([r for r, _ in recent]))
     bar.set_postfix(ret=f"{mean_ret:.1f}", success=f"{success:.0%}", ep=counters["episode"])
@@ -453,7 +341,7 @@ def _eval_row(
     counters: dict[str, Any],
     stats: dict[str, Any],
     t_start: float,
-    board: _Board,
+    board: Board,
 ) -> None:
     erow = {
         "step": counters["step"],
@@ -465,7 +353,7 @@ def _eval_row(
         "mean_return": stats["mean_reward"],
         "wall_s": round(time.perf_counter() - t_start, 2),
     }
-    _write_csv_rows(out / "eval.csv", EVAL_FIELDS, [erow])
+    write_csv_rows(out / "eval.csv", EVAL_FIELDS, [erow])
     counters["eval_rows"] += 1
     board.scalars(
         counters["step"], **{f"eval/{k}": v for k, v in erow.items() if k.endswith("rate")}

@@ -15,7 +15,8 @@ import torch
 from agents.config import AlgorithmConfig, ConfigError, load_algorithm_config, missions_dir
 from agents.replay import Batch, ReplayBuffer
 from agents.rollout import fly
-from agents.td3 import TD3Agent, evaluate_gym, train_gym
+from agents.td3 import TD3Agent
+from agents.td3_gym import evaluate_gym, train_gym
 
 OBS, ACT = 5, 2
 LOW, HIGH = np.array([-2.0, -1.0]), np.array([2.0, 3.0])

@@ -26,7 +26,8 @@ import torch
 
 from agents.config import load_algorithm_config
 from agents.rollout import Episode, Transition, fly
-from agents.td3 import TD3Agent, evaluate_gym, train_gym
+from agents.td3 import TD3Agent
+from agents.td3_gym import evaluate_gym, train_gym
 from reproduction.store import check_out
 from sar_common.cli_help import HelpFormatter
 
