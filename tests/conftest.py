@@ -11,6 +11,7 @@ from typing import TYPE_CHECKING, Any
 import pytest
 
 from uav_sar_sim.mission import Mission, load_mission
+from uav_sar_sim.survivor import HumanProfile, load_profiles
 
 if TYPE_CHECKING:
     from agents.train import TrainConfig
@@ -74,3 +75,9 @@ def stop_process(proc, timeout_s: float = 10.0) -> None:
         except subprocess.TimeoutExpired:
             proc.kill()
             proc.wait(timeout=5)
+
+
+@pytest.fixture(scope="module")
+def profiles() -> dict[str, HumanProfile]:
+    """The survivor profiles of missions/humans.toml."""
+    return load_profiles()

@@ -8,8 +8,8 @@ import math
 from pathlib import Path
 
 import pytest
+from survivor_cases import DT, FLEES, KMH, PAPER_NUMBERS
 
-from uav_sar_sim.events import EventKind
 from uav_sar_sim.survivor import (
     DEFAULT_PROFILES_PATH,
     DESIGN_NAMES,
@@ -20,26 +20,6 @@ from uav_sar_sim.survivor import (
     Survivor,
     load_profiles,
 )
-
-DT = 0.1  # the simulator's 10 Hz control period
-KMH = 1.0 / 3.6
-PAPER_NUMBERS = {
-    "unsafe_proximity_m": 2.0,
-    "safe_proximity_m": 3.5,
-    "reaction_range_m": 20.0,
-    "failure_drift_m": 20.0,
-    "failure_range_m": 20.0,
-    "failure_approach_speed_mps": 20.0,
-}
-FLEES = EventKind.SURVIVOR_FLEEING
-FAILS = EventKind.HUMAN_FAILURE
-UNSAFE = EventKind.UNSAFE_PROXIMITY
-
-
-@pytest.fixture(scope="module")
-def profiles() -> dict[str, HumanProfile]:
-    return load_profiles()
-
 
 SPEEDS = [0.1 * i for i in range(1, 221)]  # 0.1 .. 22 m/s
 

@@ -9,6 +9,7 @@ import dataclasses
 import math
 
 import pytest
+from survivor_cases import DT, FAILS, FLEES, PAPER_NUMBERS, UNSAFE
 
 from uav_sar_sim.events import EventKind
 from uav_sar_sim.state import SurvivorState
@@ -17,29 +18,8 @@ from uav_sar_sim.survivor import (
     DESIGN_NAMES,
     PAPER_PROFILE,
     ComfortZone,
-    HumanProfile,
     Survivor,
-    load_profiles,
 )
-
-DT = 0.1  # the simulator's 10 Hz control period
-KMH = 1.0 / 3.6
-PAPER_NUMBERS = {
-    "unsafe_proximity_m": 2.0,
-    "safe_proximity_m": 3.5,
-    "reaction_range_m": 20.0,
-    "failure_drift_m": 20.0,
-    "failure_range_m": 20.0,
-    "failure_approach_speed_mps": 20.0,
-}
-FLEES = EventKind.SURVIVOR_FLEEING
-FAILS = EventKind.HUMAN_FAILURE
-UNSAFE = EventKind.UNSAFE_PROXIMITY
-
-
-@pytest.fixture(scope="module")
-def profiles() -> dict[str, HumanProfile]:
-    return load_profiles()
 
 
 def survivor(**kwargs: object) -> Survivor:
