@@ -113,6 +113,7 @@ def test_bad_actions_are_refused(env: SarEnv) -> None:
         SarEnv("e2", render_mode="human")
 
 
+@pytest.mark.slow
 def test_stable_baselines3_td3_trains_on_it_unchanged() -> None:
     from stable_baselines3 import TD3
 

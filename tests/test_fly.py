@@ -29,6 +29,8 @@ from agents.mission_info import load_mission_info
 from agents.sim_process import SimProcess
 from agents.telemetry import Telemetry
 
+pytestmark = pytest.mark.slow
+
 ROOT = Path(__file__).resolve().parents[1]
 POLICY = str(ROOT / "agents" / "policies" / "ahp_td3.pt")
 ENV = {
