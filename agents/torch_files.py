@@ -11,6 +11,7 @@ from __future__ import annotations
 import os
 import pickle
 import re
+import warnings
 import zipfile
 from pathlib import Path
 from typing import Any
@@ -62,7 +63,9 @@ def load_dict(path: str | os.PathLike[str], what: str) -> dict[str, Any]:
     if not path.is_file():
         raise FileError(f"{path}: not a file")
     try:
-        data = torch.load(path, map_location="cpu", weights_only=True)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # torch warns of odd pickle protocols in junk
+            data = torch.load(path, map_location="cpu", weights_only=True)
     except pickle.UnpicklingError as exc:
         found = re.search(r"Unsupported global: GLOBAL ([\w.]+)", str(exc))
         if found:
@@ -73,7 +76,7 @@ def load_dict(path: str | os.PathLike[str], what: str) -> dict[str, Any]:
         raise FileError(f"{path}: unreadable {what} file (corrupt: not a torch file)") from exc
     except (EOFError, zipfile.BadZipFile) as exc:
         raise FileError(f"{path}: unreadable {what} file (truncated or corrupt)") from exc
-    except (RuntimeError, OSError, ValueError, KeyError, AttributeError, TypeError) as exc:
+    except Exception as exc:  # the unpickler fails on junk in many ways (IndexError too)
         raise FileError(
             f"{path}: unreadable {what} file (truncated or corrupt: {_one_line(exc)})"
         ) from exc

@@ -12,13 +12,16 @@ import os
 import socket
 import subprocess
 import sys
+import warnings
 from collections.abc import Iterator
 from pathlib import Path, PurePosixPath
 
+import numpy as np
 import pytest
 import torch
 
 from agents.cli import main as agent_main
+from agents.torch_files import FileError, load_dict
 
 ROOT = Path(__file__).resolve().parents[1]
 ENV = {**os.environ, "PYTHONPATH": str(ROOT)}
@@ -51,7 +54,7 @@ def agent_error(argv: list[str], capsys: pytest.CaptureFixture[str]) -> str:
 def _bad_policies(tmp: Path) -> Iterator[tuple[Path, str]]:
     """(file, what the message must say) for files that are not a loadable policy."""
     garbage = tmp / "garbage.pt"
-    garbage.write_bytes(os.urandom(3000))
+    garbage.write_bytes(np.random.default_rng(0).bytes(3000))
     yield garbage, "unreadable"
     truncated = tmp / "truncated.pt"
     truncated.write_bytes(POLICY.read_bytes()[: POLICY.stat().st_size // 2])
@@ -74,6 +77,19 @@ def _bad_policies(tmp: Path) -> Iterator[tuple[Path, str]]:
     torch.save(data, damaged)
     yield damaged, "damaged policy file"
     yield tmp, "not a file"
+
+
+def test_junk_files_are_unreadable_without_warnings(tmp_path: Path) -> None:
+    """Random bytes make torch's unpickler fail in many ways (IndexError among them) and
+    warn of odd pickle protocols; every one must be the same one-line error."""
+    rng = np.random.default_rng(1)
+    junk = tmp_path / "junk.pt"
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        for _ in range(400):
+            junk.write_bytes(rng.bytes(int(rng.integers(1, 4000))))
+            with pytest.raises(FileError, match="unreadable policy file"):
+                load_dict(junk, "policy")
 
 
 def test_evaluate_names_each_bad_policy_file(tmp_path: Path, capsys) -> None:
