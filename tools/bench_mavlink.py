@@ -23,14 +23,11 @@ import json
 import statistics
 import sys
 import time
-from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
-
-from agents.mavlink_client import MavlinkClient, VelocitySetpoint  # noqa: E402
-from agents.sim_process import SimProcess  # noqa: E402
-from agents.sim_world import SimWorldControl  # noqa: E402
-from sar_common.cli_help import HelpFormatter  # noqa: E402
+from agents.mavlink_client import MavlinkClient, VelocitySetpoint
+from agents.sim_process import SimProcess
+from agents.sim_world import SimWorldControl
+from sar_common.cli_help import HelpFormatter
 
 WARMUP = 20
 

@@ -24,18 +24,16 @@ import sys
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
-
-from agents.config import ConfigError  # noqa: E402
-from agents.interrupt import Interrupted, signals_raise  # noqa: E402
-from agents.mavlink_client import MavlinkClient, MavlinkError, VelocitySetpoint  # noqa: E402
-from agents.mission_info import load_mission_info  # noqa: E402
-from agents.outcome import Outcome, classify  # noqa: E402
-from agents.scripted import ScriptedConfig, ScriptedPolicy  # noqa: E402
-from agents.sim_process import REPO_ROOT, SimProcess  # noqa: E402
-from agents.sim_world import SimWorldControl  # noqa: E402
-from agents.telemetry import Telemetry  # noqa: E402
-from sar_common.cli_help import HelpFormatter  # noqa: E402
+from agents.config import ConfigError
+from agents.interrupt import Interrupted, signals_raise
+from agents.mavlink_client import MavlinkClient, MavlinkError, VelocitySetpoint
+from agents.mission_info import load_mission_info
+from agents.outcome import Outcome, classify
+from agents.scripted import ScriptedConfig, ScriptedPolicy
+from agents.sim_process import REPO_ROOT, SimProcess
+from agents.sim_world import SimWorldControl
+from agents.telemetry import Telemetry
+from sar_common.cli_help import HelpFormatter
 
 ARRIVAL_RADIUS_M = 3.5
 ARRIVAL_SPEED_MPS = 3.0
