@@ -20,7 +20,7 @@ from tqdm import tqdm
 
 from .env import SarEnv
 from .outcome import FLAGS, flags
-from .rollout import Episode, Policy, Transition, fly, greedy
+from .rollout import Episode, Transition, fly, greedy
 from .td3 import TD3Agent
 
 EVAL_SEED_BASE = 1_000_000
@@ -112,23 +112,6 @@ def torch_threads(n: int) -> Iterator[None]:
         torch.set_num_threads(before)
 
 
-def one_thread(act: Policy) -> Policy:
-    """``act`` computed on one torch thread, whatever the process's thread count.
-
-    A matrix-vector product rounds differently when torch splits it over more threads
-    (measured on the shipped policy: 2 of 600 action components differ between 1 and 2
-    threads), which changes episodes; one thread gives the same actions everywhere.
-    """
-
-    def act_1(obs: np.ndarray) -> np.ndarray:
-        if torch.get_num_threads() == 1:
-            return act(obs)
-        with torch_threads(1):
-            return act(obs)
-
-    return act_1
-
-
 def evaluate(
     agent: TD3Agent,
     missions: list[str],
@@ -141,12 +124,16 @@ def evaluate(
 ) -> dict[str, dict[str, Any]]:
     """Metrics per mission; ``progress`` shows a bar per mission on stderr.
 
-    Torch runs on ``threads`` threads and the policy's per-step inference on one
-    (``one_thread``), so the numbers depend neither on ``threads`` nor on the machine.
+    The policy runs on one torch thread whatever ``threads`` says (recorded only): a
+    matrix-vector product rounds differently when torch splits it over more threads
+    (measured on the shipped policy: 2 of 600 action components differ between 1 and 2
+    threads), which changes episodes, so one thread gives the same numbers everywhere.
     """
+    if threads < 1:
+        raise ValueError(f"threads must be at least 1, got {threads}")
     results = {}
-    act = one_thread(greedy(agent))
-    with torch_threads(threads):
+    act = greedy(agent)
+    with torch_threads(1):
         for mission in missions:
             env = SarEnv(mission, endpoint=endpoint, ahp=False, drone_profile=drone_profile)
             try:
