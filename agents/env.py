@@ -19,6 +19,7 @@ from the current heading. The vehicle holds the mission altitude.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from typing import Any
 
@@ -54,10 +55,12 @@ class SarEnv(gym.Env):
         max_turn_deg: float = 45.0,
         render_mode: str | None = None,
         link: str = DEFAULT_LINK,
+        gamma: float | None = None,
     ) -> None:
         """``drone_profile`` is the survivor's profile (missions/humans.toml) instead
         of the mission's; ``link`` the registered in-memory link used without an
-        ``endpoint``.
+        ``endpoint``; ``gamma`` the learner's discount, for the shaping term (default:
+        reward.toml's).
         """
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
@@ -68,12 +71,18 @@ class SarEnv(gym.Env):
         self.render_mode = render_mode
         self.max_turn = math.radians(max_turn_deg)
         weights = load_ahp(l4_variant=l4_variant) if ahp else None
+        reward_cfg = load_reward_config()
+        if gamma is not None:
+            if not 0.0 < gamma <= 1.0:
+                raise ValueError(f"gamma must be in (0, 1], got {gamma}")
+            reward_cfg = dataclasses.replace(reward_cfg, gamma=float(gamma))
         self.reward_fn = Reward(
-            load_reward_config(),
+            reward_cfg,
             self.info.thresholds,
             weights,
             self.info.human_factors,
-            (self.info.arrival_radius_m, self.info.arrival_speed_mps),
+            self.info.arrival_radius_m,
+            self.info.control_hz,
         )
         if endpoint is None:
             port = open_link(link, mission=str(self.info.path), human_profile=drone_profile, seed=0)
@@ -166,8 +175,6 @@ class SarEnv(gym.Env):
             previous_survivor_distance_m=self._distance,
             survivor_speed_mps=survivor_speed,
             uav_speed_mps=tel.horizontal_speed,
-            previous_uav_speed_mps=prev.horizontal_speed,
-            max_speed_mps=info_m.max_speed_mps,
             arrived=ending is Outcome.ARRIVAL,
             collided=ending is Outcome.COLLISION,
             human_failed=ending is Outcome.HUMAN_FAILURE,

@@ -1,8 +1,13 @@
 """The multi-objective reward of eq. 2 with AHP weights chosen by the state's category.
 
 Pure arithmetic on what the agent can know from telemetry: no simulator here. The
-four objectives follow what section III-A's text means (see docs/ENVIRONMENT.md); the
-progress and terminal terms are what learning needs to find the survivor at all.
+four objectives follow what section III-A's text means (see docs/ENVIRONMENT.md)
+and carry the learning signal: time efficiency is the change of the estimated
+mission time (time flown plus the distance left at the mission speed), so it says
+which way the survivor is. Beside them there is an optional exact potential-based
+shaping on the distance to the survivor (F = gamma Phi(s') - Phi(s), Phi = 0 at
+terminal states; off by default), and one terminal reward for the episode's single
+outcome.
 """
 
 from __future__ import annotations
@@ -25,22 +30,21 @@ EQUAL_WEIGHTS = np.full(4, 0.25)
 
 @dataclass(frozen=True)
 class RewardConfig:
-    """Scales of the four objectives and the shaping terms (missions/reward.toml)."""
+    """The objectives' scales, the shaping and the terminal rewards (missions/reward.toml)."""
 
-    scale: float
     time_ref_s: float
+    mission_speed_mps: float
     energy_ref_w: float
     obstacle_range_m: float
     obstacle_scale_m: float
     flee_speed_ref_mps: float
     unsafe_proximity_m: float
     unsafe_penalty: float
-    reaction_range_m: float
-    comfort_speed_mps: float
-    failure_speed_mps: float
-    progress_weight: float
-    brake_decel_mps2: float
-    overspeed_weight_s: float
+    comfort_range_m: float
+    comfort_time_to_contact_s: float
+    speed_excess_ref_mps: float
+    gamma: float
+    shaping_per_m: float
     arrival_bonus: float
     collision_penalty: float
     human_failure_penalty: float
@@ -48,26 +52,42 @@ class RewardConfig:
     battery_empty_penalty: float
 
 
+_TABLES = ("objectives", "shaping", "terminal")
+
+
 def load_reward_config(path: str | os.PathLike[str] | None = None) -> RewardConfig:
     """Read and check missions/reward.toml (every field required, none unknown)."""
     path = Path(path) if path is not None else missions_dir() / "reward.toml"
-    objectives = read_table(path, "objectives")
-    shaping = read_table(path, "shaping")
-    merged: dict[str, Any] = {**objectives, **shaping}
+    merged: dict[str, Any] = {}
+    for table in _TABLES:
+        merged.update(read_table(path, table))
     names = [f.name for f in fields(RewardConfig)]
     values = require_numbers(path, merged, names, minimum=0.0)
     cfg = RewardConfig(**values)
-    if cfg.comfort_speed_mps >= cfg.failure_speed_mps:
-        raise ConfigError(f"{path}: [objectives] comfort_speed_mps must be below failure_speed_mps")
-    for key in ("time_ref_s", "energy_ref_w", "obstacle_scale_m", "flee_speed_ref_mps"):
+    positive = (
+        "time_ref_s",
+        "mission_speed_mps",
+        "energy_ref_w",
+        "obstacle_scale_m",
+        "flee_speed_ref_mps",
+        "comfort_time_to_contact_s",
+        "speed_excess_ref_mps",
+    )
+    for key in positive:
         if values[key] <= 0.0:
             raise ConfigError(f"{path}: {key} must be positive")
+    if not 0.0 < cfg.gamma <= 1.0:
+        raise ConfigError(f"{path}: [shaping] gamma must be in (0, 1], got {cfg.gamma}")
     return cfg
 
 
 @dataclass(frozen=True)
 class StepOutcome:
-    """What happened in one control step, as the agent measured it (SI units)."""
+    """What happened in one control step, as the agent measured it (SI units).
+
+    At most one of the five outcome flags is set: the episode's single outcome
+    (``agents.outcome.classify`` decides which when several events coincide).
+    """
 
     dt_s: float
     power_w: float
@@ -76,13 +96,21 @@ class StepOutcome:
     previous_survivor_distance_m: float
     survivor_speed_mps: float
     uav_speed_mps: float
-    previous_uav_speed_mps: float
-    max_speed_mps: float
     arrived: bool = False
     collided: bool = False
     human_failed: bool = False
     out_of_area: bool = False
     battery_empty: bool = False
+
+    @property
+    def terminated(self) -> bool:
+        return (
+            self.arrived
+            or self.collided
+            or self.human_failed
+            or self.out_of_area
+            or self.battery_empty
+        )
 
 
 @dataclass(frozen=True)
@@ -95,7 +123,7 @@ class RewardTerms:
     energy: float
     obstacle: float
     human: float
-    progress: float
+    shaping: float
     terminal: float
     total: float
 
@@ -110,7 +138,7 @@ class RewardTerms:
             "r_energy": self.energy,
             "r_obstacle": self.obstacle,
             "r_human": self.human,
-            "r_progress": self.progress,
+            "r_shaping": self.shaping,
             "r_terminal": self.terminal,
             "reward": self.total,
         }
@@ -125,85 +153,102 @@ class Reward:
         thresholds: CategoryThresholds,
         ahp: AHPWeights | None = None,
         human_factors: bool = True,
-        arrival: tuple[float, float] = (3.5, 3.0),
+        arrival_radius_m: float = 3.5,
+        control_hz: float = 10.0,
     ) -> None:
-        """``arrival``: the mission's arrival radius (m) and speed (m/s)."""
+        """``arrival_radius_m``, ``control_hz``: the mission's, where the potential is 0-based."""
         self.cfg = config
-        self.arrival_radius_m, self.arrival_speed_mps = arrival
+        self.arrival_radius_m = arrival_radius_m
+        self.dt_s = 1.0 / control_hz
         self.thresholds = thresholds
         self.ahp = ahp
         self.human_factors = human_factors
+
+    @property
+    def gamma(self) -> float:
+        return self.cfg.gamma
 
     def label(self, min_obstacle_m: float, survivor_distance_m: float) -> int:
         """The state's category l1..l4 as 0..3 (paper section III-B-2)."""
         return int(categorize(min_obstacle_m, survivor_distance_m, self.thresholds))
 
-    def overspeed(self, distance_m: float, speed_mps: float) -> float:
-        """How much faster than it could brake to an arrival the UAV flies (m/s, >= 0).
+    def potential(self, survivor_distance_m: float, terminal: bool = False) -> float:
+        """Phi(s) = -shaping_per_m * (distance beyond the arrival radius); 0 at a terminal state."""
+        if terminal:
+            return 0.0
+        room = max(survivor_distance_m - self.arrival_radius_m, 0.0)
+        return -self.cfg.shaping_per_m * room
 
-        The braking envelope is the speed from which a constant deceleration
-        ``brake_decel_mps2`` ends at the arrival speed on the arrival radius.
-        """
-        room = max(distance_m - self.arrival_radius_m, 0.0)
-        envelope = self.arrival_speed_mps + math.sqrt(2.0 * self.cfg.brake_decel_mps2 * room)
-        return max(speed_mps - envelope, 0.0)
-
-    def approach_potential(self, distance_m: float, speed_mps: float) -> float:
-        """Minus the distance to the survivor and the overspeed (in metres per m/s).
-
-        Its change is the progress term: metres gained, less speed the UAV could not
-        shed before the survivor, so the approach is rewarded for slowing in time.
-        """
-        return -(distance_m + self.cfg.overspeed_weight_s * self.overspeed(distance_m, speed_mps))
+    def shaping(self, o: StepOutcome) -> float:
+        """F = gamma Phi(s') - Phi(s): the time-efficiency hint, exact potential-based shaping."""
+        before = self.potential(o.previous_survivor_distance_m)
+        after = self.potential(o.survivor_distance_m, o.terminated)
+        return self.cfg.gamma * after - before
 
     def objectives(self, o: StepOutcome) -> tuple[float, float, float, float]:
-        """R_t, R_e, R_o, R_h for one step, each about [-1, 0] (more negative is worse)."""
+        """R_t, R_e, R_o, R_h for one step (more negative is worse).
+
+        R_t is minus the step's change of the estimated mission time, in steps:
+        -1 while hovering, 0 closing in at the mission speed, +1.2 at 22 m/s toward
+        the survivor with the default 10 m/s. The others are about [-1, 0].
+        """
         c = self.cfg
-        r_time = -o.dt_s / c.time_ref_s
+        gained_s = (o.previous_survivor_distance_m - o.survivor_distance_m) / c.mission_speed_mps
+        r_time = -(o.dt_s - gained_s) / c.time_ref_s
         r_energy = -o.power_w * o.dt_s / (c.energy_ref_w * c.time_ref_s)
         d = o.min_obstacle_m
         r_obstacle = -math.exp(-d / c.obstacle_scale_m) if d < c.obstacle_range_m else 0.0
-        r_human = 0.0
-        if self.human_factors:
-            r_human -= o.survivor_speed_mps / c.flee_speed_ref_mps
-            if o.survivor_distance_m < c.unsafe_proximity_m:
-                r_human -= c.unsafe_penalty
-            if o.survivor_distance_m < c.reaction_range_m:
-                excess = o.uav_speed_mps - c.comfort_speed_mps
-                if excess > 0.0:
-                    r_human -= excess / (c.failure_speed_mps - c.comfort_speed_mps)
-        return r_time, r_energy, r_obstacle, r_human
+        return r_time, r_energy, r_obstacle, self.human(o)
 
-    def weighted(self, weights: Sequence[float], objectives: Sequence[float]) -> float:
-        """The objectives' share of eq. 2: ``scale`` times the weighted sum w . r."""
-        return self.cfg.scale * float(
-            sum(wi * ri for wi, ri in zip(weights, objectives, strict=True))
-        )
+    def comfort_speed(self, survivor_distance_m: float) -> float:
+        """The fastest a UAV at this distance may fly without alarming the survivor (m/s).
+
+        A survivor judges an approaching drone by its time to contact: the speed at
+        which the UAV would reach them in ``comfort_time_to_contact_s``.
+        """
+        return survivor_distance_m / self.cfg.comfort_time_to_contact_s
+
+    def human(self, o: StepOutcome) -> float:
+        """R_h: survivor distress (its flee speed), unsafe proximity, speed above comfort."""
+        if not self.human_factors:
+            return 0.0
+        c = self.cfg
+        r = -o.survivor_speed_mps / c.flee_speed_ref_mps
+        if o.survivor_distance_m < c.unsafe_proximity_m:
+            r -= c.unsafe_penalty
+        if o.survivor_distance_m < c.comfort_range_m:
+            excess = o.uav_speed_mps - self.comfort_speed(o.survivor_distance_m)
+            if excess > 0.0:
+                r -= excess / c.speed_excess_ref_mps
+        return r
+
+    def terminal(self, o: StepOutcome) -> float:
+        """The reward of the episode's outcome, if this step has one."""
+        c = self.cfg
+        if o.collided:
+            return -c.collision_penalty
+        if o.human_failed:
+            return -c.human_failure_penalty
+        if o.out_of_area:
+            return -c.out_of_area_penalty
+        if o.battery_empty:
+            return -c.battery_empty_penalty
+        if o.arrived:
+            return c.arrival_bonus
+        return 0.0
+
+    @staticmethod
+    def weighted(weights: Sequence[float], objectives: Sequence[float]) -> float:
+        """Eq. 2's scalarisation w . r."""
+        return float(sum(wi * ri for wi, ri in zip(weights, objectives, strict=True)))
 
     def __call__(self, o: StepOutcome) -> RewardTerms:
         label = self.label(o.min_obstacle_m, o.survivor_distance_m)
         w = self.ahp.weights(label) if self.ahp is not None else EQUAL_WEIGHTS
         objs = self.objectives(o)
         weighted = self.weighted(w, objs)
-        c = self.cfg
-        step_max = max(o.max_speed_mps * o.dt_s, 1e-9)
-        before = self.approach_potential(o.previous_survivor_distance_m, o.previous_uav_speed_mps)
-        progress = (
-            c.progress_weight
-            * (self.approach_potential(o.survivor_distance_m, o.uav_speed_mps) - before)
-            / step_max
-        )
-        terminal = 0.0
-        if o.arrived:
-            terminal += c.arrival_bonus
-        if o.collided:
-            terminal -= c.collision_penalty
-        if o.human_failed:
-            terminal -= c.human_failure_penalty
-        if o.out_of_area:
-            terminal -= c.out_of_area_penalty
-        if o.battery_empty:
-            terminal -= c.battery_empty_penalty
+        shaping = self.shaping(o)
+        terminal = self.terminal(o)
         return RewardTerms(
             label=label,
             weights=tuple(float(x) for x in w),  # type: ignore[arg-type]
@@ -211,7 +256,7 @@ class Reward:
             energy=objs[1],
             obstacle=objs[2],
             human=objs[3],
-            progress=progress,
+            shaping=shaping,
             terminal=terminal,
-            total=weighted + progress + terminal,
+            total=weighted + shaping + terminal,
         )

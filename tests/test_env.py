@@ -89,7 +89,7 @@ def test_info_carries_events_and_reward_terms(env: SarEnv) -> None:
         total += r
         terms = info["terms"]
         assert terms["reward"] == pytest.approx(r)
-        assert {"r_time", "r_energy", "r_obstacle", "r_human", "r_progress"} <= set(terms)
+        assert {"r_time", "r_energy", "r_obstacle", "r_human", "r_shaping"} <= set(terms)
         assert terms["r_time"] < 0 and terms["r_energy"] < 0
         if term or trunc:
             break
@@ -102,6 +102,36 @@ def test_info_carries_events_and_reward_terms(env: SarEnv) -> None:
     assert info["path_length_m"] > 10.0 and info["energy_j"] > 100.0
     flags = ("is_success", "collision", "human_failure", "out_of_area", "battery_empty")
     assert sum(bool(info[k]) for k in flags) == 1  # one outcome, whatever else happened
+
+
+def _shaping_sum(env: SarEnv, seed: int, actions: np.ndarray) -> tuple[float, float, dict, int]:
+    """Discounted sum of the shaping term over an episode, Phi(s_0), the last info, T."""
+    _, info0 = env.reset(seed=seed)
+    phi0 = env.reward_fn.potential(info0["survivor_distance_m"])
+    gamma = env.reward_fn.gamma
+    total, t = 0.0, 0
+    for a in actions:
+        _, _, term, trunc, info = env.step(a)
+        total += gamma**t * info["terms"]["r_shaping"]
+        t += 1
+        if term or trunc:
+            break
+    return total, phi0, info, t
+
+
+def test_shaping_telescopes_over_real_episodes(env: SarEnv) -> None:
+    """sum_t gamma^t F_t = gamma^T Phi(s_T) - Phi(s_0); Phi(s_T) = 0 when the episode ends."""
+    gamma = env.reward_fn.gamma
+    # full speed straight ahead ends (collision or out of area): Phi(s_T) = 0
+    total, phi0, info, steps = _shaping_sum(env, 4, np.tile([1.0, 0.0], (300, 1)))
+    assert info["outcome"].value in ("collision", "out of area", "arrival", "human failure")
+    assert total == pytest.approx(-phi0, abs=1e-6)
+    # a random walk cut short is not terminal: Phi(s_T) is the last distance's potential
+    acts = np.random.default_rng(1).uniform(-0.3, 0.3, (40, 2))
+    total, phi0, info, steps = _shaping_sum(env, 7, acts)
+    assert steps == 40 and info["outcome"] is None
+    phi_t = env.reward_fn.potential(info["survivor_distance_m"])
+    assert total == pytest.approx(gamma**steps * phi_t - phi0, abs=1e-6)
 
 
 def test_bad_actions_are_refused(env: SarEnv) -> None:

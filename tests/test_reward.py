@@ -1,9 +1,8 @@
-"""Reward terms: signs, scales, AHP weighting by category, terminal terms, config errors."""
+"""Reward terms: signs, scales, AHP weights by category, shaping, terminal terms, config errors."""
 
 from __future__ import annotations
 
 import dataclasses
-import math
 from pathlib import Path
 
 import numpy as np
@@ -24,9 +23,8 @@ BASE = StepOutcome(
     previous_survivor_distance_m=80.0,
     survivor_speed_mps=0.0,
     uav_speed_mps=10.0,
-    previous_uav_speed_mps=10.0,
-    max_speed_mps=22.0,
 )
+FLAGS = ("arrived", "collided", "human_failed", "out_of_area", "battery_empty")
 
 
 def test_objective_signs_and_scales() -> None:
@@ -51,19 +49,26 @@ def test_human_term_penalises_fleeing_proximity_and_speed() -> None:
             BASE, survivor_distance_m=10.0, uav_speed_mps=15.0, survivor_speed_mps=2.0
         )
     )[3]
-    unsafe = r.objectives(dataclasses.replace(BASE, survivor_distance_m=1.5, uav_speed_mps=1.0))[3]
+    unsafe = r.objectives(dataclasses.replace(BASE, survivor_distance_m=1.5, uav_speed_mps=0.5))[3]
     assert calm == 0.0
-    assert fast == pytest.approx(-(15.0 - 5.0) / (20.0 - 5.0))
-    assert flee == pytest.approx(fast - 0.5)
+    # 10 m away the survivor is comfortable up to 10 m / 2 s = 5 m/s
+    assert r.comfort_speed(10.0) == pytest.approx(10.0 / CFG.comfort_time_to_contact_s)
+    assert fast == pytest.approx(-(15.0 - 10.0 / 2.0) / CFG.speed_excess_ref_mps)
+    slow_near = dataclasses.replace(BASE, survivor_distance_m=4.5, uav_speed_mps=2.2)
+    assert r.objectives(slow_near)[3] == 0.0  # arriving slowly is comfortable
+    fast_near = dataclasses.replace(BASE, survivor_distance_m=4.5, uav_speed_mps=8.0)
+    assert r.objectives(fast_near)[3] == pytest.approx(-(8.0 - 2.25) / CFG.speed_excess_ref_mps)
+    # the comfort limit reaches 40 m out, where 20 m/s is allowed; beyond it, nothing
+    far = dataclasses.replace(BASE, survivor_distance_m=39.0, uav_speed_mps=22.0)
+    assert r.objectives(far)[3] == pytest.approx(-(22.0 - 19.5) / CFG.speed_excess_ref_mps)
+    beyond = dataclasses.replace(BASE, survivor_distance_m=41.0, uav_speed_mps=22.0)
+    assert r.objectives(beyond)[3] == 0.0
+    assert flee == pytest.approx(fast - 0.5)  # 2 m/s of flight over the 4 m/s reference
     assert unsafe == pytest.approx(-1.0)
     # E1: no human-centric factors at all
     off = Reward(CFG, THR, human_factors=False)
-    assert (
-        off.objectives(dataclasses.replace(BASE, survivor_distance_m=1.5, survivor_speed_mps=3.0))[
-            3
-        ]
-        == 0.0
-    )
+    calm_off = dataclasses.replace(BASE, survivor_distance_m=1.5, survivor_speed_mps=3.0)
+    assert off.objectives(calm_off)[3] == 0.0
 
 
 def test_labels_and_ahp_weights_follow_the_category() -> None:
@@ -71,36 +76,100 @@ def test_labels_and_ahp_weights_follow_the_category() -> None:
     r = Reward(CFG, THR, ahp)
     cases = {(30.0, 80.0): 0, (5.0, 10.0): 1, (30.0, 10.0): 2, (5.0, 80.0): 3}
     for (obstacle, survivor), label in cases.items():
-        out = r(
-            dataclasses.replace(
-                BASE,
-                min_obstacle_m=obstacle,
-                survivor_distance_m=survivor,
-                previous_survivor_distance_m=survivor,
-            )
+        step = dataclasses.replace(
+            BASE,
+            min_obstacle_m=obstacle,
+            survivor_distance_m=survivor,
+            previous_survivor_distance_m=survivor,
         )
+        out = r(step)
         assert out.label == label
         np.testing.assert_allclose(out.weights, ahp.weights(label))
         objs = (out.time, out.energy, out.obstacle, out.human)
-        assert out.total == pytest.approx(CFG.scale * float(np.dot(out.weights, objs)))
-        assert r.weighted(out.weights, objs) == pytest.approx(out.total)
+        # eq. 2 unscaled, plus the shaping of a step that gained nothing
+        assert out.total == pytest.approx(float(np.dot(out.weights, objs)) + out.shaping)
+        still = (CFG.gamma - 1.0) * r.potential(survivor)
+        assert out.shaping == pytest.approx(still)
     plain = Reward(CFG, THR, None)(BASE)
     np.testing.assert_allclose(plain.weights, EQUAL_WEIGHTS)
 
 
-def test_progress_and_terminal_terms() -> None:
+def test_ahp_weights_change_a_step_by_a_share_of_its_reward() -> None:
+    """In l3 (near the survivor) AHP's w_h = 0.63 makes a fast approach cost far more."""
+    fast = dataclasses.replace(
+        BASE, survivor_distance_m=10.0, previous_survivor_distance_m=10.0, uav_speed_mps=18.0
+    )
+    ahp, equal = Reward(CFG, THR, load_ahp())(fast), Reward(CFG, THR)(fast)
+    assert ahp.label == 2
+    assert ahp.human == equal.human < -0.7  # 18 m/s where 5 m/s is comfortable
+    gap = (ahp.weights[3] - 0.25) * ahp.human
+    assert gap < -0.25 and ahp.total - equal.total < 0.0
+
+
+def test_shaping_is_a_discounted_potential_difference() -> None:
     r = Reward(CFG, THR)
+    g = CFG.gamma
     closer = r(dataclasses.replace(BASE, previous_survivor_distance_m=82.2))
+    assert closer.shaping == pytest.approx(g * r.potential(80.0) - r.potential(82.2))
     away = r(dataclasses.replace(BASE, previous_survivor_distance_m=77.8))
-    assert closer.progress == pytest.approx(1.0) and away.progress == pytest.approx(-1.0)
+    assert away.shaping < 0.0 < closer.shaping
+    # Phi = 0 at a terminal state, whatever the distance
+    for flag in FLAGS:
+        end = r(dataclasses.replace(BASE, **{flag: True}))
+        assert end.shaping == pytest.approx(-r.potential(80.0))
+
+
+def test_potential_is_a_nominal_approach_and_hovering_costs_everywhere() -> None:
+    """Phi(d) is the return of flying straight at approach_speed_mps, then arriving.
+
+    Unlike a linear potential, it never pays for hovering: standing still costs the
+    objectives plus (1 - gamma) Phi, which is negative or small at every distance, and a
+    full-speed step toward the survivor earns more than hovering everywhere.
+    """
+    r = Reward(CFG, THR)
+    g, c, v = CFG.gamma, CFG.approach_cost_per_step, CFG.approach_speed_mps
+    assert r.potential(r.arrival_radius_m) == pytest.approx(CFG.arrival_bonus)
+    assert r.potential(1.0) == pytest.approx(CFG.arrival_bonus)  # inside the radius
+    # Phi(d) = -c + gamma Phi(d - v dt): one nominal step costs c and moves v dt closer
+    for d in (20.0, 80.0, 170.0):
+        assert r.potential(d) == pytest.approx(-c + g * r.potential(d - v * r.dt_s))
+    ds = np.linspace(3.5, 250.0, 200)
+    phi = np.array([r.potential(float(d)) for d in ds])
+    assert np.all(np.diff(phi) < 0.0)  # farther is worth less
+    assert phi[-1] > -c / (1.0 - g)  # never below hovering forever
+    cruise = float(np.dot(EQUAL_WEIGHTS, [-1.0, -1.4, 0.0, 0.0]))
+    for d in ds[10:]:
+        hover = cruise + (g - 1.0) * r.potential(float(d))
+        toward = cruise + g * r.potential(float(d) - 2.2) - r.potential(float(d))
+        assert hover < 0.0 and toward > hover + 0.1, d
+    flat = Reward(dataclasses.replace(CFG, gamma=1.0), THR)
+    assert flat.potential(3.5 + 15.0) == pytest.approx(CFG.arrival_bonus - c * 10.0)
+
+
+def test_shaping_telescopes_over_any_episode() -> None:
+    """sum_t gamma^t F_t = gamma^T Phi(s_T) - Phi(s_0), Phi(s_T) = 0 when terminated."""
+    r = Reward(CFG, THR)
+    rng = np.random.default_rng(0)
+    for trial in range(50):
+        steps = int(rng.integers(1, 300))
+        d = np.concatenate([[rng.uniform(60, 180)], rng.uniform(0.5, 200.0, steps)])
+        terminated = bool(trial % 2)
+        total = 0.0
+        for t in range(steps):
+            last = t == steps - 1
+            flags = {"collided": True} if terminated and last else {}
+            step = dataclasses.replace(
+                BASE, previous_survivor_distance_m=d[t], survivor_distance_m=d[t + 1], **flags
+            )
+            total += CFG.gamma**t * r(step).shaping
+        phi_end = r.potential(d[-1], terminal=terminated)
+        assert total == pytest.approx(CFG.gamma**steps * phi_end - r.potential(d[0]), abs=1e-9)
+        assert bool(phi_end == 0.0) is terminated
+
+
+def test_terminal_rewards_and_one_outcome_per_step() -> None:
+    r = Reward(CFG, THR)
     assert r(dataclasses.replace(BASE, arrived=True)).terminal == CFG.arrival_bonus
-    # inside the braking envelope speed costs nothing; above it, shedding speed is progress
-    assert r.overspeed(80.0, 22.0) == 0.0
-    assert r.overspeed(10.0, 22.0) == pytest.approx(22.0 - 3.0 - math.sqrt(8.0 * 6.5))
-    near = dataclasses.replace(BASE, survivor_distance_m=10.0, previous_survivor_distance_m=10.0)
-    braking = r(dataclasses.replace(near, previous_uav_speed_mps=20.0, uav_speed_mps=16.0))
-    holding = r(dataclasses.replace(near, previous_uav_speed_mps=20.0, uav_speed_mps=20.0))
-    assert braking.progress == pytest.approx(2.0 * 4.0 / 2.2) and holding.progress == 0.0
     for flag, penalty in (
         ("collided", CFG.collision_penalty),
         ("human_failed", CFG.human_failure_penalty),
@@ -108,9 +177,32 @@ def test_progress_and_terminal_terms() -> None:
         ("battery_empty", CFG.battery_empty_penalty),
     ):
         assert r(dataclasses.replace(BASE, **{flag: True})).terminal == -penalty
-    # hovering through a whole episode costs less than a crash: crashing never pays
-    hover = r(dataclasses.replace(BASE, uav_speed_mps=0.0))
-    assert -300 * hover.total < CFG.collision_penalty
+    # collision beats arrival in the same step; every failure beats an arrival
+    assert classify(["arrival", "collision"]) is Outcome.COLLISION
+    assert classify(["fleeing", "arrival", "human_fail"]) is Outcome.HUMAN_FAILURE
+    assert classify(["arrival", "out_area", "batt_empty"]) is Outcome.OUT_OF_AREA
+    assert classify(["batt_empty", "arrival"]) is Outcome.BATTERY_EMPTY
+    assert classify(["unsafe", "arrival"]) is Outcome.ARRIVAL
+    assert classify(["unsafe", "fleeing"]) is None and classify([]) is None
+    assert Outcome.ARRIVAL.success and not Outcome.COLLISION.success
+
+
+def test_arriving_pays_better_than_crashing_from_any_start() -> None:
+    """From 60-180 m at a steady 15 m/s, arriving beats crashing now under any weights.
+
+    At 22 m/s the vehicle draws 1.6 times its hover power (measured on the open mission);
+    the shaping is left out: its discounted sum is the same whatever the policy does.
+    """
+    ahp = load_ahp()
+    cruise = [-1.0, -1.6, 0.0, 0.0]
+    g = CFG.gamma
+    for distance in (60.0, 120.0, 180.0):
+        steps = int(distance / 1.5)
+        for weights in (*(ahp.weights(label) for label in range(4)), EQUAL_WEIGHTS):
+            cost = float(np.dot(weights, cruise)) * (1.0 - g**steps) / (1.0 - g)
+            arrive = cost + g**steps * CFG.arrival_bonus
+            assert arrive > -CFG.collision_penalty, (distance, weights)
+            assert arrive > -CFG.human_failure_penalty and arrive > -CFG.out_of_area_penalty
 
 
 def test_bad_reward_file_names_the_field(tmp_path: Path) -> None:
@@ -122,14 +214,12 @@ def test_bad_reward_file_names_the_field(tmp_path: Path) -> None:
     bad.write_text(src.replace("arrival_bonus = 50.0", "arival_bonus = 50.0"))
     with pytest.raises(ConfigError, match="arival_bonus"):
         load_reward_config(bad)
-
-
-def test_one_outcome_per_step() -> None:
-    """Collision beats arrival in the same step; every failure beats an arrival."""
-    assert classify(["arrival", "collision"]) is Outcome.COLLISION
-    assert classify(["fleeing", "arrival", "human_fail"]) is Outcome.HUMAN_FAILURE
-    assert classify(["arrival", "out_area", "batt_empty"]) is Outcome.OUT_OF_AREA
-    assert classify(["batt_empty", "arrival"]) is Outcome.BATTERY_EMPTY
-    assert classify(["unsafe", "arrival"]) is Outcome.ARRIVAL
-    assert classify(["unsafe", "fleeing"]) is None and classify([]) is None
-    assert Outcome.ARRIVAL.success and not Outcome.COLLISION.success
+    bad.write_text(src.replace("gamma = 0.99", "gamma = 1.5"))
+    with pytest.raises(ConfigError, match="gamma"):
+        load_reward_config(bad)
+    bad.write_text(src.replace("approach_speed_mps = 15.0", "approach_speed_mps = 0.0"))
+    with pytest.raises(ConfigError, match="approach_speed_mps"):
+        load_reward_config(bad)
+    bad.write_text(src.replace("[terminal]", "[finish]"))
+    with pytest.raises(ConfigError, match=r"\[terminal\]"):
+        load_reward_config(bad)

@@ -14,14 +14,14 @@ rt = load_tool("reward_terms")
 def test_terms_add_up_and_ahp_differs() -> None:
     s = rt.episode_terms(DEFAULT_POLICY, "near", 3)
     assert np.all(s["steps"] >= 1)
-    # the env's reward is the equal-weight objectives plus progress plus terminal terms
+    # the env's reward is the equal-weight objectives plus shaping plus terminal terms
     np.testing.assert_allclose(
-        s["reward"], s["equal"] + s["r_progress"] + s["r_terminal"], rtol=1e-9, atol=1e-6
+        s["reward"], s["equal"] + s["r_shaping"] + s["r_terminal"], rtol=1e-9, atol=1e-6
     )
     assert s["label_share"].sum() == pytest.approx(1.0)
     # time is charged every step (dt / time_ref = 1 at 10 Hz) and AHP weights it otherwise
     np.testing.assert_allclose(s["r_time"], -s["steps"])
     assert not np.allclose(s["ahp"], s["equal"])
     out = rt.summary(s)
-    assert set(out["share_of_abs_return"]) == {"equal", "r_progress", "r_terminal"}
+    assert set(out["share_of_abs_return"]) == {"equal", "r_shaping", "r_terminal"}
     assert out["ahp_shift_over_return_std"] is not None

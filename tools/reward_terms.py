@@ -33,7 +33,7 @@ def episode_terms(policy: str, mission: str, episodes: int) -> dict[str, np.ndar
     table = load_ahp().table
     env = SarEnv(mission, ahp=False)
     reward = env.reward_fn
-    keys = (*OBJECTIVES, "r_progress", "r_terminal", "reward", "equal", "ahp", "steps")
+    keys = (*OBJECTIVES, "r_shaping", "r_terminal", "reward", "equal", "ahp", "steps")
     sums = {k: np.zeros(episodes) for k in keys}
     labels = np.zeros(4)
 
@@ -41,7 +41,7 @@ def episode_terms(policy: str, mission: str, episodes: int) -> dict[str, np.ndar
         k = ep.reset_seed - EVAL_SEED_BASE
         t = step.info["terms"]
         r = [t[name] for name in OBJECTIVES]
-        for name in (*OBJECTIVES, "r_progress", "r_terminal", "reward"):
+        for name in (*OBJECTIVES, "r_shaping", "r_terminal", "reward"):
             sums[name][k] += t[name]
         sums["equal"][k] += reward.weighted(EQUAL_WEIGHTS, r)
         sums["ahp"][k] += reward.weighted(table[step.next_label], r)
@@ -60,13 +60,13 @@ def summary(s: dict[str, np.ndarray]) -> dict[str, object]:
     """Means per episode, the AHP-minus-equal difference and its size next to the return spread."""
     diff = s["ahp"] - s["equal"]
     return_std = float(np.std(s["reward"], ddof=1)) if len(s["reward"]) > 1 else float("nan")
-    mean_abs = {k: float(np.mean(np.abs(s[k]))) for k in ("equal", "r_progress", "r_terminal")}
+    mean_abs = {k: float(np.mean(np.abs(s[k]))) for k in ("equal", "r_shaping", "r_terminal")}
     total_abs = sum(mean_abs.values())
     return {
         "mean_steps": round(float(s["steps"].mean()), 1),
         "mean_per_episode": {
             k: round(float(s[k].mean()), 3)
-            for k in (*OBJECTIVES, "equal", "ahp", "r_progress", "r_terminal", "reward")
+            for k in (*OBJECTIVES, "equal", "ahp", "r_shaping", "r_terminal", "reward")
         },
         "share_of_abs_return": {k: round(v / total_abs, 3) for k, v in mean_abs.items()},
         "ahp_minus_equal": {
