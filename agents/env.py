@@ -29,6 +29,7 @@ import numpy as np
 from .ahp import load_ahp
 from .links import DEFAULT_LINK, open_link
 from .mavlink_client import MavlinkClient, VelocitySetpoint
+from .mission_frame import MissionFrame
 from .mission_info import MissionInfo, load_mission_info
 from .observation import lidar_ranges, observation_size, observe, survivor_offset
 from .outcome import Outcome, classify
@@ -67,6 +68,7 @@ class SarEnv(gym.Env):
         if not 0.0 < max_turn_deg <= 180.0:
             raise ValueError(f"max_turn_deg must be in (0, 180], got {max_turn_deg}")
         self.info: MissionInfo = load_mission_info(mission)
+        self.frame = MissionFrame(*self.info.home)
         self.mission = mission
         self.render_mode = render_mode
         self.max_turn = math.radians(max_turn_deg)
@@ -91,6 +93,7 @@ class SarEnv(gym.Env):
             self.client = MavlinkClient(endpoint, lockstep=True)
         try:
             self.client.connect()
+            self.client.send(self.frame.origin_message(self.client.target_system))
             self.world = SimWorldControl(self.client)
             self.running = self.world.select(
                 self.info.path.stem, self.info.name, drone_profile or self.info.human_profile
@@ -117,7 +120,7 @@ class SarEnv(gym.Env):
             world_seed = seed % WORLD_SEEDS
         else:
             world_seed = int(self.np_random.integers(0, WORLD_SEEDS))
-        tel = self.world.reset(seed=world_seed, airborne=True, offboard=True)
+        tel = self.frame.view(self.world.reset(seed=world_seed, airborne=True, offboard=True))
         self.world.pop_events()
         self._tel = tel
         self._steps = 0
@@ -154,7 +157,7 @@ class SarEnv(gym.Env):
             yaw=yaw,
             down=-info_m.altitude_m,
         )
-        tel = self.client.step(sp)
+        tel = self.frame.view(self.client.step(sp))
         events = [ev.name for ev in self.world.pop_events()]
         self._tel = tel
         self._steps += 1

@@ -32,6 +32,8 @@ class MissionInfo:
     arrival_radius_m: float
     arrival_speed_mps: float
     thresholds: CategoryThresholds
+    home: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    """Latitude, longitude (deg) and altitude AMSL (m) of the mission frame's origin."""
 
 
 def mission_path(name_or_path: str | os.PathLike[str]) -> Path:
@@ -79,4 +81,9 @@ def load_mission_info(name_or_path: str | os.PathLike[str]) -> MissionInfo:
         arrival_radius_m=float(get("episode", "arrival_radius_m")),
         arrival_speed_mps=float(get("episode", "arrival_speed_mps")),
         thresholds=thresholds,
+        home=(
+            float(get("home", "lat_deg")),
+            float(get("home", "lon_deg")),
+            float(get("home", "alt_m")),
+        ),
     )

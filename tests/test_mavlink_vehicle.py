@@ -185,7 +185,7 @@ def test_telemetry_matches_the_simulator(mem):
         gcs.step_setpoint(gcs.setpoint_msg(MASK_VELOCITY_YAW, vx=2.0, vy=1.0, yaw=1.0))
     st = vehicle.sim.state
     lp = gcs.get("LOCAL_POSITION_NED")
-    assert (lp.x, lp.y, lp.z) == pytest.approx(enu_to_ned(*st.position), abs=1e-4)
+    assert (lp.x, lp.y, lp.z) == pytest.approx(vehicle.frame.ned(*st.position), abs=1e-4)
     assert (lp.vx, lp.vy, lp.vz) == pytest.approx(enu_to_ned(*st.velocity), abs=1e-4)
     att = gcs.get("ATTITUDE")
     assert (att.roll, att.pitch, att.yaw) == pytest.approx(euler_enu_to_ned(*st.euler), abs=1e-5)
@@ -195,7 +195,7 @@ def test_telemetry_matches_the_simulator(mem):
     geo = GeoOrigin(mission.home.lat_deg, mission.home.lon_deg, mission.home.alt_m)
     gp = gcs.get("GLOBAL_POSITION_INT")
     n, e, _ = geo.to_local(gp.lat * 1e-7, gp.lon * 1e-7, 0.0)
-    assert (n, e) == pytest.approx((lp.x, lp.y), abs=0.02)
+    assert (n, e) == pytest.approx(enu_to_ned(*st.position)[:2], abs=0.02)
     assert gp.alt == pytest.approx((mission.home.alt_m - lp.z) * 1000, abs=2)
     assert gp.relative_alt == pytest.approx((home.z - lp.z) * 1000, abs=2)
     ft = gcs.get("FOLLOW_TARGET", SURVIVOR)

@@ -51,3 +51,35 @@ def euler_enu_to_ned(roll: float, pitch: float, yaw_enu: float) -> tuple[float, 
     changes reference and direction.
     """
     return roll, -pitch, yaw_enu_to_ned(yaw_enu)
+
+
+class LocalFrame:
+    """The autopilot's local NED frame: world NED shifted so that ``origin_ned`` is 0, 0, 0.
+
+    PX4 and ArduPilot put the local origin where the estimator started (the boot
+    position), not at a point of the mission. ``origin_ned`` is that point in the
+    world's NED frame (the simulator's ENU world seen as NED); vectors (velocities)
+    are the same in both frames, only points move.
+    """
+
+    __slots__ = ("north", "east", "down")
+
+    def __init__(self, origin_ned: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> None:
+        self.north, self.east, self.down = origin_ned
+
+    @property
+    def origin_ned(self) -> tuple[float, float, float]:
+        """The local origin in the world NED frame (m)."""
+        return self.north, self.east, self.down
+
+    def ned(self, x: float, y: float, z: float) -> tuple[float, float, float]:
+        """A world ENU point -> local NED."""
+        return y - self.north, x - self.east, -z - self.down
+
+    def enu(self, n: float, e: float, d: float) -> tuple[float, float, float]:
+        """A local NED point -> world ENU (NaN coordinates stay NaN)."""
+        return e + self.east, n + self.north, -(d + self.down)
+
+    def to_world_ned(self, n: float, e: float, d: float) -> tuple[float, float, float]:
+        """A local NED point -> world NED."""
+        return n + self.north, e + self.east, d + self.down

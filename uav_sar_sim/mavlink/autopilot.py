@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from ..frames import enu_to_ned, ned_to_enu, yaw_enu_to_ned, yaw_ned_to_enu
+from ..frames import LocalFrame, yaw_enu_to_ned, yaw_ned_to_enu
 from ..state import Setpoint, VehicleState
 from .config import Limits
 from .flavour import Behaviour, Flavour, FlightMode
@@ -72,6 +72,15 @@ class Autopilot:
         self._applied: Setpoint | None = None
         self._reset_flight_state()
 
+    @property
+    def frame(self) -> LocalFrame:
+        """The local NED frame of everything the autopilot takes and reports."""
+        return self.nav.frame
+
+    @frame.setter
+    def frame(self, value: LocalFrame) -> None:
+        self.nav.frame = value
+
     # -- episode ----------------------------------------------------------------------
     def _reset_flight_state(self) -> None:
         self.nav.reset()
@@ -87,7 +96,7 @@ class Autopilot:
         self._reset_flight_state()
         st = self.sim.state
         x, y, _ = st.position
-        self.home_ned = enu_to_ned(x, y, 0.0)
+        self.home_ned = self.frame.ned(x, y, 0.0)
         self.armed = bool(self.sim.armed)
         self._armed_at = st.time_s
         f = self.flavour
@@ -262,14 +271,14 @@ class Autopilot:
         if not self.armed or self.sim.state.on_ground:
             return self._refuse("Reposition denied: not flying")
         st = self.sim.state
-        n0, e0, d0 = enu_to_ned(*st.position)
+        n0, e0, d0 = self.frame.ned(*st.position)
         n = north if math.isfinite(north) else n0
         e = east if math.isfinite(east) else e0
         d = down if math.isfinite(down) else d0
         if not self.nav.in_range(n, e, d):
             return DENIED, "position out of range"
         yaw = yaw_ned if math.isfinite(yaw_ned) else yaw_enu_to_ned(st.euler[2])
-        x, y, z = ned_to_enu(n, e, d)
+        x, y, z = self.frame.enu(n, e, d)
         sp = Setpoint.hold(x, y, z, yaw_ned_to_enu(yaw))
         f = self.flavour
         if f.hold_on_setpoint_loss:
@@ -284,8 +293,7 @@ class Autopilot:
     def set_home(self, north: float, east: float, down: float) -> Result:
         """MAV_CMD_DO_SET_HOME (NaN: the current position)."""
         if not all(math.isfinite(v) for v in (north, east, down)):
-            x, y, z = self.sim.state.position
-            north, east, down = enu_to_ned(x, y, z)
+            north, east, down = self.frame.ned(*self.sim.state.position)
         if not self.nav.in_range(north, east, down):
             return DENIED, "position out of range"
         self.home_ned = (north, east, down)

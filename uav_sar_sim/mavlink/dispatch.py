@@ -13,7 +13,7 @@ import logging
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from ..frames import enu_to_ned, yaw_enu_to_ned
+from ..frames import yaw_enu_to_ned
 from .commands import Command, Reply
 from .flavour import MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
 from .setpoints import SetpointError, decode_global_int, decode_local_ned
@@ -53,6 +53,7 @@ class MessageDispatch:
             m.MAVLINK_MSG_ID_TIMESYNC: self._on_timesync,
             m.MAVLINK_MSG_ID_PING: self._on_ping,
             m.MAVLINK_MSG_ID_SYSTEM_TIME: self._ignore,
+            m.MAVLINK_MSG_ID_SET_GPS_GLOBAL_ORIGIN: self._on_set_gps_global_origin,
         }
         self._mission_handlers = {
             m.MAVLINK_MSG_ID_MISSION_REQUEST_LIST: self.missions.request_list,
@@ -212,8 +213,9 @@ class MessageDispatch:
         st = self.sim.state
 
         def decode():
+            frame = self.frame
             return decode_local_ned(
-                msg, enu_to_ned(*st.position), yaw_enu_to_ned(st.euler[2]), self._sp_limits
+                msg, frame.ned(*st.position), yaw_enu_to_ned(st.euler[2]), self._sp_limits, frame
             )
 
         self._take_setpoint(msg, decode)
@@ -264,6 +266,12 @@ class MessageDispatch:
         why = self._mission_handlers[msg._header.msgId](msg)
         if why:
             self.log.info(f"mission:{msg.get_type()}", "%s: %s", msg.get_type(), why)
+
+    def _on_set_gps_global_origin(self, msg) -> None:
+        if self._for_system(msg, msg.target_system):
+            why = self.set_global_origin(msg.latitude, msg.longitude)
+            if why:
+                self.log.warning("set-origin", "SET_GPS_GLOBAL_ORIGIN refused: %s", why)
 
     def _on_timesync(self, msg) -> None:
         if msg.tc1 == 0:

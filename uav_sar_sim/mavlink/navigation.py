@@ -16,7 +16,7 @@ from typing import TYPE_CHECKING
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from ..frames import ned_to_enu
+from ..frames import LocalFrame
 from ..state import Setpoint, VehicleState
 from .config import Limits
 from .flavour import Behaviour
@@ -59,6 +59,7 @@ class Navigator:
         self.limits = limits
         self.notify = notify
         self.home_ned = (0.0, 0.0, 0.0)
+        self.frame = LocalFrame()
         self.reset()
 
     def reset(self) -> None:
@@ -180,7 +181,7 @@ class Navigator:
         if self.rtl_phase is RtlPhase.CLIMB:
             lx, ly, _ = self.land if self.land is not None else (x, y, 0.0)
             return Setpoint.position(lx, ly, self.rtl_z, yaw)
-        hx, hy, _ = ned_to_enu(*self.home_ned)
+        hx, hy, _ = self.frame.enu(*self.home_ned)
         dx, dy = hx - x, hy - y
         dist = math.hypot(dx, dy)
         if dist <= _RTL_POSITION_RANGE_M:
@@ -197,7 +198,7 @@ class Navigator:
             self.rtl_phase = RtlPhase.RETURN
             self.notify(INFO, "RTL: return at %.0f m" % (self.rtl_z + self.home_ned[2]))
         elif self.rtl_phase is RtlPhase.RETURN:
-            hx, hy, _ = ned_to_enu(*self.home_ned)
+            hx, hy, _ = self.frame.enu(*self.home_ned)
             if math.hypot(hx - x, hy - y) <= RTL_ARRIVED_M and st.horizontal_speed < 1.0:
                 self.rtl_phase = RtlPhase.LAND
                 self.land = (hx, hy, st.euler[2])

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from ..frames import flu_to_frd, ned_to_enu, yaw_ned_to_enu
+from ..frames import LocalFrame, flu_to_frd, ned_to_enu, yaw_ned_to_enu
 from ..state import Setpoint
 from .geo import GeoOrigin
 
@@ -105,6 +105,7 @@ def _finish(
     yaw: float,
     yaw_rate: float,
     limits: SetpointLimits,
+    local: LocalFrame | None,
 ) -> tuple[Setpoint, bool]:
     lim = limits
     if (n == n and abs(n) > lim.max_position_m) or (e == e and abs(e) > lim.max_position_m):
@@ -127,7 +128,7 @@ def _finish(
         rate_enu = flu_to_frd(0.0, 0.0, r)[2]
     else:
         yaw_enu, rate_enu = math.nan, 0.0
-    x, y, z = ned_to_enu(n, e, d)
+    x, y, z = ned_to_enu(n, e, d) if local is None else local.enu(n, e, d)
     vx, vy, vz = ned_to_enu(vn, ve, vd)
     sp = Setpoint(x=x, y=y, z=z, vx=vx, vy=vy, vz=vz, yaw=yaw_enu, yaw_rate=rate_enu)
     return sp, n != n and e != e
@@ -138,10 +139,12 @@ def decode_local_ned(
     position_ned: tuple[float, float, float],
     yaw_ned: float,
     limits: SetpointLimits,
+    local: LocalFrame | None = None,
 ) -> tuple[Setpoint, bool]:
     """SET_POSITION_TARGET_LOCAL_NED -> (ENU Setpoint, horizontal velocity only).
 
-    Offset frames add the vehicle's current position; body frames rotate by its
+    Positions are in ``local`` (the local frame; None: the world's) and offset
+    frames add the vehicle's current position there; body frames rotate by its
     heading. Raises ``SetpointError`` for what the vehicle refuses.
     """
     mask = msg.type_mask
@@ -169,7 +172,7 @@ def decode_local_ned(
                 n, e = position_ned[0] + f, position_ned[1] + r
             if d == d:
                 d = position_ned[2] + d
-    return _finish(mask, n, e, d, vn, ve, vd, msg.yaw, msg.yaw_rate, limits)
+    return _finish(mask, n, e, d, vn, ve, vd, msg.yaw, msg.yaw_rate, limits, local)
 
 
 def decode_global_int(
@@ -209,4 +212,4 @@ def decode_global_int(
     vn = _finite("vx", msg.vx) if not mask & IGNORE_VX else nan
     ve = _finite("vy", msg.vy) if not mask & IGNORE_VY else nan
     vd = _finite("vz", msg.vz) if not mask & IGNORE_VZ else nan
-    return _finish(mask, n, e, d, vn, ve, vd, msg.yaw, msg.yaw_rate, limits)
+    return _finish(mask, n, e, d, vn, ve, vd, msg.yaw, msg.yaw_rate, limits, geo.frame)

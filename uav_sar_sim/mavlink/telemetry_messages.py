@@ -181,8 +181,7 @@ class TelemetryMessages:
     def send_gps_raw_int(self) -> None:
         v = self.v
         st = v.sim.state
-        x, y, z = st.position
-        n, e, d = enu_to_ned(x, y, z)
+        n, e, d = v.frame.ned(*st.position)
         m = self._gps_raw
         m.time_usec = _int(st.time_s * 1e6, 0, 2**63)
         m.lat, m.lon = v.geo.to_global_e7(n, e)
@@ -269,7 +268,7 @@ class TelemetryMessages:
     def send_global_position_int(self) -> None:
         v = self.v
         st = v.sim.state
-        n, e, d = enu_to_ned(*st.position)
+        n, e, d = v.frame.ned(*st.position)
         vn, ve, vd = enu_to_ned(*st.velocity)
         m = self._global
         m.time_boot_ms = _int(st.time_s * 1000.0, 0, 2**32 - 1)
@@ -287,7 +286,7 @@ class TelemetryMessages:
         st = self.v.sim.state
         m = self._local
         m.time_boot_ms = _int(st.time_s * 1000.0, 0, 2**32 - 1)
-        m.x, m.y, m.z = enu_to_ned(*st.position)
+        m.x, m.y, m.z = self.v.frame.ned(*st.position)
         m.vx, m.vy, m.vz = enu_to_ned(*st.velocity)
         self.v.send(m)
 
@@ -334,7 +333,7 @@ class TelemetryMessages:
         v = self.v
         st = v.sim.state
         sv = st.survivor
-        n, e, d = enu_to_ned(*sv.position)
+        n, e, d = v.frame.ned(*sv.position)
         m = self._follow
         m.timestamp = _int(st.time_s * 1000.0, 0, 2**63)
         m.lat, m.lon = v.geo.to_global_e7(n, e)

@@ -16,6 +16,7 @@ from typing import TYPE_CHECKING
 
 from pymavlink.dialects.v20 import common as mavlink
 
+from ..frames import LocalFrame, enu_to_ned
 from .autopilot import Autopilot
 from .codec import FrameDecoder, Outbox
 from .commands import CommandHandler, Reply
@@ -92,7 +93,8 @@ class Vehicle(MessageDispatch):
         self.decoder = FrameDecoder()
         self._decoder_errors = 0
         mission = sim.mission
-        self.geo = GeoOrigin(mission.home.lat_deg, mission.home.lon_deg, mission.home.alt_m)
+        self.world_geo = GeoOrigin(mission.home.lat_deg, mission.home.lon_deg, mission.home.alt_m)
+        self.geo = self.world_geo
         self.table = ParameterTable(
             self.flavour,
             cfg.params.get(self.flavour.name, {}),
@@ -122,9 +124,15 @@ class Vehicle(MessageDispatch):
             mavlink.MAVLINK_MSG_ID_HEARTBEAT,
             mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE,
         )
+        self._set_origin: tuple[int, int] | None = None
         self.reset_episode(seed=sim.seed if seed is None else seed, airborne=airborne)
         self.after_reset()
         self.outbox.flush()
+
+    @property
+    def frame(self) -> LocalFrame:
+        """The local NED frame everything on the wire is in (origin at the boot point)."""
+        return self.geo.frame
 
     # -- configuration ------------------------------------------------------------------
     @staticmethod
@@ -176,18 +184,50 @@ class Vehicle(MessageDispatch):
         self.sim.reset(seed=seed, mission=mission, airborne=airborne)
         if mission is not None:
             m = self.sim.mission
-            self.geo = GeoOrigin(m.home.lat_deg, m.home.lon_deg, m.home.alt_m)
+            self.world_geo = GeoOrigin(m.home.lat_deg, m.home.lon_deg, m.home.alt_m)
             self.autopilot.origin_alt_m = m.home.alt_m
             self.table.set_mission_defaults(
                 self._mission_values(m), {"max_speed_m_s": m.uav.max_speed_mps}
             )
             self.telemetry.set_control_rate(m.sim.control_hz)
             self._sp_limits = self._setpoint_limits()
+        if self._set_origin is not None:
+            self.geo = self.world_geo.at_e7(*self._set_origin)
+        else:
+            north, east, _ = enu_to_ned(*self.sim.state.position)
+            self.geo = self.world_geo.at_boot_point(north, east)
+        self.autopilot.frame = self.geo.frame
         self.autopilot.on_reset(offboard=offboard)
         self.telemetry.restart(self.tick)
         self._status_changed()
         if self.recorder is not None:
             self.recorder.start(self.sim)
+
+    def set_global_origin(self, lat_e7: int, lon_e7: int) -> str:
+        """SET_GPS_GLOBAL_ORIGIN: the local origin moves to that point on the ground.
+
+        It stays there for the following episodes too (a reset restarts the
+        clock, not the estimator's origin). Home keeps its place in the world;
+        GPS_GLOBAL_ORIGIN and HOME_POSITION go out at once. Returns "" or why
+        the origin was refused.
+        """
+        if not (
+            -900_000_000 <= lat_e7 <= 900_000_000 and -1_800_000_000 <= lon_e7 <= 1_800_000_000
+        ):
+            return "latitude or longitude out of range"
+        geo = self.world_geo.at_e7(lat_e7, lon_e7)
+        n0, e0, _ = geo.frame.origin_ned
+        if not self.autopilot.nav.in_range(n0, e0, 0.0):
+            return "origin farther than max_position_m from the mission"
+        ap = self.autopilot
+        home = self.frame.to_world_ned(*ap.home_ned)
+        self._set_origin = (lat_e7, lon_e7)
+        self.geo = geo
+        ap.frame = geo.frame
+        ap.home_ned = (home[0] - n0, home[1] - e0, home[2])
+        self.telemetry.send_gps_global_origin()
+        self.telemetry.send_home_position()
+        return ""
 
     def after_reset(self) -> None:
         """What follows a reset on the wire: the reset report and a full telemetry frame."""
