@@ -1,0 +1,135 @@
+"""The local frame: origin at the boot point (PX4 SITL's), SET_GPS_GLOBAL_ORIGIN, the agent's view.
+
+The shipped policy must fly exactly as it did when the local frame was the
+mission's: ``tests/data/shipped_e2_episodes.json`` was recorded from that code
+(``tests/frame_episodes.py``).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+
+import pytest
+from frame_episodes import FIXTURE, fly_episodes
+from gcs_harness import MASK_POSITION_YAW, free_udp_port, memory_vehicle
+from pymavlink.dialects.v20 import common as mavlink
+
+from agents.mission_frame import MissionFrame
+from agents.sim_process import SimProcess
+from agents.telemetry import Telemetry
+from uav_sar_sim.frames import LocalFrame, enu_to_ned
+from uav_sar_sim.mavlink.geo import GeoOrigin
+
+
+def _compare(episodes: list[dict]) -> float:
+    """Assert outcomes, lengths, returns and digests as recorded; the largest observation gap."""
+    recorded = json.loads(FIXTURE.read_text())["episodes"]
+    assert [e["seed"] for e in episodes] == [e["seed"] for e in recorded]
+    gap = 0.0
+    for new, old in zip(episodes, recorded, strict=True):
+        assert (new["outcome"], new["steps"]) == (old["outcome"], old["steps"])
+        assert new["return"] == old["return"]
+        assert new["obs"].keys() == old["obs"].keys()
+        for k, obs in old["obs"].items():
+            gap = max(gap, max(abs(a - b) for a, b in zip(new["obs"][k], obs, strict=True)))
+        assert gap <= 1e-9
+        assert new["obs_sha256"] == old["obs_sha256"]
+        assert new["actions_sha256"] == old["actions_sha256"]
+    return gap
+
+
+def test_shipped_policy_flies_as_recorded_in_memory() -> None:
+    assert _compare(fly_episodes()) == 0.0
+
+
+@pytest.mark.timeout(240)
+def test_shipped_policy_flies_as_recorded_over_udp(tmp_path) -> None:
+    with SimProcess(free_udp_port(), mission="e2", log_path=tmp_path / "sim.log") as sim:
+        assert _compare(fly_episodes(sim.client_endpoint)) == 0.0
+
+
+def test_local_origin_is_the_boot_point_and_home_is_there() -> None:
+    vehicle, gcs = memory_vehicle(seed=0)
+    try:
+        gcs.reset(seed=0)
+        st = vehicle.sim.state
+        boot = enu_to_ned(*st.position)
+        assert math.hypot(boot[0], boot[1]) > 20.0  # the boot point is far from the mission centre
+        lp = gcs.get("LOCAL_POSITION_NED")
+        assert math.hypot(lp.x, lp.y) < 0.02 and abs(lp.z) < 0.2
+        home = gcs.get("HOME_POSITION")
+        assert math.hypot(home.x, home.y) < 0.02 and home.z == 0.0
+        origin = gcs.get("GPS_GLOBAL_ORIGIN")
+        assert (origin.latitude, origin.longitude) == (home.latitude, home.longitude)
+        m = vehicle.sim.mission
+        world = GeoOrigin(m.home.lat_deg, m.home.lon_deg, m.home.alt_m)
+        n0, e0, _ = world.to_local(origin.latitude * 1e-7, origin.longitude * 1e-7, 0.0)
+        assert (n0, e0) == pytest.approx(boot[:2], abs=0.02)
+        assert origin.altitude == round(m.home.alt_m * 1000)
+    finally:
+        vehicle.close()
+
+
+def test_position_setpoints_are_relative_to_the_boot_origin() -> None:
+    vehicle, gcs = memory_vehicle(seed=0)
+    try:
+        gcs.reset(seed=2, airborne=True, offboard=True)
+        boot = enu_to_ned(*vehicle.sim.state.position)
+        sp = gcs.setpoint_msg(MASK_POSITION_YAW, x=6.0, y=-4.0, z=-12.0)
+        for _ in range(150):
+            lp = gcs.step_setpoint(sp)
+        assert (lp.x, lp.y, lp.z) == pytest.approx((6.0, -4.0, -12.0), abs=0.3)
+        world = enu_to_ned(*vehicle.sim.state.position)
+        assert (world[0] - boot[0], world[1] - boot[1]) == pytest.approx((6.0, -4.0), abs=0.3)
+    finally:
+        vehicle.close()
+
+
+def test_set_gps_global_origin_moves_the_frame_and_keeps_it_over_resets() -> None:
+    vehicle, gcs = memory_vehicle(seed=0)
+    try:
+        m = vehicle.sim.mission
+        lat_e7, lon_e7 = round(m.home.lat_deg * 1e7), round(m.home.lon_deg * 1e7)
+        gcs.send(mavlink.MAVLink_set_gps_global_origin_message(1, lat_e7, lon_e7, 300_000, 0))
+        origin = gcs.wait_type("GPS_GLOBAL_ORIGIN")
+        assert (origin.latitude, origin.longitude) == (lat_e7, lon_e7)
+        assert vehicle.frame.origin_ned == (0.0, 0.0, 0.0)
+        home = gcs.wait_type("HOME_POSITION")
+        assert (home.x, home.y) == pytest.approx(
+            enu_to_ned(*vehicle.sim.state.position)[:2], abs=1e-6
+        )
+        gcs.reset(seed=7, airborne=True)
+        lp = gcs.get("LOCAL_POSITION_NED")
+        x, y, z = enu_to_ned(*vehicle.sim.state.position)
+        assert (lp.x, lp.y, lp.z) == (
+            pytest.approx(x, abs=1e-5),
+            pytest.approx(y, abs=1e-5),
+            pytest.approx(z, abs=1e-5),
+        )
+    finally:
+        vehicle.close()
+
+
+def test_local_frame_round_trips_points() -> None:
+    f = LocalFrame((12.5, -3.25, 0.0))
+    assert f.ned(1.0, 2.0, 3.0) == (2.0 - 12.5, 1.0 + 3.25, -3.0)
+    assert f.enu(*f.ned(1.0, 2.0, 3.0)) == pytest.approx((1.0, 2.0, 3.0))
+    assert all(math.isnan(v) for v in f.enu(math.nan, math.nan, math.nan))
+
+
+def test_the_agent_views_a_boot_frame_in_the_mission_frame() -> None:
+    world = GeoOrigin(49.6116, 6.1319, 300.0)
+    local = world.at_boot_point(67.8, -46.9)
+    tel = Telemetry()
+    tel.origin_lat_deg = local.lat_e7 * 1e-7
+    tel.origin_lon_deg = local.lon_e7 * 1e-7
+    tel.origin_alt_m = local.alt_mm * 1e-3
+    tel.position_ned = local.frame.ned(-40.0, 60.0, 10.0)  # world ENU (-40, 60, 10)
+    slat, slon, salt = world.to_global(-20.0, 30.0, 0.0)
+    tel.survivor_lat_deg, tel.survivor_lon_deg, tel.survivor_alt_m = slat, slon, salt
+    view = MissionFrame(49.6116, 6.1319, 300.0).view(tel)
+    assert view.position_ned == pytest.approx((60.0, -40.0, -10.0), abs=1e-6)
+    assert view.survivor_position_ned == pytest.approx((-20.0, 30.0, 0.0), abs=0.02)
+    no_origin = MissionFrame(49.6116, 6.1319, 300.0).view(Telemetry())
+    assert math.isnan(no_origin.position_ned[0])
