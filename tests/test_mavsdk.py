@@ -20,7 +20,7 @@ from gcs_harness import ROOT, free_udp_port
 mavsdk = pytest.importorskip("mavsdk", minversion="4.0")
 from mavsdk import ComponentType, Configuration, Mavsdk  # noqa: E402
 from mavsdk.plugins.action import Action  # noqa: E402
-from mavsdk.plugins.offboard import Offboard, VelocityNedYaw  # noqa: E402
+from mavsdk.plugins.offboard import Offboard, PositionNedYaw, VelocityNedYaw  # noqa: E402
 from mavsdk.plugins.telemetry import FlightMode, LandedState, Telemetry  # noqa: E402
 
 pytestmark = [pytest.mark.slow, pytest.mark.timeout(150)]
@@ -129,3 +129,49 @@ def test_mavsdk_sees_an_ardupilot_vehicle_and_holds_with_brake():
         wait_for(lambda: telemetry.flight_mode() == FlightMode.HOLD, 3.0, "HOLD (BRAKE)")
         action.arm()
         wait_for(telemetry.armed, 3.0, "armed")
+
+
+def test_mavsdk_takeoff_and_land_on_ardupilot():
+    """MAVSDK's takeoff_and_land example: ArduCopter arms in STABILIZE (simulated RC at
+    low throttle), MAVSDK's takeoff switches to GUIDED and sends NAV_TAKEOFF."""
+    with mavsdk_vehicle("--seed", "7", "--autopilot", "ardupilot") as system:
+        telemetry, action = Telemetry(system), Action(system)
+
+        def position_ok():
+            h = telemetry.health()
+            return h.is_global_position_ok and h.is_home_position_ok
+
+        wait_for(position_ok, 15.0, "a global position estimate and home")
+        action.arm()
+        action.takeoff()
+        altitude = action.get_takeoff_altitude()
+        wait_for(lambda: telemetry.position().relative_altitude_m > altitude - 0.5, 30.0, "takeoff")
+        action.land()
+        wait_for(lambda: not telemetry.armed(), 40.0, "disarmed after landing")
+        assert telemetry.landed_state() == LandedState.ON_GROUND
+
+
+def test_mavsdk_offboard_position_ned_is_relative_to_the_boot_point():
+    """MAVSDK's offboard_position_ned example flies metres from where the vehicle booted."""
+    with mavsdk_vehicle("--seed", "0", "--mission", "e2") as system:
+        telemetry, action, offboard = Telemetry(system), Action(system), Offboard(system)
+
+        def position_ok():
+            h = telemetry.health()
+            return h.is_global_position_ok and h.is_home_position_ok
+
+        wait_for(position_ok, 15.0, "a global position estimate and home")
+        start = telemetry.position_velocity_ned().position
+        assert abs(start.north_m) < 0.1 and abs(start.east_m) < 0.1
+        action.arm()
+        offboard.set_position_ned(PositionNedYaw(0.0, 0.0, 0.0, 0.0))
+        offboard.start()
+        offboard.set_position_ned(PositionNedYaw(5.0, 0.0, -5.0, 90.0))
+
+        def there():
+            p = telemetry.position_velocity_ned().position
+            return abs(p.north_m - 5.0) < 0.5 and abs(p.east_m) < 0.5 and abs(p.down_m + 5) < 0.5
+
+        wait_for(there, 20.0, "5 m north of the boot point, 5 m up")
+        offboard.stop()
+        action.land()

@@ -160,8 +160,11 @@ class Autopilot:
         if not st.on_ground:
             return "vehicle not on the ground"
         b = self.mode.behaviour
-        if b is Behaviour.MANUAL:
+        rc = self.flavour.rc
+        if b is Behaviour.MANUAL and rc is None:
             return f"no manual control input in {self.mode.name}, switch to an autonomous mode"
+        if b is Behaviour.MANUAL and not rc.throttle_low:  # type: ignore[union-attr]
+            return "throttle not low"
         if b in (Behaviour.LAND, Behaviour.RTL, Behaviour.MISSION):
             return f"{self.mode.name} is not an armable mode"
         if b is Behaviour.OFFBOARD and self.flavour.offboard_needs_setpoints:
@@ -220,9 +223,14 @@ class Autopilot:
         if b is Behaviour.MISSION:
             return self._refuse(f"Switching to {mode.name} is not possible: no mission")
         if b is Behaviour.MANUAL and self.armed:
-            return self._refuse(
-                f"Switching to {mode.name} is not possible: no manual control input"
-            )
+            if self.flavour.rc is None:
+                return self._refuse(
+                    f"Switching to {mode.name} is not possible: no manual control input"
+                )
+            if not self.sim.state.on_ground:
+                return self._refuse(
+                    f"Switching to {mode.name} is not possible: RC throttle low in flight"
+                )
         if b is Behaviour.OFFBOARD and self.flavour.offboard_needs_setpoints:
             if not self.setpoints_fresh():
                 return self._refuse(f"Switching to {mode.name} is not possible: no setpoints")

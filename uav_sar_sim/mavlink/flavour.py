@@ -66,6 +66,23 @@ class ParamSpec:
 
 
 @dataclass(frozen=True)
+class RcInput:
+    """A simulated RC transmitter at rest: its channels' PWM (µs) as RC_CHANNELS reports them.
+
+    ArduPilot SITL has one: sticks centred, throttle low. That is what lets it
+    arm in STABILIZE (throttle low is ArduCopter's arming condition there),
+    and what the vehicle flies in a stick mode: no climb, it settles on the ground.
+    """
+
+    channels: tuple[int, ...]
+    throttle_channel: int = 3  # RCMAP_THROTTLE, 1-based
+
+    @property
+    def throttle_low(self) -> bool:
+        return self.channels[self.throttle_channel - 1] <= 1100
+
+
+@dataclass(frozen=True)
 class Flavour:
     """An autopilot flavour (see module docstring)."""
 
@@ -84,6 +101,7 @@ class Flavour:
     mode_after_takeoff: str | None  # PX4: HOLD; ArduCopter: stays in GUIDED
     takeoff_altitude_amsl: bool  # PX4: param7 is AMSL; ArduCopter: relative to home
     disarm_on_touchdown_in_land: bool  # ArduCopter disarms as LAND touches down
+    rc: RcInput | None  # simulated RC (ArduPilot SITL's); None: no RC at all (PX4 offboard)
     refused: int  # MAV_RESULT of a command that cannot run now
     set_mode_ack_command: int  # COMMAND_ACK.command answering a SET_MODE message
     flight_sw_version: int
@@ -214,6 +232,7 @@ PX4 = Flavour(
     mode_after_takeoff="AUTO.LOITER",
     takeoff_altitude_amsl=True,
     disarm_on_touchdown_in_land=False,
+    rc=None,
     refused=mavlink.MAV_RESULT_TEMPORARILY_REJECTED,
     set_mode_ack_command=mavlink.MAV_CMD_DO_SET_MODE,
     flight_sw_version=0x010F00FF,  # v1.15.0, official release
@@ -252,6 +271,7 @@ ARDUPILOT = Flavour(
     mode_after_takeoff=None,
     takeoff_altitude_amsl=False,
     disarm_on_touchdown_in_land=True,
+    rc=RcInput((1500, 1500, 1000, 1500, 1500, 1500, 1500, 1500)),
     refused=mavlink.MAV_RESULT_FAILED,
     set_mode_ack_command=mavlink.MAVLINK_MSG_ID_SET_MODE,
     flight_sw_version=0x040500FF,  # Copter 4.5.0, official release

@@ -125,7 +125,7 @@ class Navigator:
         elif b is Behaviour.TAKEOFF:
             if armed:
                 self.start_takeoff(self.s["takeoff_alt_m"] if takeoff_alt is None else takeoff_alt)
-        elif b is Behaviour.LAND:
+        elif b in (Behaviour.LAND, Behaviour.MANUAL):
             x, y, _ = st.position
             self.land = (x, y, st.euler[2])
         elif b is Behaviour.RTL:
@@ -157,7 +157,7 @@ class Navigator:
             return self.sp if self.sp is not None else self.hold
         if b is Behaviour.HOLD:
             return self.hold
-        if self.landing(b):
+        if self.landing(b) or b is Behaviour.MANUAL:  # MANUAL: RC throttle low, it settles
             return self._land_setpoint()
         if b is Behaviour.RTL:
             return self._rtl_setpoint()

@@ -64,14 +64,15 @@ class Telemetry(TelemetryMessages):
         "GLOBAL_POSITION_INT",
         "OBSTACLE_DISTANCE",
         "FOLLOW_TARGET",
+        "RC_CHANNELS",
         "LOCAL_POSITION_NED",
     )
     """Streams in the order a frame carries them; LOCAL_POSITION_NED closes a lockstep frame."""
 
     FRAME_MARKER = mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED
 
-    OPTIONAL = frozenset({"OBSTACLE_DISTANCE", "FOLLOW_TARGET"})
-    """Streams a vehicle can be built without (no range sensor, no survivor source)."""
+    OPTIONAL = frozenset({"OBSTACLE_DISTANCE", "FOLLOW_TARGET", "RC_CHANNELS"})
+    """Streams a vehicle can be built without (no range sensor, no survivor source, no RC)."""
 
     def __init__(
         self,

@@ -19,6 +19,7 @@ from .flavour import MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, MAV_MODE_FLAG_SAFETY_ARM
 if TYPE_CHECKING:
     from .vehicle import Vehicle
 
+UINT8_MAX = 0xFF
 UINT16_MAX = 0xFFFF
 INT16_MAX = 0x7FFF
 _TWO_PI = 2.0 * math.pi
@@ -46,6 +47,7 @@ PREARM = mavlink.MAV_SYS_STATUS_PREARM_CHECK
 BATTERY = mavlink.MAV_SYS_STATUS_SENSOR_BATTERY
 GEOFENCE = mavlink.MAV_SYS_STATUS_GEOFENCE
 PROXIMITY = mavlink.MAV_SYS_STATUS_SENSOR_PROXIMITY
+RC_RECEIVER = mavlink.MAV_SYS_STATUS_SENSOR_RC_RECEIVER
 """The mission area is a geofence: unhealthy while the vehicle is outside it."""
 
 FOLLOW_TARGET_POS = 1
@@ -133,6 +135,9 @@ class TelemetryMessages:
             0,
         )
         self._interval = mavlink.MAVLink_message_interval_message(0, 0)
+        rc = f.rc.channels if f.rc is not None else ()
+        pwm = [*rc, *([UINT16_MAX] * (18 - len(rc)))]
+        self._rc = mavlink.MAVLink_rc_channels_message(0, len(rc), *pwm, UINT8_MAX)
 
     # -- builders ---------------------------------------------------------------------------
     def send_heartbeat(self) -> None:
@@ -151,6 +156,8 @@ class TelemetryMessages:
         ap = v.autopilot
         bat = v.sim.state.battery
         sensors = SENSORS & ~PROXIMITY if "OBSTACLE_DISTANCE" in self.absent else SENSORS
+        if v.flavour.rc is not None:
+            sensors |= RC_RECEIVER
         present = sensors | CONTROLLERS | PREARM | GEOFENCE
         enabled = sensors | PREARM | GEOFENCE | (CONTROLLERS if ap.armed else 0)
         health = sensors | CONTROLLERS | GEOFENCE
@@ -345,3 +352,9 @@ class TelemetryMessages:
             | (SURVIVOR_FAILED if sv.failed else 0)
         )
         v.send(m, v.cfg.survivor_component)
+
+    def send_rc_channels(self) -> None:
+        """The simulated RC at rest (``Flavour.rc``); rssi unknown."""
+        m = self._rc
+        m.time_boot_ms = _int(self.v.sim.state.time_s * 1000.0, 0, 2**32 - 1)
+        self.v.send(m)

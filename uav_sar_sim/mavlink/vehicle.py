@@ -108,6 +108,8 @@ class Vehicle(MessageDispatch):
         self.autopilot = Autopilot(
             sim, self.flavour, self.table.settings, cfg.limits, self._notify, mission.home.alt_m
         )
+        if self.flavour.rc is None:
+            absent_streams = absent_streams | {"RC_CHANNELS"}
         self.telemetry = Telemetry(self, cfg.streams, mission.sim.control_hz, absent_streams)
         if lockstep:
             marker = self.telemetry.by_id[Telemetry.FRAME_MARKER]
