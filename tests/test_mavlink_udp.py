@@ -138,7 +138,7 @@ def test_ardupilot_flavour_over_udp():
         hb = gcs.connect()
         assert hb.autopilot == mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA and hb.custom_mode == 0
         arm = gcs.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1)
-        assert arm.result == mavlink.MAV_RESULT_FAILED  # STABILIZE wants sticks
+        assert arm.result == mavlink.MAV_RESULT_ACCEPTED  # STABILIZE: simulated RC, throttle low
         assert gcs.set_mode(4).result == mavlink.MAV_RESULT_ACCEPTED  # GUIDED needs no setpoints
         assert gcs.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == 0
         assert gcs.command(mavlink.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 5.0).result == 0

@@ -8,6 +8,7 @@ vehicle as a separate process are in test_mavlink_udp.py.
 from __future__ import annotations
 
 import math
+import struct
 
 import pytest
 from gcs_harness import (
@@ -36,6 +37,8 @@ from uav_sar_sim.mavlink.config import load_vehicle_config
 from uav_sar_sim.mavlink.flavour import ARDUPILOT, PX4
 from uav_sar_sim.mavlink.geo import GeoOrigin
 from uav_sar_sim.mavlink.setpoints import SetpointError, SetpointLimits, decode_local_ned
+
+INT32 = mavlink.MAV_PARAM_TYPE_INT32
 
 
 @pytest.fixture
@@ -147,8 +150,8 @@ def test_mode_numbers_of_both_flavours():
 def test_vehicle_config_file_is_valid():
     cfg = load_vehicle_config()
     assert cfg.system_id == 1 and cfg.world_control_component == WORLD
-    assert cfg.params["px4"]["COM_OF_LOSS_T"] == 1.0
-    assert cfg.params["ardupilot"]["GUID_TIMEOUT"] == 3.0
+    assert cfg.params["px4"] == {}  # PX4's own defaults throughout
+    assert cfg.params["ardupilot"] == {"RTL_ALT": 6000.0}
 
 
 def test_lockstep_frame_is_waiting_when_write_returns(mem):
@@ -255,7 +258,7 @@ def test_parameters_and_empty_mission(mem):
     gcs.send(mavlink.MAVLink_param_request_list_message(1, 1))
     values = [m for m in gcs.poll() if m.get_type() == "PARAM_VALUE"]
     names = {m.param_id: m.param_value for m in values}
-    assert names["COM_OF_LOSS_T"] == 1.0 and names["MIS_TAKEOFF_ALT"] == 10.0
+    assert names["COM_OF_LOSS_T"] == 1.0 and names["MIS_TAKEOFF_ALT"] == 2.5
     assert len(values) == values[0].param_count
     gcs.send(mavlink.MAVLink_param_set_message(1, 1, b"COM_OF_LOSS_T", 2.5, 9))
     echo = gcs.wait_type("PARAM_VALUE")
@@ -267,7 +270,8 @@ def test_parameters_and_empty_mission(mem):
     gcs.send(mavlink.MAVLink_param_set_message(1, 1, b"MAV_SYS_ID", 7.0, 9))
     assert gcs.wait_type("PARAM_ERROR").error == mavlink.MAV_PARAM_ERROR_READ_ONLY
     unchanged = gcs.wait_type("PARAM_VALUE")
-    assert unchanged.param_id == "MAV_SYS_ID" and unchanged.param_value == 1.0
+    assert unchanged.param_id == "MAV_SYS_ID" and unchanged.param_type == INT32
+    assert struct.unpack("<i", struct.pack("<f", unchanged.param_value))[0] == 1  # byte-wise
     gcs.send(mavlink.MAVLink_param_request_read_message(1, 1, b"", 0))
     assert gcs.wait_type("PARAM_VALUE").param_index == 0
     gcs.send(mavlink.MAVLink_mission_request_list_message(1, 1, 0))

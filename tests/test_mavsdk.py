@@ -101,7 +101,7 @@ def test_mavsdk_connects_arms_takes_off_and_flies_offboard():
         wait_for(telemetry.armed, 3.0, "armed")
         action.takeoff()
         wait_for(telemetry.in_air, 5.0, "in the air")
-        wait_for(lambda: telemetry.position().relative_altitude_m > 8.0, 30.0, "takeoff")
+        wait_for(lambda: telemetry.position().relative_altitude_m > 2.0, 30.0, "takeoff")
 
         offboard.set_velocity_ned(VelocityNedYaw(3.0, 0.0, 0.0, 0.0))
         offboard.start()

@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from ..frames import LocalFrame, yaw_enu_to_ned, yaw_ned_to_enu
+from ..frames import yaw_enu_to_ned, yaw_ned_to_enu
 from ..state import Setpoint, VehicleState
 from .config import Limits
 from .flavour import Behaviour, Flavour, FlightMode
@@ -72,15 +72,6 @@ class Autopilot:
         self._applied: Setpoint | None = None
         self._reset_flight_state()
 
-    @property
-    def frame(self) -> LocalFrame:
-        """The local NED frame of everything the autopilot takes and reports."""
-        return self.nav.frame
-
-    @frame.setter
-    def frame(self, value: LocalFrame) -> None:
-        self.nav.frame = value
-
     # -- episode ----------------------------------------------------------------------
     def _reset_flight_state(self) -> None:
         self.nav.reset()
@@ -96,7 +87,7 @@ class Autopilot:
         self._reset_flight_state()
         st = self.sim.state
         x, y, _ = st.position
-        self.home_ned = self.frame.ned(x, y, 0.0)
+        self.home_ned = self.nav.frame.ned(x, y, 0.0)
         self.armed = bool(self.sim.armed)
         self._armed_at = st.time_s
         f = self.flavour
@@ -155,16 +146,14 @@ class Autopilot:
         if self.armed:
             return ""
         st = self.sim.state
-        if st.battery.remaining <= BATTERY_CRITICAL:
+        prearm = self.s.get("arming_checks", 1.0) != 0.0  # ArduCopter ARMING_CHECK 0: skipped
+        if prearm and st.battery.remaining <= BATTERY_CRITICAL:
             return "battery critical"
         if not st.on_ground:
             return "vehicle not on the ground"
         b = self.mode.behaviour
-        rc = self.flavour.rc
-        if b is Behaviour.MANUAL and rc is None:
+        if b is Behaviour.MANUAL and (self.flavour.rc is None or not self.flavour.rc.throttle_low):
             return f"no manual control input in {self.mode.name}, switch to an autonomous mode"
-        if b is Behaviour.MANUAL and not rc.throttle_low:  # type: ignore[union-attr]
-            return "throttle not low"
         if b in (Behaviour.LAND, Behaviour.RTL, Behaviour.MISSION):
             return f"{self.mode.name} is not an armable mode"
         if b is Behaviour.OFFBOARD and self.flavour.offboard_needs_setpoints:
@@ -223,14 +212,10 @@ class Autopilot:
         if b is Behaviour.MISSION:
             return self._refuse(f"Switching to {mode.name} is not possible: no mission")
         if b is Behaviour.MANUAL and self.armed:
-            if self.flavour.rc is None:
-                return self._refuse(
-                    f"Switching to {mode.name} is not possible: no manual control input"
-                )
-            if not self.sim.state.on_ground:
-                return self._refuse(
-                    f"Switching to {mode.name} is not possible: RC throttle low in flight"
-                )
+            rc = self.flavour.rc
+            if rc is None or not self.sim.state.on_ground:
+                why = "no manual control input" if rc is None else "RC throttle low in flight"
+                return self._refuse(f"Switching to {mode.name} is not possible: {why}")
         if b is Behaviour.OFFBOARD and self.flavour.offboard_needs_setpoints:
             if not self.setpoints_fresh():
                 return self._refuse(f"Switching to {mode.name} is not possible: no setpoints")
@@ -279,14 +264,14 @@ class Autopilot:
         if not self.armed or self.sim.state.on_ground:
             return self._refuse("Reposition denied: not flying")
         st = self.sim.state
-        n0, e0, d0 = self.frame.ned(*st.position)
+        n0, e0, d0 = self.nav.frame.ned(*st.position)
         n = north if math.isfinite(north) else n0
         e = east if math.isfinite(east) else e0
         d = down if math.isfinite(down) else d0
         if not self.nav.in_range(n, e, d):
             return DENIED, "position out of range"
         yaw = yaw_ned if math.isfinite(yaw_ned) else yaw_enu_to_ned(st.euler[2])
-        x, y, z = self.frame.enu(n, e, d)
+        x, y, z = self.nav.frame.enu(n, e, d)
         sp = Setpoint.hold(x, y, z, yaw_ned_to_enu(yaw))
         f = self.flavour
         if f.hold_on_setpoint_loss:
@@ -295,13 +280,14 @@ class Autopilot:
         else:
             self._enter(f.mode(f.offboard_mode))
             self.nav.fly(sp, st.time_s)
+        self.nav.goto = True  # there at MPC_XY_CRUISE / WPNAV_SPEED
         self.failsafe = False
         return ACCEPTED, ""
 
     def set_home(self, north: float, east: float, down: float) -> Result:
         """MAV_CMD_DO_SET_HOME (NaN: the current position)."""
         if not all(math.isfinite(v) for v in (north, east, down)):
-            north, east, down = self.frame.ned(*self.sim.state.position)
+            north, east, down = self.nav.frame.ned(*self.sim.state.position)
         if not self.nav.in_range(north, east, down):
             return DENIED, "position out of range"
         self.home_ned = (north, east, down)

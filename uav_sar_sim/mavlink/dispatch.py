@@ -14,6 +14,7 @@ import logging
 from pymavlink.dialects.v20 import common as mavlink
 
 from ..frames import yaw_enu_to_ned
+from . import ftp
 from .commands import Command, Reply
 from .flavour import MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
 from .setpoints import SetpointError, decode_global_int, decode_local_ned
@@ -54,6 +55,7 @@ class MessageDispatch:
             m.MAVLINK_MSG_ID_PING: self._on_ping,
             m.MAVLINK_MSG_ID_SYSTEM_TIME: self._ignore,
             m.MAVLINK_MSG_ID_SET_GPS_GLOBAL_ORIGIN: self._on_set_gps_global_origin,
+            m.MAVLINK_MSG_ID_FILE_TRANSFER_PROTOCOL: self._on_ftp,
         }
         self._mission_handlers = {
             m.MAVLINK_MSG_ID_MISSION_REQUEST_LIST: self.missions.request_list,
@@ -272,6 +274,10 @@ class MessageDispatch:
             why = self.set_global_origin(msg.latitude, msg.longitude)
             if why:
                 self.log.warning("set-origin", "SET_GPS_GLOBAL_ORIGIN refused: %s", why)
+
+    def _on_ftp(self, msg) -> None:
+        if self._param_target_ok(msg):
+            self.send(ftp.reply_message(msg))
 
     def _on_timesync(self, msg) -> None:
         if msg.tc1 == 0:

@@ -2,7 +2,8 @@
 
 The flight logic is one state machine; a flavour says which mode numbers it
 shows in HEARTBEAT, what each mode does (its ``Behaviour``), how commands are
-answered when refused, and the names and units of its parameters.
+answered when refused, whether it has (simulated) RC and how its parameters
+are encoded. The parameters themselves are data: ``missions/params.toml``.
 """
 
 from __future__ import annotations
@@ -52,14 +53,19 @@ class FlightMode:
 
 @dataclass(frozen=True)
 class ParamSpec:
-    """A parameter: its name, the settings it drives, ``setting = value * scale``.
+    """A parameter as the autopilot defines it, and the settings it drives.
 
-    ``mission_default`` names a mission quantity ("altitude", "max_speed") used
-    when the configuration gives no value.
+    ``type`` is its MAV_PARAM_TYPE; ``default``, ``lo``, ``hi`` in its own
+    units; each setting of ``keys`` is ``value * scale`` (no keys: stored only);
+    ``mission_default`` names a mission quantity ("max_speed") it defaults to.
     """
 
     name: str
-    keys: tuple[str, ...]
+    type: int
+    default: float
+    lo: float
+    hi: float
+    keys: tuple[str, ...] = ()
     scale: float = 1.0
     read_only: bool = False
     mission_default: str | None = None
@@ -106,7 +112,12 @@ class Flavour:
     set_mode_ack_command: int  # COMMAND_ACK.command answering a SET_MODE message
     flight_sw_version: int
     capabilities: int
-    params: tuple[ParamSpec, ...]
+
+    @property
+    def params_bytewise(self) -> bool:
+        """PX4's encoding: integers travel bit for bit in PARAM_VALUE's float field, and a
+        PARAM_SET must name the parameter's type; else ArduPilot's C cast."""
+        return bool(self.capabilities & mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE)
 
     def mode(self, name: str) -> FlightMode:
         """The mode called ``name`` (KeyError if the flavour has none)."""
@@ -213,9 +224,6 @@ _CAPS = (
     | mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_INT
 )
 
-_CM = 0.01
-_DEG = math.pi / 180.0
-
 PX4 = Flavour(
     name="px4",
     autopilot=mavlink.MAV_AUTOPILOT_PX4,
@@ -237,22 +245,6 @@ PX4 = Flavour(
     set_mode_ack_command=mavlink.MAV_CMD_DO_SET_MODE,
     flight_sw_version=0x010F00FF,  # v1.15.0, official release
     capabilities=_CAPS | mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE,
-    params=(
-        ParamSpec("COM_OF_LOSS_T", ("offboard_timeout_s",)),
-        ParamSpec("COM_DISARM_LAND", ("disarm_landed_s",)),
-        ParamSpec("COM_DISARM_PRFLT", ("disarm_preflight_s",)),
-        ParamSpec("MIS_TAKEOFF_ALT", ("takeoff_alt_m",), mission_default="altitude"),
-        ParamSpec("MPC_LAND_SPEED", ("land_speed_m_s",)),
-        ParamSpec("MPC_Z_V_AUTO_DN", ("descent_speed_m_s",)),
-        ParamSpec("MPC_LAND_ALT2", ("land_slow_alt_m",)),
-        ParamSpec("MPC_XY_CRUISE", ("cruise_speed_m_s",)),
-        ParamSpec("MPC_XY_VEL_MAX", ("max_speed_m_s",), mission_default="max_speed"),
-        ParamSpec("MPC_Z_VEL_MAX_UP", ("max_climb_m_s",)),
-        ParamSpec("MPC_Z_VEL_MAX_DN", ("max_descent_m_s",)),
-        ParamSpec("MC_YAWRATE_MAX", ("max_yaw_rate_rad_s",), scale=_DEG),
-        ParamSpec("RTL_RETURN_ALT", ("rtl_alt_m",)),
-        ParamSpec("MAV_SYS_ID", ("system_id",), read_only=True),
-    ),
 )
 
 ARDUPILOT = Flavour(
@@ -276,18 +268,6 @@ ARDUPILOT = Flavour(
     set_mode_ack_command=mavlink.MAVLINK_MSG_ID_SET_MODE,
     flight_sw_version=0x040500FF,  # Copter 4.5.0, official release
     capabilities=_CAPS | mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_C_CAST,
-    params=(
-        ParamSpec("GUID_TIMEOUT", ("offboard_timeout_s",)),
-        ParamSpec("DISARM_DELAY", ("disarm_landed_s", "disarm_preflight_s")),
-        ParamSpec("PILOT_TKOFF_ALT", ("takeoff_alt_m",), scale=_CM, mission_default="altitude"),
-        ParamSpec("LAND_SPEED", ("land_speed_m_s",), scale=_CM),
-        ParamSpec("WPNAV_SPEED_DN", ("descent_speed_m_s", "max_descent_m_s"), scale=_CM),
-        ParamSpec("LAND_ALT_LOW", ("land_slow_alt_m",), scale=_CM),
-        ParamSpec("WPNAV_SPEED", ("cruise_speed_m_s",), scale=_CM),
-        ParamSpec("WPNAV_SPEED_UP", ("max_climb_m_s",), scale=_CM),
-        ParamSpec("RTL_ALT", ("rtl_alt_m",), scale=_CM),
-        ParamSpec("SYSID_THISMAV", ("system_id",), read_only=True),
-    ),
 )
 
 FLAVOURS = {"px4": PX4, "ardupilot": ARDUPILOT}

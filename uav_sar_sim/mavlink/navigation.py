@@ -29,6 +29,8 @@ INFO = mavlink.MAV_SEVERITY_INFO
 RTL_ARRIVED_M = 1.0
 _RTL_POSITION_RANGE_M = 10.0
 _MIN_SPEED = 0.1
+_CLIMB_TO_POSITION_M = 1.0
+"""A takeoff climbs at its speed until this far below its altitude, then settles on it."""
 
 
 class RtlPhase(enum.Enum):
@@ -65,11 +67,13 @@ class Navigator:
     def reset(self) -> None:
         """Forget every mode's state (a new episode)."""
         self.hold: Setpoint | None = None
+        self.goto = False  # the hold point (or GUIDED target) is a reposition: cruise there
         self.sp: Setpoint | None = None
         self.sp_time = -math.inf
         self.sp_velocity = False
         self.sp_stopped = False
         self.takeoff: Setpoint | None = None
+        self._climb: Setpoint | None = None
         self.land: tuple[float, float, float] | None = None
         self.land_sp: Setpoint | None = None
         self.rtl_phase = RtlPhase.NONE
@@ -85,6 +89,7 @@ class Navigator:
     def fly(self, sp: Setpoint, time_s: float, velocity_only: bool = False) -> None:
         """Fly ``sp`` in OFFBOARD/GUIDED as if it had come at ``time_s``."""
         self.sp, self.sp_time, self.sp_velocity = sp, time_s, velocity_only
+        self.goto = False
 
     def forget_setpoint(self) -> None:
         self.sp, self.sp_time = None, -math.inf
@@ -114,6 +119,7 @@ class Navigator:
         """Set up what a mode of behaviour ``b`` flies from now."""
         st = self.sim.state
         self.takeoff = None
+        self.goto = False
         self.land = None
         self.land_sp = None
         self.rtl_phase = RtlPhase.NONE
@@ -140,6 +146,9 @@ class Navigator:
         x, y, z = st.position
         target = max(-self.home_ned[2] + rel_alt, z)
         self.takeoff = Setpoint.position(x, y, target, st.euler[2])
+        self._climb = Setpoint(
+            x=x, y=y, vz=max(self.s["takeoff_speed_m_s"], _MIN_SPEED), yaw=st.euler[2]
+        )
 
     def takeoff_reached(self, st: VehicleState) -> Setpoint | None:
         """The hold point at the takeoff altitude once reached (the takeoff is then over)."""
@@ -152,16 +161,32 @@ class Navigator:
     def setpoint(self, b: Behaviour) -> Setpoint | None:
         """What a mode of behaviour ``b`` flies now (None: no setpoint)."""
         if self.takeoff is not None:
+            if self.sim.state.position[2] < self.takeoff.z - _CLIMB_TO_POSITION_M:
+                return self._climb  # at MPC_TKO_SPEED / WPNAV_SPEED_UP
             return self.takeoff
         if b is Behaviour.OFFBOARD:
-            return self.sp if self.sp is not None else self.hold
-        if b is Behaviour.HOLD:
-            return self.hold
+            sp = self.sp if self.sp is not None else self.hold
+        elif b is Behaviour.HOLD:
+            sp = self.hold
+        else:
+            sp = None
+        if sp is not None:
+            return self._cruise_to(sp) if self.goto else sp
         if self.landing(b) or b is Behaviour.MANUAL:  # MANUAL: RC throttle low, it settles
             return self._land_setpoint()
         if b is Behaviour.RTL:
             return self._rtl_setpoint()
         return None
+
+    def _cruise_to(self, target: Setpoint) -> Setpoint:
+        """Toward ``target`` at the cruise speed (MPC_XY_CRUISE / WPNAV_SPEED), then onto it."""
+        x, y, _ = self.sim.state.position
+        dx, dy = target.x - x, target.y - y
+        dist = math.hypot(dx, dy)
+        if dist <= _RTL_POSITION_RANGE_M:
+            return target
+        v = max(self.s["cruise_speed_m_s"], _MIN_SPEED) / dist
+        return Setpoint(vx=dx * v, vy=dy * v, z=target.z, yaw=target.yaw)
 
     def _land_setpoint(self) -> Setpoint:
         x, y, yaw = self.land if self.land is not None else (*self.sim.state.position[:2], 0.0)

@@ -103,6 +103,7 @@ class Vehicle(MessageDispatch):
                 "max_speed_m_s": mission.uav.max_speed_mps,
                 "max_yaw_rate_rad_s": math.radians(cfg.limits.max_yaw_rate_deg_s),
                 "system_id": float(cfg.system_id),
+                "arming_checks": 1.0,
             },
         )
         self.autopilot = Autopilot(
@@ -115,7 +116,7 @@ class Vehicle(MessageDispatch):
             marker = self.telemetry.by_id[Telemetry.FRAME_MARKER]
             marker.default_hz = EVERY_STEP
             marker.set_rate(EVERY_STEP, mission.sim.control_hz)
-        self.params = ParameterServer(self.table, self.send)
+        self.params = ParameterServer(self.table, self.send, self._notify)
         self.missions = MissionProtocol(self.send)
         self.commands = CommandHandler(self)
         self.world = WorldControl(self, enabled=world_control)
@@ -198,7 +199,7 @@ class Vehicle(MessageDispatch):
         else:
             north, east, _ = enu_to_ned(*self.sim.state.position)
             self.geo = self.world_geo.at_boot_point(north, east)
-        self.autopilot.frame = self.geo.frame
+        self.autopilot.nav.frame = self.geo.frame
         self.autopilot.on_reset(offboard=offboard)
         self.telemetry.restart(self.tick)
         self._status_changed()
@@ -225,7 +226,7 @@ class Vehicle(MessageDispatch):
         home = self.frame.to_world_ned(*ap.home_ned)
         self._set_origin = (lat_e7, lon_e7)
         self.geo = geo
-        ap.frame = geo.frame
+        ap.nav.frame = geo.frame
         ap.home_ned = (home[0] - n0, home[1] - e0, home[2])
         self.telemetry.send_gps_global_origin()
         self.telemetry.send_home_position()
