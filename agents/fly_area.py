@@ -3,6 +3,7 @@ and the lidar as the policy's sectors."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -50,9 +51,15 @@ class AreaFrame:
 
 
 def area_frame(
-    t: Telemetry, half_size_m: tuple[float, float], centre: tuple[float, float] | None
+    t: Telemetry,
+    half_size_m: tuple[float, float],
+    centre: tuple[float, float] | None,
+    mission_home: tuple[float, float] | None = None,
 ) -> AreaFrame:
-    """The area about ``centre`` (lat, lon), or GPS_GLOBAL_ORIGIN, or HOME_POSITION."""
+    """The area about ``centre`` (lat, lon), or the mission's own centre ``mission_home``
+    when the vehicle's local origin lies inside that area (the vehicle is in the mission's
+    world, as in this project's simulator, whose origin is the boot point), or
+    GPS_GLOBAL_ORIGIN, or HOME_POSITION."""
     if math.isfinite(t.origin_lat_deg):
         ref = (t.origin_lat_deg, t.origin_lon_deg, (0.0, 0.0))
         default = ((0.0, 0.0), "GPS_GLOBAL_ORIGIN")
@@ -66,6 +73,10 @@ def area_frame(
             "no geodetic frame for the mission area and the survivor"
         )
     frame = AreaFrame(ref[0], ref[1], ref[2], default[0], half_size_m, default[1])
+    if centre is None and mission_home is not None:
+        at = AreaFrame(ref[0], ref[1], ref[2], frame.to_local(*mission_home), half_size_m, "")
+        if at.inside(*ref[2]):
+            return dataclasses.replace(at, source="the mission's [home]")
     if centre is None:
         return frame
     c = frame.to_local(*centre)

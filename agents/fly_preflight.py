@@ -141,7 +141,9 @@ class Preflight:
             self._wait(lambda t: math.isfinite(t.origin_lat_deg), 3.0, "GPS_GLOBAL_ORIGIN")
         except MavlinkError:
             self._wait(lambda t: math.isfinite(t.home_lat_deg), 3.0, "HOME_POSITION")
-        self.frame = area_frame(c.telemetry, self.info.half_size_m, self.cfg.area_centre)
+        self.frame = area_frame(
+            c.telemetry, self.info.half_size_m, self.cfg.area_centre, self.info.home[:2]
+        )
 
     def _find_survivor(self) -> None:
         cfg, t = self.cfg, self.client.telemetry

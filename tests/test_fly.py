@@ -125,7 +125,7 @@ def test_fly_reaches_the_survivor_without_world_control(tmp_path, autopilot, see
         code = _finish(fly, lines)
     text = "\n".join(lines)
     assert code == 0, text
-    assert "survivor from FOLLOW_TARGET" in text and "about GPS_GLOBAL_ORIGIN" in text
+    assert "survivor from FOLLOW_TARGET" in text and "about the mission's [home]" in text
     assert re.search(r"fly: t .* survivor .* m .* speed .* obstacle .* battery", text)
     gap = float(re.search(r"holding ([\d.]+) m from the survivor", text).group(1))
     assert 2.0 < gap <= 3.5 + 0.5, text  # the survivor may still drift a little

@@ -133,3 +133,17 @@ def test_the_agent_views_a_boot_frame_in_the_mission_frame() -> None:
     assert view.survivor_position_ned == pytest.approx((-20.0, 30.0, 0.0), abs=0.02)
     no_origin = MissionFrame(49.6116, 6.1319, 300.0).view(Telemetry())
     assert math.isnan(no_origin.position_ned[0])
+
+
+def test_fly_centres_the_area_on_the_mission_when_the_vehicle_is_in_it() -> None:
+    from agents.fly_area import area_frame
+
+    world = GeoOrigin(49.6116, 6.1319, 300.0)
+    tel = Telemetry()
+    local = world.at_boot_point(67.8, -46.9)
+    tel.origin_lat_deg, tel.origin_lon_deg = local.lat_e7 * 1e-7, local.lon_e7 * 1e-7
+    frame = area_frame(tel, (100.0, 100.0), None, (49.6116, 6.1319))
+    assert frame.source == "the mission's [home]"
+    assert frame.centre_ne == pytest.approx((-67.8, 46.9), abs=0.02)
+    far = area_frame(tel, (100.0, 100.0), None, (47.0, 8.0))  # a vehicle elsewhere
+    assert far.source == "GPS_GLOBAL_ORIGIN" and far.centre_ne == (0.0, 0.0)
