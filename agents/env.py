@@ -120,7 +120,7 @@ class SarEnv(gym.Env):
             world_seed = seed % WORLD_SEEDS
         else:
             world_seed = int(self.np_random.integers(0, WORLD_SEEDS))
-        tel = self.frame.view(self.world.reset(seed=world_seed, airborne=True, offboard=True))
+        tel = self.frame.convert(self.world.reset(seed=world_seed, airborne=True, offboard=True))
         self.world.pop_events()
         self._tel = tel
         self._steps = 0
@@ -157,7 +157,7 @@ class SarEnv(gym.Env):
             yaw=yaw,
             down=-info_m.altitude_m,
         )
-        tel = self.frame.view(self.client.step(sp))
+        tel = self.frame.convert(self.client.step(sp))
         events = [ev.name for ev in self.world.pop_events()]
         self._tel = tel
         self._steps += 1

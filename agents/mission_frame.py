@@ -16,7 +16,6 @@ mission's, bit for bit, and the conversion adds zeros.
 
 from __future__ import annotations
 
-import dataclasses
 import math
 
 from pymavlink.dialects.v20 import common as mavlink
@@ -61,6 +60,10 @@ class MissionFrame:
 
     def view(self, tel: Telemetry) -> Telemetry:
         """A copy of ``tel`` with its positions (vehicle, home, survivor) in the mission's frame."""
+        return self.convert(tel.copy())
+
+    def convert(self, tel: Telemetry) -> Telemetry:
+        """``view`` in place, for a snapshot the caller owns (what ``step`` returns)."""
         on, oe, od = self.offset(tel)
         n, e, d = tel.position_ned
         hn, he, hd = tel.home_position_ned
@@ -69,9 +72,7 @@ class MissionFrame:
             survivor = self._about_mission(
                 tel.survivor_lat_deg, tel.survivor_lon_deg, tel.survivor_alt_m
             )
-        return dataclasses.replace(
-            tel,
-            position_ned=(n + on, e + oe, d + od),
-            home_position_ned=(hn + on, he + oe, hd + od),
-            survivor_position_ned=survivor,
-        )
+        tel.position_ned = (n + on, e + oe, d + od)
+        tel.home_position_ned = (hn + on, he + oe, hd + od)
+        tel.survivor_position_ned = survivor
+        return tel
