@@ -67,6 +67,9 @@ def test_local_origin_is_the_boot_point_and_home_is_there() -> None:
         n0, e0, _ = world.to_local(origin.latitude * 1e-7, origin.longitude * 1e-7, 0.0)
         assert (n0, e0) == pytest.approx(boot[:2], abs=0.02)
         assert origin.altitude == round(m.home.alt_m * 1000)
+        ack = gcs.command(mavlink.MAV_CMD_REQUEST_MESSAGE, 49)
+        assert ack.result == mavlink.MAV_RESULT_ACCEPTED
+        assert gcs.wait_type("GPS_GLOBAL_ORIGIN").latitude == origin.latitude
     finally:
         vehicle.close()
 

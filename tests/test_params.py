@@ -11,6 +11,7 @@ from pymavlink.dialects.v20 import ardupilotmega as apm
 from pymavlink.dialects.v20 import common as mavlink
 
 from uav_sar_sim.mavlink.params import load_catalogue
+from uav_sar_sim.tomlconfig import ConfigError
 
 INT32 = mavlink.MAV_PARAM_TYPE_INT32
 REAL32 = mavlink.MAV_PARAM_TYPE_REAL32
@@ -39,6 +40,16 @@ def test_catalogue_has_what_setup_scripts_set() -> None:
     assert cat["ardupilot"]["FS_THR_ENABLE"].type == mavlink.MAV_PARAM_TYPE_INT8
     assert cat["ardupilot"]["WPNAV_SPEED"].type == REAL32
     assert len(cat["px4"]) >= 40 and len(cat["ardupilot"]) >= 40
+
+
+def test_a_bad_catalogue_entry_names_the_file_and_the_field(tmp_path) -> None:
+    bad = tmp_path / "params.toml"
+    bad.write_text('[px4]\nNAV_RCL_ACT = { type = "INT8", default = 2, min = 1, max = 6 }\n')
+    with pytest.raises(ConfigError, match=r"params.toml: \[px4.NAV_RCL_ACT\] type"):
+        load_catalogue(bad)
+    bad.write_text('[ardupilot]\nRTL_ALT = { type = "INT32", default = 1, min = 30, max = 99 }\n')
+    with pytest.raises(ConfigError, match=r"\[ardupilot.RTL_ALT\] default"):
+        load_catalogue(bad)
 
 
 def test_px4_sends_integers_bytewise_and_refuses_the_wrong_type() -> None:
