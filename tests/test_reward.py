@@ -86,10 +86,9 @@ def test_labels_and_ahp_weights_follow_the_category() -> None:
         assert out.label == label
         np.testing.assert_allclose(out.weights, ahp.weights(label))
         objs = (out.time, out.energy, out.obstacle, out.human)
-        # eq. 2 unscaled, plus the shaping of a step that gained nothing
+        # eq. 2 unscaled (the shaping is off)
         assert out.total == pytest.approx(float(np.dot(out.weights, objs)) + out.shaping)
-        still = (CFG.gamma - 1.0) * r.potential(survivor)
-        assert out.shaping == pytest.approx(still)
+        assert out.shaping == 0.0 and out.time == pytest.approx(-1.0)
     plain = Reward(CFG, THR, None)(BASE)
     np.testing.assert_allclose(plain.weights, EQUAL_WEIGHTS)
 
@@ -106,9 +105,43 @@ def test_ahp_weights_change_a_step_by_a_share_of_its_reward() -> None:
     assert gap < -0.25 and ahp.total - equal.total < 0.0
 
 
-def test_shaping_is_a_discounted_potential_difference() -> None:
+def test_time_efficiency_is_the_change_of_the_estimated_mission_time() -> None:
+    """R_t = -(dt - gained / v_m) / dt: hovering -1, closing at v_m 0, away costs more."""
     r = Reward(CFG, THR)
-    g = CFG.gamma
+    v = CFG.mission_speed_mps
+    step = v * BASE.dt_s
+    hover = r.objectives(BASE)[0]
+    at_speed = r.objectives(dataclasses.replace(BASE, previous_survivor_distance_m=80.0 + step))
+    full = r.objectives(dataclasses.replace(BASE, previous_survivor_distance_m=82.2))[0]
+    away = r.objectives(dataclasses.replace(BASE, previous_survivor_distance_m=77.8))[0]
+    assert hover == pytest.approx(-1.0) and at_speed[0] == pytest.approx(0.0, abs=1e-12)
+    assert full == pytest.approx(-1.0 + 2.2 / step)  # 22 m/s toward the survivor
+    assert away == pytest.approx(-1.0 - 2.2 / step) and away < hover < full
+    # a survivor driven off costs time as well: the distance grows while hovering
+    fled = r.objectives(dataclasses.replace(BASE, previous_survivor_distance_m=79.6))[0]
+    assert fled < hover
+    # over a whole episode R_t sums to minus the steps plus the metres gained at v_m
+    d = np.linspace(120.0, 3.0, 61)
+    total = sum(
+        r.objectives(
+            dataclasses.replace(BASE, previous_survivor_distance_m=a, survivor_distance_m=b)
+        )[0]
+        for a, b in zip(d[:-1], d[1:], strict=True)
+    )
+    assert total == pytest.approx(-60 + (120.0 - 3.0) / step)
+
+
+SHAPED = dataclasses.replace(CFG, shaping_per_m=0.45)
+
+
+def test_shaping_is_off_by_default_and_a_discounted_potential_difference() -> None:
+    assert CFG.shaping_per_m == 0.0
+    closing = dataclasses.replace(BASE, previous_survivor_distance_m=82.2)
+    assert Reward(CFG, THR)(closing).shaping == 0.0
+    r = Reward(SHAPED, THR)
+    g = SHAPED.gamma
+    assert r.potential(80.0) == pytest.approx(-0.45 * (80.0 - r.arrival_radius_m))
+    assert r.potential(2.0) == 0.0  # inside the arrival radius
     closer = r(dataclasses.replace(BASE, previous_survivor_distance_m=82.2))
     assert closer.shaping == pytest.approx(g * r.potential(80.0) - r.potential(82.2))
     away = r(dataclasses.replace(BASE, previous_survivor_distance_m=77.8))
@@ -119,36 +152,10 @@ def test_shaping_is_a_discounted_potential_difference() -> None:
         assert end.shaping == pytest.approx(-r.potential(80.0))
 
 
-def test_potential_is_a_nominal_approach_and_hovering_costs_everywhere() -> None:
-    """Phi(d) is the return of flying straight at approach_speed_mps, then arriving.
-
-    Unlike a linear potential, it never pays for hovering: standing still costs the
-    objectives plus (1 - gamma) Phi, which is negative or small at every distance, and a
-    full-speed step toward the survivor earns more than hovering everywhere.
-    """
-    r = Reward(CFG, THR)
-    g, c, v = CFG.gamma, CFG.approach_cost_per_step, CFG.approach_speed_mps
-    assert r.potential(r.arrival_radius_m) == pytest.approx(CFG.arrival_bonus)
-    assert r.potential(1.0) == pytest.approx(CFG.arrival_bonus)  # inside the radius
-    # Phi(d) = -c + gamma Phi(d - v dt): one nominal step costs c and moves v dt closer
-    for d in (20.0, 80.0, 170.0):
-        assert r.potential(d) == pytest.approx(-c + g * r.potential(d - v * r.dt_s))
-    ds = np.linspace(3.5, 250.0, 200)
-    phi = np.array([r.potential(float(d)) for d in ds])
-    assert np.all(np.diff(phi) < 0.0)  # farther is worth less
-    assert phi[-1] > -c / (1.0 - g)  # never below hovering forever
-    cruise = float(np.dot(EQUAL_WEIGHTS, [-1.0, -1.4, 0.0, 0.0]))
-    for d in ds[10:]:
-        hover = cruise + (g - 1.0) * r.potential(float(d))
-        toward = cruise + g * r.potential(float(d) - 2.2) - r.potential(float(d))
-        assert hover < 0.0 and toward > hover + 0.1, d
-    flat = Reward(dataclasses.replace(CFG, gamma=1.0), THR)
-    assert flat.potential(3.5 + 15.0) == pytest.approx(CFG.arrival_bonus - c * 10.0)
-
-
 def test_shaping_telescopes_over_any_episode() -> None:
     """sum_t gamma^t F_t = gamma^T Phi(s_T) - Phi(s_0), Phi(s_T) = 0 when terminated."""
-    r = Reward(CFG, THR)
+    r = Reward(SHAPED, THR)
+    g = SHAPED.gamma
     rng = np.random.default_rng(0)
     for trial in range(50):
         steps = int(rng.integers(1, 300))
@@ -161,10 +168,11 @@ def test_shaping_telescopes_over_any_episode() -> None:
             step = dataclasses.replace(
                 BASE, previous_survivor_distance_m=d[t], survivor_distance_m=d[t + 1], **flags
             )
-            total += CFG.gamma**t * r(step).shaping
+            total += g**t * r(step).shaping
         phi_end = r.potential(d[-1], terminal=terminated)
-        assert total == pytest.approx(CFG.gamma**steps * phi_end - r.potential(d[0]), abs=1e-9)
-        assert bool(phi_end == 0.0) is terminated
+        assert total == pytest.approx(g**steps * phi_end - r.potential(d[0]), abs=1e-9)
+        if terminated:
+            assert phi_end == 0.0
 
 
 def test_terminal_rewards_and_one_outcome_per_step() -> None:
@@ -191,10 +199,10 @@ def test_arriving_pays_better_than_crashing_from_any_start() -> None:
     """From 60-180 m at a steady 15 m/s, arriving beats crashing now under any weights.
 
     At 22 m/s the vehicle draws 1.6 times its hover power (measured on the open mission);
-    the shaping is left out: its discounted sum is the same whatever the policy does.
+    closing at 15 m/s, R_t earns 0.5 a step.
     """
     ahp = load_ahp()
-    cruise = [-1.0, -1.6, 0.0, 0.0]
+    cruise = [-1.0 + 1.5 / (CFG.mission_speed_mps * 0.1), -1.6, 0.0, 0.0]
     g = CFG.gamma
     for distance in (60.0, 120.0, 180.0):
         steps = int(distance / 1.5)
@@ -203,6 +211,9 @@ def test_arriving_pays_better_than_crashing_from_any_start() -> None:
             arrive = cost + g**steps * CFG.arrival_bonus
             assert arrive > -CFG.collision_penalty, (distance, weights)
             assert arrive > -CFG.human_failure_penalty and arrive > -CFG.out_of_area_penalty
+            # crashing now never beats hovering on for the whole discounted horizon
+            hover = float(np.dot(weights, [-1.0, -1.0, 0.0, 0.0])) / (1.0 - g)
+            assert -CFG.collision_penalty < hover < arrive, (distance, weights)
 
 
 def test_bad_reward_file_names_the_field(tmp_path: Path) -> None:
@@ -217,8 +228,8 @@ def test_bad_reward_file_names_the_field(tmp_path: Path) -> None:
     bad.write_text(src.replace("gamma = 0.99", "gamma = 1.5"))
     with pytest.raises(ConfigError, match="gamma"):
         load_reward_config(bad)
-    bad.write_text(src.replace("approach_speed_mps = 15.0", "approach_speed_mps = 0.0"))
-    with pytest.raises(ConfigError, match="approach_speed_mps"):
+    bad.write_text(src.replace("mission_speed_mps = 10.0", "mission_speed_mps = 0.0"))
+    with pytest.raises(ConfigError, match="mission_speed_mps"):
         load_reward_config(bad)
     bad.write_text(src.replace("[terminal]", "[finish]"))
     with pytest.raises(ConfigError, match=r"\[terminal\]"):
