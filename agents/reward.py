@@ -189,13 +189,15 @@ class Reward:
         """R_t, R_e, R_o, R_h for one step (more negative is worse).
 
         R_t is minus the step's change of the estimated mission time, in steps:
-        -1 while hovering, 0 closing in at the mission speed, +1.2 at 22 m/s toward
-        the survivor with the default 10 m/s. The others are about [-1, 0].
+        -1 while hovering, 0 closing in at the mission speed, +3.4 at 22 m/s toward
+        the survivor with the default 5 m/s. R_e is the energy drawn above hovering
+        (hovering's share is time, which R_t charges). The others are about [-1, 0].
         """
         c = self.cfg
         gained_s = (o.previous_survivor_distance_m - o.survivor_distance_m) / c.mission_speed_mps
         r_time = -(o.dt_s - gained_s) / c.time_ref_s
-        r_energy = -o.power_w * o.dt_s / (c.energy_ref_w * c.time_ref_s)
+        excess_w = max(o.power_w - c.energy_ref_w, 0.0)
+        r_energy = -excess_w * o.dt_s / (c.energy_ref_w * c.time_ref_s)
         d = o.min_obstacle_m
         r_obstacle = -math.exp(-d / c.obstacle_scale_m) if d < c.obstacle_range_m else 0.0
         return r_time, r_energy, r_obstacle, self.human(o)
