@@ -91,7 +91,7 @@ def test_info_carries_events_and_reward_terms(env: SarEnv) -> None:
         terms = info["terms"]
         assert terms["reward"] == pytest.approx(r)
         assert {"r_time", "r_energy", "r_obstacle", "r_human", "r_shaping"} <= set(terms)
-        assert terms["r_energy"] < 0 and -3.2 - 1e-9 <= terms["r_time"] <= 1.2 + 1e-9
+        assert terms["r_energy"] <= 0 and -5.5 <= terms["r_time"] <= 3.5
         if term or trunc:
             break
     assert term

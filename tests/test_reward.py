@@ -30,10 +30,11 @@ FLAGS = ("arrived", "collided", "human_failed", "out_of_area", "battery_empty")
 def test_objective_signs_and_scales() -> None:
     r = Reward(CFG, THR)
     t, e, o, h = r.objectives(BASE)
-    assert t == pytest.approx(-1.0) and e == pytest.approx(-1.0)
+    assert t == pytest.approx(-1.0) and e == 0.0  # hovering power: time, not energy
     assert o == 0.0 and h == 0.0  # far from everything, survivor calm
-    # more power costs more; a closer obstacle costs more, none beyond 20 m
-    assert r.objectives(dataclasses.replace(BASE, power_w=400.0))[1] < e
+    # power above hovering costs in proportion; a closer obstacle costs more, none beyond 20 m
+    assert r.objectives(dataclasses.replace(BASE, power_w=240.0))[1] == pytest.approx(-0.5)
+    assert r.objectives(dataclasses.replace(BASE, power_w=100.0))[1] == 0.0
     near = [r.objectives(dataclasses.replace(BASE, min_obstacle_m=d))[2] for d in (2, 5, 10, 19)]
     assert near == sorted(near) and all(-1.0 <= v < 0.0 for v in near)
     # the paper's exp(-d) form: obstacle term at 5 m is -exp(-1)
@@ -107,6 +108,7 @@ def test_ahp_weights_change_a_step_by_a_share_of_its_reward() -> None:
 
 def test_time_efficiency_is_the_change_of_the_estimated_mission_time() -> None:
     """R_t = -(dt - gained / v_m) / dt: hovering -1, closing at v_m 0, away costs more."""
+    assert CFG.mission_speed_mps == 5.0  # PX4's default cruise speed, MPC_XY_CRUISE
     r = Reward(CFG, THR)
     v = CFG.mission_speed_mps
     step = v * BASE.dt_s
@@ -199,10 +201,10 @@ def test_arriving_pays_better_than_crashing_from_any_start() -> None:
     """From 60-180 m at a steady 15 m/s, arriving beats crashing now under any weights.
 
     At 22 m/s the vehicle draws 1.6 times its hover power (measured on the open mission);
-    closing at 15 m/s, R_t earns 0.5 a step.
+    closing at 15 m/s, R_t earns 2 a step.
     """
     ahp = load_ahp()
-    cruise = [-1.0 + 1.5 / (CFG.mission_speed_mps * 0.1), -1.6, 0.0, 0.0]
+    cruise = [-1.0 + 1.5 / (CFG.mission_speed_mps * 0.1), -0.6, 0.0, 0.0]
     g = CFG.gamma
     for distance in (60.0, 120.0, 180.0):
         steps = int(distance / 1.5)
@@ -212,7 +214,7 @@ def test_arriving_pays_better_than_crashing_from_any_start() -> None:
             assert arrive > -CFG.collision_penalty, (distance, weights)
             assert arrive > -CFG.human_failure_penalty and arrive > -CFG.out_of_area_penalty
             # crashing now never beats hovering on for the whole discounted horizon
-            hover = float(np.dot(weights, [-1.0, -1.0, 0.0, 0.0])) / (1.0 - g)
+            hover = float(np.dot(weights, [-1.0, 0.0, 0.0, 0.0])) / (1.0 - g)
             assert -CFG.collision_penalty < hover < arrive, (distance, weights)
 
 
@@ -228,7 +230,7 @@ def test_bad_reward_file_names_the_field(tmp_path: Path) -> None:
     bad.write_text(src.replace("gamma = 0.99", "gamma = 1.5"))
     with pytest.raises(ConfigError, match="gamma"):
         load_reward_config(bad)
-    bad.write_text(src.replace("mission_speed_mps = 10.0", "mission_speed_mps = 0.0"))
+    bad.write_text(src.replace("mission_speed_mps = 5.0", "mission_speed_mps = 0.0"))
     with pytest.raises(ConfigError, match="mission_speed_mps"):
         load_reward_config(bad)
     bad.write_text(src.replace("[terminal]", "[finish]"))

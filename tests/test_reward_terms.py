@@ -21,7 +21,7 @@ def test_terms_add_up_and_ahp_differs() -> None:
     assert s["label_share"].sum() == pytest.approx(1.0)
     # time is charged every step (dt / time_ref = 1 at 10 Hz) less the mission time the
     # way to the survivor gained; AHP weights it otherwise
-    assert np.all(s["r_time"] > -s["steps"]) and np.all(s["r_time"] < s["steps"] * 1.2)
+    assert np.all(s["r_time"] > -s["steps"]) and np.all(s["r_time"] < s["steps"] * 3.5)
     assert not np.allclose(s["ahp"], s["equal"])
     out = rt.summary(s)
     assert set(out["share_of_abs_return"]) == {"equal", "r_shaping", "r_terminal"}
