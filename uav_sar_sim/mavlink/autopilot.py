@@ -153,7 +153,8 @@ class Autopilot:
         b = self.mode.behaviour
         if b is Behaviour.MANUAL:
             return f"no manual control input in {self.mode.name}, switch to an autonomous mode"
-        if b in (Behaviour.LAND, Behaviour.RTL, Behaviour.MISSION):
+        ok_mission = self.flavour.arm_in_mission_mode and self.nav.mission_ready()
+        if b in (Behaviour.LAND, Behaviour.RTL) or (b is Behaviour.MISSION and not ok_mission):
             return f"{self.mode.name} is not an armable mode"
         if b is Behaviour.OFFBOARD and self.flavour.offboard_needs_setpoints:
             if not self.setpoints_fresh():
@@ -208,7 +209,7 @@ class Autopilot:
         if mode is self.mode:
             self.failsafe = False
             return ACCEPTED, ""
-        if b is Behaviour.MISSION:
+        if b is Behaviour.MISSION and not self.nav.mission_ready():
             return self._refuse(f"Switching to {mode.name} is not possible: no mission")
         if b is Behaviour.MANUAL and self.armed:
             return self._refuse(

@@ -16,7 +16,7 @@ from typing import TYPE_CHECKING
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from .flavour import MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+from .flavour import MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, Behaviour
 
 if TYPE_CHECKING:
     from .vehicle import Vehicle
@@ -221,8 +221,16 @@ class CommandHandler:
         return Reply(ACCEPTED)
 
     def _mission_start(self, cmd: Command) -> Reply:
-        self.v.autopilot.notify(mavlink.MAV_SEVERITY_CRITICAL, "Mission start denied: no mission")
-        return Reply(DENIED, "no mission")
+        ap = self.v.autopilot
+        if not ap.nav.mission_ready():
+            ap.notify(mavlink.MAV_SEVERITY_CRITICAL, "Mission start denied: no mission")
+            return Reply(DENIED, "no mission")
+        flight = self.v.mission_flight
+        if math.isfinite(cmd.p1) and cmd.p1 >= flight.first:
+            if not flight.set_current(int(cmd.p1)):
+                return Reply(DENIED, f"no mission item {cmd.p1:g}")
+        mode = next(m for m in ap.flavour.modes if m.behaviour is Behaviour.MISSION)
+        return Reply(*ap.set_mode(mode))
 
     # -- messages ----------------------------------------------------------------------
     def _msg_id(self, value: float) -> int:

@@ -49,6 +49,7 @@ class MessageDispatch:
             m.MAVLINK_MSG_ID_MISSION_REQUEST: self._on_mission,
             m.MAVLINK_MSG_ID_MISSION_ITEM_INT: self._on_mission,
             m.MAVLINK_MSG_ID_MISSION_ITEM: self._on_mission,
+            m.MAVLINK_MSG_ID_MISSION_SET_CURRENT: self._on_mission,
             m.MAVLINK_MSG_ID_MISSION_ACK: self._ignore,
             m.MAVLINK_MSG_ID_TIMESYNC: self._on_timesync,
             m.MAVLINK_MSG_ID_PING: self._on_ping,
@@ -62,6 +63,7 @@ class MessageDispatch:
             m.MAVLINK_MSG_ID_MISSION_REQUEST: self.missions.request_item,
             m.MAVLINK_MSG_ID_MISSION_ITEM_INT: self.missions.item,
             m.MAVLINK_MSG_ID_MISSION_ITEM: self.missions.item,
+            m.MAVLINK_MSG_ID_MISSION_SET_CURRENT: self.missions.set_current,
         }
         self._param_ext_handlers = {
             m.MAVLINK_MSG_ID_PARAM_EXT_REQUEST_LIST: self.world.param_ext_request_list,

@@ -36,7 +36,7 @@ class Behaviour(enum.Enum):
     TAKEOFF = "takeoff"  # climb to the takeoff altitude, then hold
     LAND = "land"  # descend where it is, disarm on the ground
     RTL = "rtl"  # climb, fly home, land
-    MISSION = "mission"  # fly the uploaded mission: there never is one
+    MISSION = "mission"  # fly the uploaded mission (mission_flight)
     MANUAL = "manual"  # needs stick input, which no client gives: only while disarmed
 
 
@@ -89,6 +89,9 @@ class Flavour:
     flight_sw_version: int
     capabilities: int
     params: tuple[ParamSpec, ...]
+    arm_in_mission_mode: bool = False  # PX4 arms in AUTO.MISSION and takes off into the mission
+    mission_seq0_is_home: bool = False  # ArduPilot: mission item 0 is home, not flown
+    fence_actions: tuple[str, ...] = ()  # breach action per fence-action parameter value
 
     def mode(self, name: str) -> FlightMode:
         """The mode called ``name`` (KeyError if the flavour has none)."""
@@ -233,7 +236,11 @@ PX4 = Flavour(
         ParamSpec("MC_YAWRATE_MAX", ("max_yaw_rate_rad_s",), scale=_DEG),
         ParamSpec("RTL_RETURN_ALT", ("rtl_alt_m",)),
         ParamSpec("MAV_SYS_ID", ("system_id",), read_only=True),
+        ParamSpec("GF_ACTION", ("fence_action",)),
     ),
+    arm_in_mission_mode=True,
+    # GF_ACTION: 0 none, 1 warning, 2 hold, 3 return, 4 terminate (held instead), 5 land
+    fence_actions=("none", "warn", "hold", "rtl", "hold", "land"),
 )
 
 ARDUPILOT = Flavour(
@@ -267,7 +274,11 @@ ARDUPILOT = Flavour(
         ParamSpec("WPNAV_SPEED_UP", ("max_climb_m_s",), scale=_CM),
         ParamSpec("RTL_ALT", ("rtl_alt_m",), scale=_CM),
         ParamSpec("SYSID_THISMAV", ("system_id",), read_only=True),
+        ParamSpec("FENCE_ACTION", ("fence_action",)),
     ),
+    mission_seq0_is_home=True,
+    # FENCE_ACTION: 0 report, 1 RTL or land, 2 land, 3 SmartRTL, 4 brake, 5 SmartRTL or land
+    fence_actions=("warn", "rtl", "land", "rtl", "hold", "rtl"),
 )
 
 FLAVOURS = {"px4": PX4, "ardupilot": ARDUPILOT}

@@ -23,6 +23,7 @@ from .flavour import Behaviour
 
 if TYPE_CHECKING:
     from ..sim import Simulator
+    from .mission_flight import MissionFlight
 
 INFO = mavlink.MAV_SEVERITY_INFO
 
@@ -59,6 +60,7 @@ class Navigator:
         self.limits = limits
         self.notify = notify
         self.home_ned = (0.0, 0.0, 0.0)
+        self.mission: MissionFlight | None = None
         self.reset()
 
     def reset(self) -> None:
@@ -73,6 +75,8 @@ class Navigator:
         self.land_sp: Setpoint | None = None
         self.rtl_phase = RtlPhase.NONE
         self.rtl_z = 0.0
+        if self.mission is not None:
+            self.mission.restart()
 
     # -- offboard setpoints ------------------------------------------------------------
     def setpoints_fresh(self) -> bool:
@@ -104,8 +108,14 @@ class Navigator:
 
     # -- modes --------------------------------------------------------------------------
     def landing(self, b: Behaviour) -> bool:
-        """``b`` is descending to land (LAND, or RTL's last phase)."""
+        """``b`` is descending to land (LAND, RTL's last phase, a mission's NAV_LAND)."""
+        if b is Behaviour.MISSION:
+            return self.mission is not None and self.mission.landing
         return b is Behaviour.LAND or (b is Behaviour.RTL and self.rtl_phase is RtlPhase.LAND)
+
+    def mission_ready(self) -> bool:
+        """There is an uploaded mission to fly."""
+        return self.mission is not None and self.mission.ready()
 
     def enter(
         self, b: Behaviour, armed: bool, needs_setpoints: bool, takeoff_alt: float | None
@@ -133,6 +143,8 @@ class Navigator:
             self.rtl_z = max(st.position[2], home_up + self.s["rtl_alt_m"])
             x, y, _ = st.position
             self.land = (x, y, st.euler[2])
+        elif b is Behaviour.MISSION and self.mission is not None:
+            self.mission.enter()
 
     def start_takeoff(self, rel_alt: float) -> None:
         st = self.sim.state
@@ -157,12 +169,14 @@ class Navigator:
         if b is Behaviour.HOLD:
             return self.hold
         if self.landing(b):
-            return self._land_setpoint()
+            return self.land_setpoint()
         if b is Behaviour.RTL:
             return self._rtl_setpoint()
+        if b is Behaviour.MISSION and self.mission is not None:
+            return self.mission.setpoint()
         return None
 
-    def _land_setpoint(self) -> Setpoint:
+    def land_setpoint(self) -> Setpoint:
         x, y, yaw = self.land if self.land is not None else (*self.sim.state.position[:2], 0.0)
         height = self.sim.state.position[2] + self.home_ned[2]
         fast = height > self.s["land_slow_alt_m"]

@@ -59,6 +59,7 @@ class Telemetry(TelemetryMessages):
         "VFR_HUD",
         "HOME_POSITION",
         "GPS_GLOBAL_ORIGIN",
+        "MISSION_CURRENT",
         "BATTERY_STATUS",
         "ATTITUDE",
         "GLOBAL_POSITION_INT",
@@ -142,6 +143,9 @@ class Telemetry(TelemetryMessages):
             hz = 1e6 / interval_us
         s.set_rate(hz, self.control_hz)
         return True
+
+    def send_mission_current(self) -> None:
+        self.v.mission_flight.send_current()
 
     def send_interval(self, msg_id: int) -> None:
         """MESSAGE_INTERVAL for one message id (0: not a stream of this vehicle)."""

@@ -158,7 +158,7 @@ class TelemetryMessages:
             health &= ~BATTERY
         x, y, _ = v.sim.state.position
         xmin, xmax, ymin, ymax = v.sim.layout.area
-        if not (xmin <= x <= xmax and ymin <= y <= ymax):
+        if not (xmin <= x <= xmax and ymin <= y <= ymax) or v.fence.breached:
             health &= ~GEOFENCE
         if not ap.arm_check():
             health |= PREARM

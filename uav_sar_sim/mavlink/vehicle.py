@@ -21,9 +21,12 @@ from .codec import FrameDecoder, Outbox
 from .commands import CommandHandler, Reply
 from .config import EVERY_STEP, VehicleConfig, load_vehicle_config
 from .dispatch import AUTOPILOT_COMPONENT, MessageDispatch
-from .flavour import flavour
+from .flavour import Behaviour, flavour
 from .geo import GeoOrigin
+from .geofence import Geofence
 from .link import Link
+from .mission_flight import MissionFlight
+from .mission_items import FENCE, MISSION
 from .mission_protocol import MissionProtocol
 from .params import ParameterServer, ParameterTable
 from .ratelog import RateLimitedLog
@@ -112,7 +115,12 @@ class Vehicle(MessageDispatch):
             marker.default_hz = EVERY_STEP
             marker.set_rate(EVERY_STEP, mission.sim.control_hz)
         self.params = ParameterServer(self.table, self.send)
-        self.missions = MissionProtocol(self.send)
+        self.missions = MissionProtocol(
+            self.send, self._missions_changed, lambda seq: self.mission_flight.set_current(seq)
+        )
+        self.mission_flight = MissionFlight(self)
+        self.autopilot.nav.mission = self.mission_flight
+        self.fence = Geofence(self)
         self.commands = CommandHandler(self)
         self.world = WorldControl(self, enabled=world_control)
         self._sp_limits = self._setpoint_limits()
@@ -207,6 +215,7 @@ class Vehicle(MessageDispatch):
             self.tick += 1
             world.report(st.events, st.control_step)
             ap.after_step(st)
+            self._mission_step(st)
             if recorder is not None:
                 recorder.step(st)
         if self._status_changed():
@@ -221,8 +230,28 @@ class Vehicle(MessageDispatch):
         self._status = key
         return True
 
+    def _mission_step(self, st) -> None:
+        """After the autopilot's own checks: mission progress, then the geofence."""
+        ap = self.autopilot
+        if ap.armed and ap.mode.behaviour is Behaviour.MISSION:
+            self.mission_flight.progress(st)
+        self.fence.check(st)
+
+    def _missions_changed(self, mission_type: int) -> None:
+        if mission_type == MISSION:
+            self.mission_flight.on_change()
+        elif mission_type == FENCE:
+            self.fence.on_change()
+
+    def poll_missions(self) -> None:
+        """The mission protocol's timers (an upload's retries and timeout)."""
+        why = self.missions.poll()
+        if why:
+            self.log.info("mission-timeout", "%s", why)
+
     def realtime_tick(self) -> None:
         """One real-time control period: step (unless paused), send what is due, flush."""
+        self.poll_missions()
         if self.paused:
             self.tick += 1
             self.telemetry.emit(self.tick)
@@ -232,6 +261,7 @@ class Vehicle(MessageDispatch):
 
     def beacon(self) -> None:
         """A HEARTBEAT now (lockstep discovery on an idle link), flushed."""
+        self.poll_missions()
         self.telemetry.send_heartbeat()
         self.outbox.flush()
 
