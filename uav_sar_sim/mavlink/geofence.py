@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING
 from pymavlink.dialects.v20 import common as mavlink
 
 from ..frames import ned_to_enu
-from ..state import VehicleState
+from ..state import Setpoint, VehicleState
 from .mission_items import FENCE, FENCE_CIRCLES, FENCE_POLYGONS, MissionItem
 
 if TYPE_CHECKING:
@@ -137,9 +137,10 @@ class Geofence:
         if self._acted or not ap.armed or st.on_ground:
             return
         self._acted = True
-        self._act()
+        self._act((x + vx * abs(vx) * ahead, y + vy * abs(vy) * ahead))
 
-    def _act(self) -> None:
+    def _act(self, stop: Point) -> None:
+        """The breach action; a hold holds where the vehicle is predicted to stop."""
         ap = self.v.autopilot
         f = ap.flavour
         value = int(ap.s["fence_action"])
@@ -159,3 +160,5 @@ class Geofence:
         else:
             ap.notify(crit, "Geofence breached, holding position")
             ap.set_mode(f.mode(f.hold_mode))
+            st = self.v.sim.state
+            ap.nav.hold = Setpoint.hold(*stop, st.position[2], st.euler[2])

@@ -1,0 +1,116 @@
+"""MAVSDK's mission and geofence plugins against the vehicle, as against PX4 SITL.
+
+The vehicle runs in real time in its own process (see test_mavsdk.py); MAVSDK
+uploads, downloads and starts a survey pattern and uploads a geofence.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import pytest
+from test_mavsdk import mavsdk_vehicle, wait_for
+
+from uav_sar_sim.mavlink.geo import GeoOrigin
+
+mavsdk = pytest.importorskip("mavsdk", minversion="4.0")
+from mavsdk.plugins.action import Action  # noqa: E402
+from mavsdk.plugins.geofence import FenceType, Geofence, GeofenceData, Point, Polygon  # noqa: E402
+from mavsdk.plugins.mission import Mission, MissionItem, MissionPlan  # noqa: E402
+from mavsdk.plugins.offboard import Offboard, VelocityNedYaw  # noqa: E402
+from mavsdk.plugins.telemetry import FlightMode, Telemetry  # noqa: E402
+
+pytestmark = [pytest.mark.slow, pytest.mark.timeout(90)]
+
+LEG_M = 15.0
+ALT_M = 10.0
+
+
+def _origin(telemetry: Telemetry) -> GeoOrigin:
+    wait_for(lambda: telemetry.health().is_home_position_ok, 15.0, "home position")
+    home = telemetry.home()
+    return GeoOrigin(home.latitude_deg, home.longitude_deg, home.absolute_altitude_m)
+
+
+def _ned(origin: GeoOrigin, telemetry: Telemetry) -> tuple[float, float]:
+    p = telemetry.position()
+    n, e, _ = origin.to_local(p.latitude_deg, p.longitude_deg, origin.alt_m)
+    return n, e
+
+
+def test_mavsdk_uploads_downloads_and_flies_a_survey_mission():
+    with mavsdk_vehicle("--seed", "5") as system:
+        telemetry, action, mission = Telemetry(system), Action(system), Mission(system)
+        origin = _origin(telemetry)
+        corners = [(0.0, 0.0), (LEG_M, 0.0), (LEG_M, LEG_M), (0.0, LEG_M)]
+        items = []
+        for n, e in corners:
+            lat, lon, _ = origin.to_global(n, e, 0.0)
+            items.append(
+                MissionItem(
+                    latitude_deg=lat,
+                    longitude_deg=lon,
+                    relative_altitude_m=ALT_M,
+                    speed_m_s=8.0,
+                    is_fly_through=True,
+                    acceptance_radius_m=1.5,
+                )
+            )
+        mission.upload_mission(MissionPlan(items))
+        plan = mission.download_mission()
+        assert len(plan.mission_items) == 4
+        for sent, got in zip(items, plan.mission_items, strict=True):
+            assert got.latitude_deg == pytest.approx(sent.latitude_deg, abs=2e-7)
+            assert got.longitude_deg == pytest.approx(sent.longitude_deg, abs=2e-7)
+            assert got.relative_altitude_m == pytest.approx(ALT_M)
+
+        progress = []
+        mission.subscribe_mission_progress(lambda p, _: progress.append((p.current, p.total)))
+        action.arm()
+        wait_for(telemetry.armed, 3.0, "armed")
+        mission.start_mission()
+        wait_for(lambda: telemetry.flight_mode() == FlightMode.MISSION, 3.0, "MISSION mode")
+        wait_for(mission.is_mission_finished, 40.0, "the mission finished")
+        assert progress and progress[-1] == (4, 4)
+        currents = [c for c, _ in progress]
+        assert currents == sorted(currents) and {1, 2, 3} <= set(currents)
+        time.sleep(1.0)
+        n, e = _ned(origin, telemetry)
+        assert math.hypot(n - corners[-1][0], e - corners[-1][1]) < 2.0  # holds at the last item
+        assert telemetry.position().relative_altitude_m == pytest.approx(ALT_M, abs=1.0)
+        assert telemetry.flight_mode() == FlightMode.MISSION
+
+
+def test_mavsdk_geofence_breach_is_held_at_the_fence():
+    with mavsdk_vehicle("--seed", "5") as system:
+        telemetry, action = Telemetry(system), Action(system)
+        fence, offboard = Geofence(system), Offboard(system)
+        origin = _origin(telemetry)
+        half = 20.0
+        square = [(-half, -half), (half, -half), (half, half), (-half, half)]
+        points = []
+        for n, e in square:
+            lat, lon, _ = origin.to_global(n, e, 0.0)
+            points.append(Point(lat, lon))
+        fence.upload_geofence(GeofenceData([Polygon(points, FenceType.INCLUSION)], []))
+        got = fence.download_geofence()
+        assert len(got.polygons) == 1 and len(got.polygons[0].points) == 4
+
+        action.arm()
+        action.takeoff()
+        wait_for(lambda: telemetry.position().relative_altitude_m > 8.0, 20.0, "takeoff")
+        offboard.set_velocity_ned(VelocityNedYaw(5.0, 0.0, 0.0, 0.0))
+        offboard.start()
+        wait_for(lambda: telemetry.flight_mode() == FlightMode.OFFBOARD, 3.0, "OFFBOARD")
+        wait_for(lambda: telemetry.flight_mode() == FlightMode.HOLD, 15.0, "HOLD at the fence")
+
+        def stopped():
+            v = telemetry.velocity_ned()
+            return math.hypot(v.north_m_s, v.east_m_s) < 0.3
+
+        time.sleep(1.0)
+        wait_for(stopped, 8.0, "stopped")
+        n, _ = _ned(origin, telemetry)
+        assert half - 4.0 < n < half + 1.0, n  # stopped at the fence, not beyond
+        assert telemetry.flight_mode() == FlightMode.HOLD
