@@ -273,7 +273,7 @@ def test_parameters_and_empty_mission(mem):
     gcs.send(mavlink.MAVLink_mission_request_list_message(1, 1, 0))
     assert gcs.wait_type("MISSION_COUNT").count == 0
     gcs.send(mavlink.MAVLink_mission_count_message(1, 1, 3, 0))
-    assert gcs.wait_type("MISSION_ACK").type == mavlink.MAV_MISSION_DENIED
+    assert gcs.wait_type("MISSION_REQUEST_INT").seq == 0  # an upload: test_mission_protocol.py
     gcs.send(mavlink.MAVLink_mission_clear_all_message(1, 1, 0))
     assert gcs.wait_type("MISSION_ACK").type == mavlink.MAV_MISSION_ACCEPTED
     assert gcs.set_mode(4, 4).result == mavlink.MAV_RESULT_TEMPORARILY_REJECTED

@@ -115,8 +115,8 @@ class MissionProtocol:
         self._done = None
         if msg.count == 0:
             self.upload = None
-            self._replace(kind, [])
             self._ack(msg, mavlink.MAV_MISSION_ACCEPTED)
+            self._replace(kind, [])
             return ""
         now = self._clock()
         self.upload = _Upload(partner, kind, msg.count, last_progress=now)
@@ -157,8 +157,8 @@ class MissionProtocol:
             return self._fail(up, result)
         self.upload = None
         self._done = (partner, up.mission_type, up.count - 1)
-        self._replace(up.mission_type, up.items)
         self._ack_to(partner, mavlink.MAV_MISSION_ACCEPTED, up.mission_type)
+        self._replace(up.mission_type, up.items)
         return ""
 
     def poll(self, now: float | None = None) -> str:
@@ -216,9 +216,9 @@ class MissionProtocol:
             return f"mission type {kind} not supported"
         if self.upload is not None and self.upload.mission_type in kinds:
             self.upload = None
+        self._ack(msg, mavlink.MAV_MISSION_ACCEPTED)
         for k in kinds:
             self._replace(k, [])
-        self._ack(msg, mavlink.MAV_MISSION_ACCEPTED)
         return ""
 
     def set_current(self, msg: mavlink.MAVLink_message) -> str:
