@@ -4,12 +4,23 @@ from __future__ import annotations
 
 import math
 
-from gcs_harness import STEP, WORLD
+from conftest import open_field
+from gcs_harness import STEP, WORLD, Gcs, MemoryTransport
 from pymavlink.dialects.v20 import common as mavlink
+
+from uav_sar_sim.mavlink import start_in_process
 
 m = mavlink
 NAN = math.nan
 REL = m.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
+
+
+def open_vehicle(seed: int = 3, **kw):
+    """A lockstep vehicle in memory over a field without cylinders; (vehicle, Gcs)."""
+    vehicle, endpoint = start_in_process(open_field("e1"), seed=seed, lockstep=True, **kw)
+    gcs = Gcs(MemoryTransport(endpoint))
+    gcs.poll()
+    return vehicle, gcs
 
 
 def item(seq, lat_e7, lon_e7, z=10.0, cmd=m.MAV_CMD_NAV_WAYPOINT, frame=REL, p=(0, 0, 0, NAN),

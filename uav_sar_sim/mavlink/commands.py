@@ -229,6 +229,9 @@ class CommandHandler:
         if math.isfinite(cmd.p1) and cmd.p1 >= flight.first:
             if not flight.set_current(int(cmd.p1)):
                 return Reply(DENIED, f"no mission item {cmd.p1:g}")
+        if ap.mode.behaviour is Behaviour.MISSION:
+            flight.enter()
+            return Reply(ACCEPTED)
         mode = next(m for m in ap.flavour.modes if m.behaviour is Behaviour.MISSION)
         return Reply(*ap.set_mode(mode))
 

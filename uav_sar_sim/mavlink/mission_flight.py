@@ -88,8 +88,9 @@ class MissionFlight:
         self._implicit_takeoff = False
 
     def on_change(self) -> None:
-        """The stored mission was replaced or cleared."""
+        """The stored mission was replaced or cleared (flown from its start if in the mode)."""
         self.restart()
+        self.started = self.v.autopilot.mode.behaviour is Behaviour.MISSION
         self.send_current()
 
     def set_current(self, seq: int) -> bool:
@@ -264,11 +265,10 @@ class MissionFlight:
         last = self.target
         if self.current + 1 >= len(self.items):
             self.finished = True
-            self.phase = Phase.DONE
-            if last is not None and self._item().command != m.MAV_CMD_NAV_LAND:
-                self._sp = Setpoint.hold(*last, self.yaw)
-            elif self._sp is None:
-                self._sp = Navigator.hold_here(st)
+            if self.phase is not Phase.DESCEND:  # a landed mission presses down, as LAND does
+                self.phase = Phase.DONE
+                hold = Setpoint.hold(*last, self.yaw) if last is not None else None
+                self._sp = hold or Navigator.hold_here(st)
             self.v.autopilot.notify(m.MAV_SEVERITY_INFO, "Mission finished")
         else:
             self.current += 1
