@@ -176,3 +176,22 @@ def test_exclusion_circle_and_the_geofence_health_bit():
         assert gcs.get("SYS_STATUS").onboard_control_sensors_health & m.MAV_SYS_STATUS_GEOFENCE
     finally:
         vehicle.close()
+
+
+def test_return_goes_to_the_nearest_rally_point():
+    vehicle, gcs = open_vehicle(seed=3)
+    try:
+        rally = item(0, *at(vehicle, 0.0, 35.0), cmd=m.MAV_CMD_NAV_RALLY_POINT,
+                     mission_type=m.MAV_MISSION_TYPE_RALLY)  # fmt: skip
+        assert upload(gcs, [rally], m.MAV_MISSION_TYPE_RALLY).type == m.MAV_MISSION_ACCEPTED
+        gcs.send(m.MAVLink_param_set_message(1, 1, b"RTL_RETURN_ALT", 12.0, 9))
+        gcs.wait_type("PARAM_VALUE")
+        items = [item(0, *at(vehicle, 0.0, 25.0)), item(1, 0, 0, 0, m.MAV_CMD_NAV_RETURN_TO_LAUNCH)]
+        start(vehicle, gcs, items)
+        nav = vehicle.autopilot.nav
+        fly(gcs, 600, until=lambda ms: nav.rtl_phase.value == "land")
+        home = vehicle.autopilot.home_ned
+        x, y, _ = nav.land
+        assert math.hypot(x - home[1] - 35.0, y - home[0]) < 1.5  # ENU x east, y north
+    finally:
+        vehicle.close()

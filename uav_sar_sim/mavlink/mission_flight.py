@@ -19,7 +19,7 @@ from pymavlink.dialects.v20 import common as mavlink
 from ..frames import enu_to_ned, ned_to_enu, yaw_ned_to_enu
 from ..state import Setpoint, VehicleState
 from .flavour import Behaviour
-from .mission_items import GLOBAL_RELATIVE, MISSION, MissionItem
+from .mission_items import GLOBAL_RELATIVE, MISSION, RALLY, MissionItem
 from .navigation import Navigator
 
 if TYPE_CHECKING:
@@ -66,6 +66,16 @@ class MissionFlight:
     @property
     def items(self) -> list[MissionItem]:
         return self.v.missions.items(MISSION)
+
+    def rally_points(self) -> list[tuple[float, float]]:
+        """The uploaded rally points, local ENU x, y."""
+        geo = self.v.geo
+        out = []
+        for p in self.v.missions.items(RALLY):
+            n, e, _ = geo.to_local(p.lat_deg, p.lon_deg, geo.alt_m)
+            x, y, _ = ned_to_enu(n, e, 0.0)
+            out.append((x, y))
+        return out
 
     def ready(self) -> bool:
         """There is a mission to fly."""

@@ -75,6 +75,7 @@ class Navigator:
         self.land_sp: Setpoint | None = None
         self.rtl_phase = RtlPhase.NONE
         self.rtl_z = 0.0
+        self.rtl_dest = (0.0, 0.0)
         if self.mission is not None:
             self.mission.restart()
 
@@ -143,8 +144,15 @@ class Navigator:
             self.rtl_z = max(st.position[2], home_up + self.s["rtl_alt_m"])
             x, y, _ = st.position
             self.land = (x, y, st.euler[2])
+            self.rtl_dest = self._rtl_destination(x, y)
         elif b is Behaviour.MISSION and self.mission is not None:
             self.mission.enter()
+
+    def _rtl_destination(self, x: float, y: float) -> tuple[float, float]:
+        """Home or the nearest rally point, whichever is closer (PX4's RTL_TYPE 0)."""
+        hx, hy, _ = ned_to_enu(*self.home_ned)
+        places = [(hx, hy)] + (self.mission.rally_points() if self.mission is not None else [])
+        return min(places, key=lambda p: math.hypot(p[0] - x, p[1] - y))
 
     def start_takeoff(self, rel_alt: float) -> None:
         st = self.sim.state
@@ -194,7 +202,7 @@ class Navigator:
         if self.rtl_phase is RtlPhase.CLIMB:
             lx, ly, _ = self.land if self.land is not None else (x, y, 0.0)
             return Setpoint.position(lx, ly, self.rtl_z, yaw)
-        hx, hy, _ = ned_to_enu(*self.home_ned)
+        hx, hy = self.rtl_dest
         dx, dy = hx - x, hy - y
         dist = math.hypot(dx, dy)
         if dist <= _RTL_POSITION_RANGE_M:
@@ -211,7 +219,7 @@ class Navigator:
             self.rtl_phase = RtlPhase.RETURN
             self.notify(INFO, "RTL: return at %.0f m" % (self.rtl_z + self.home_ned[2]))
         elif self.rtl_phase is RtlPhase.RETURN:
-            hx, hy, _ = ned_to_enu(*self.home_ned)
+            hx, hy = self.rtl_dest
             if math.hypot(hx - x, hy - y) <= RTL_ARRIVED_M and st.horizontal_speed < 1.0:
                 self.rtl_phase = RtlPhase.LAND
                 self.land = (hx, hy, st.euler[2])
