@@ -154,6 +154,9 @@ def test_set_current_and_mission_current(mem):
     gcs.send(m.MAVLink_mission_set_current_message(1, 1, 9))
     assert gcs.wait_type("MISSION_CURRENT").seq == 2
     assert "not in mission" in gcs.texts[-1][2]
+    assert gcs.command(m.MAV_CMD_DO_SET_MISSION_CURRENT, 1).result == m.MAV_RESULT_ACCEPTED
+    assert gcs.wait_type("MISSION_CURRENT").seq == 1
+    assert gcs.command(m.MAV_CMD_DO_SET_MISSION_CURRENT, 7).result == m.MAV_RESULT_DENIED
 
 
 @pytest.mark.slow

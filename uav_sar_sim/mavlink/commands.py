@@ -128,6 +128,7 @@ class CommandHandler:
             c.MAV_CMD_GET_MESSAGE_INTERVAL: self._get_interval,
             c.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES: self._capabilities,
             c.MAV_CMD_MISSION_START: self._mission_start,
+            c.MAV_CMD_DO_SET_MISSION_CURRENT: self._set_mission_current,
         }
 
     def handle(self, cmd: Command) -> Reply:
@@ -234,6 +235,15 @@ class CommandHandler:
             return Reply(ACCEPTED)
         mode = next(m for m in ap.flavour.modes if m.behaviour is Behaviour.MISSION)
         return Reply(*ap.set_mode(mode))
+
+    def _set_mission_current(self, cmd: Command) -> Reply:
+        flight = self.v.mission_flight
+        if cmd.p1 == -1.0:
+            return Reply(ACCEPTED, after=flight.send_current)
+        seq = int(cmd.p1) if math.isfinite(cmd.p1) else -2
+        if not flight.first <= seq < len(flight.items):
+            return Reply(DENIED, f"no mission item {cmd.p1!r}")
+        return Reply(ACCEPTED, after=lambda: flight.set_current(seq))
 
     # -- messages ----------------------------------------------------------------------
     def _msg_id(self, value: float) -> int:
