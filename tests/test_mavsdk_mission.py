@@ -65,6 +65,9 @@ def test_mavsdk_uploads_downloads_and_flies_a_survey_mission():
             assert got.longitude_deg == pytest.approx(sent.longitude_deg, abs=2e-7)
             assert got.relative_altitude_m == pytest.approx(ALT_M)
 
+        mission.set_current_mission_item(2)
+        wait_for(lambda: mission.mission_progress().current == 2, 3.0, "current item 2")
+        mission.set_current_mission_item(0)
         progress = []
         mission.subscribe_mission_progress(lambda p, _: progress.append((p.current, p.total)))
         action.arm()
@@ -80,6 +83,8 @@ def test_mavsdk_uploads_downloads_and_flies_a_survey_mission():
         assert math.hypot(n - corners[-1][0], e - corners[-1][1]) < 2.0  # holds at the last item
         assert telemetry.position().relative_altitude_m == pytest.approx(ALT_M, abs=1.0)
         assert telemetry.flight_mode() == FlightMode.MISSION
+        mission.clear_mission()
+        assert mission.download_mission().mission_items == []
 
 
 def test_mavsdk_geofence_breach_is_held_at_the_fence():
@@ -114,3 +119,5 @@ def test_mavsdk_geofence_breach_is_held_at_the_fence():
         n, _ = _ned(origin, telemetry)
         assert half - 4.0 < n < half + 1.0, n  # stopped at the fence, not beyond
         assert telemetry.flight_mode() == FlightMode.HOLD
+        fence.clear_geofence()
+        assert fence.download_geofence().polygons == []
