@@ -16,8 +16,17 @@ from uav_sar_sim.mavlink.geo import GeoOrigin
 
 mavsdk = pytest.importorskip("mavsdk", minversion="4.0")
 from mavsdk.plugins.action import Action  # noqa: E402
-from mavsdk.plugins.geofence import FenceType, Geofence, GeofenceData, Point, Polygon  # noqa: E402
+from mavsdk.plugins.geofence import (  # noqa: E402
+    Circle,
+    FenceType,
+    Geofence,
+    GeofenceData,
+    Point,
+    Polygon,
+)
 from mavsdk.plugins.mission import Mission, MissionItem, MissionPlan  # noqa: E402
+from mavsdk.plugins.mission_raw import MissionItem as RawItem  # noqa: E402
+from mavsdk.plugins.mission_raw import MissionRaw  # noqa: E402
 from mavsdk.plugins.offboard import Offboard, VelocityNedYaw  # noqa: E402
 from mavsdk.plugins.telemetry import FlightMode, Telemetry  # noqa: E402
 
@@ -87,7 +96,7 @@ def test_mavsdk_uploads_downloads_and_flies_a_survey_mission():
         assert mission.download_mission().mission_items == []
 
 
-def test_mavsdk_geofence_breach_is_held_at_the_fence():
+def test_mavsdk_geofence_and_rally_points_and_a_breach_held_at_the_fence():
     with mavsdk_vehicle("--seed", "5") as system:
         telemetry, action = Telemetry(system), Action(system)
         fence, offboard = Geofence(system), Offboard(system)
@@ -98,9 +107,19 @@ def test_mavsdk_geofence_breach_is_held_at_the_fence():
         for n, e in square:
             lat, lon, _ = origin.to_global(n, e, 0.0)
             points.append(Point(lat, lon))
-        fence.upload_geofence(GeofenceData([Polygon(points, FenceType.INCLUSION)], []))
+        lat, lon, _ = origin.to_global(-15.0, -15.0, 0.0)
+        keep_out = Circle(Point(lat, lon), 3.0, FenceType.EXCLUSION)
+        fence.upload_geofence(GeofenceData([Polygon(points, FenceType.INCLUSION)], [keep_out]))
         got = fence.download_geofence()
         assert len(got.polygons) == 1 and len(got.polygons[0].points) == 4
+        assert len(got.circles) == 1 and got.circles[0].radius == pytest.approx(3.0)
+
+        raw = MissionRaw(system)
+        lat, lon, _ = origin.to_global(10.0, 0.0, 0.0)
+        rally = RawItem(0, 6, 5100, 0, 1, 0, 0, 0, 0, round(lat * 1e7), round(lon * 1e7), 10.0, 2)
+        raw.upload_rally_points([rally])
+        points = raw.download_rallypoints()
+        assert [(p.command, p.x, p.y) for p in points] == [(5100, rally.x, rally.y)]
 
         action.arm()
         action.takeoff()
