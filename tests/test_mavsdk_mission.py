@@ -48,24 +48,29 @@ def _ned(origin: GeoOrigin, telemetry: Telemetry) -> tuple[float, float]:
     return n, e
 
 
+def _survey(origin: GeoOrigin, corners: list[tuple[float, float]]) -> list[MissionItem]:
+    items = []
+    for n, e in corners:
+        lat, lon, _ = origin.to_global(n, e, 0.0)
+        items.append(
+            MissionItem(
+                latitude_deg=lat,
+                longitude_deg=lon,
+                relative_altitude_m=ALT_M,
+                speed_m_s=8.0,
+                is_fly_through=True,
+                acceptance_radius_m=1.5,
+            )
+        )
+    return items
+
+
 def test_mavsdk_uploads_downloads_and_flies_a_survey_mission():
     with mavsdk_vehicle("--seed", "5") as system:
         telemetry, action, mission = Telemetry(system), Action(system), Mission(system)
         origin = _origin(telemetry)
         corners = [(0.0, 0.0), (LEG_M, 0.0), (LEG_M, LEG_M), (0.0, LEG_M)]
-        items = []
-        for n, e in corners:
-            lat, lon, _ = origin.to_global(n, e, 0.0)
-            items.append(
-                MissionItem(
-                    latitude_deg=lat,
-                    longitude_deg=lon,
-                    relative_altitude_m=ALT_M,
-                    speed_m_s=8.0,
-                    is_fly_through=True,
-                    acceptance_radius_m=1.5,
-                )
-            )
+        items = _survey(origin, corners)
         mission.upload_mission(MissionPlan(items))
         plan = mission.download_mission()
         assert len(plan.mission_items) == 4
@@ -140,3 +145,23 @@ def test_mavsdk_geofence_and_rally_points_and_a_breach_held_at_the_fence():
         assert telemetry.flight_mode() == FlightMode.HOLD
         fence.clear_geofence()
         assert fence.download_geofence().polygons == []
+
+
+def test_mavsdk_flies_a_mission_on_an_ardupilot_vehicle():
+    with mavsdk_vehicle("--seed", "5", "--autopilot", "ardupilot") as system:
+        telemetry, action, mission = Telemetry(system), Action(system), Mission(system)
+        origin = _origin(telemetry)
+        mission.upload_mission(
+            MissionPlan(_survey(origin, [(0.0, 0.0), (10.0, 0.0), (10.0, 10.0)]))
+        )
+        assert len(mission.download_mission().mission_items) == 3  # home item 0 left out
+        action.hold()  # BRAKE: STABILIZE, the boot mode, needs sticks to arm
+        wait_for(lambda: telemetry.flight_mode() == FlightMode.HOLD, 3.0, "BRAKE")
+        action.arm()
+        action.set_takeoff_altitude(ALT_M)
+        action.takeoff()
+        wait_for(lambda: telemetry.position().relative_altitude_m > 8.0, 20.0, "takeoff")
+        mission.start_mission()
+        wait_for(mission.is_mission_finished, 30.0, "the mission finished")
+        assert mission.mission_progress().current == 3
+        assert telemetry.flight_mode() == FlightMode.MISSION  # AUTO
