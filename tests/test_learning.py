@@ -3,10 +3,11 @@
 ``missions/near.toml`` is the open field with the survivor 15-30 m away and 100-step
 episodes. After 16k steps (about two minutes on one core) Table II's TD3 closes
 several times more of the distance than a uniformly random policy on the same fixed
-episodes, whatever the seed (measured: seeds 0, 1, 2 gain 9.3, 9.3 and 21.4 m of about
-22 m against random's 1.7 m; seed 2 already arrives in 11 of the 12). At 12k steps
-seed 1 gained only 5.5 m, so the test trains longer than that. Arriving, slowly
-enough, takes far longer for most seeds (docs/TRAINING.md).
+episodes, whatever the seed (measured on the current reward: seeds 1 and 2 gain 18.7
+and 19.4 m of about 22 m against random's 1.7 m, and seed 0 passes too; on the first
+grid's reward 9.3, 9.3 and 21.4 m, and an earlier draft of the current one, with R_t
+at 10 m/s and the hover power in R_e, gained 4.5 m for seed 0 and failed). Arriving,
+slowly enough, takes far longer for most seeds (docs/TRAINING.md).
 """
 
 from __future__ import annotations
@@ -71,6 +72,7 @@ def test_short_td3_run_beats_random(tmp_path: Path, seed: int) -> None:
         trained_return, trained_gain = _score(env, agent)
     finally:
         env.close()
+    print(f"seed {seed}: trained gain {trained_gain:.1f} m, random {random_gain:.1f} m")
     assert trained_gain > 3.0 * random_gain and trained_gain > random_gain + 5.0, (
         trained_gain,
         random_gain,
