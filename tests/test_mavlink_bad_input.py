@@ -22,6 +22,7 @@ from gcs_harness import (
     RESET,
     ROOT,
     STEP,
+    TAKEOFF,
     WORLD,
     Gcs,
     crafted_v2,
@@ -260,7 +261,9 @@ def test_wrong_frames_and_type_masks_are_refused(gcs):
         gcs.setpoint_msg(MASK_VELOCITY_YAW, vx=-5.0, frame=mavlink.MAV_FRAME_GLOBAL),
         gcs.setpoint_msg(MASK_VELOCITY_YAW, vx=-5.0, frame=mavlink.MAV_FRAME_BODY_FRD),
         gcs.setpoint_msg(MASK_VELOCITY_YAW, vx=-5.0, frame=200),
-        gcs.setpoint_msg(0x0C07, vx=-5.0),  # acceleration targets
+        mavlink.MAVLink_set_position_target_local_ned_message(
+            0, 1, 1, 1, 0x0C07, 0, 0, 0, -5.0, 0, 0, math.inf, 0, 0, 0, 0
+        ),  # an infinite acceleration
         gcs.setpoint_msg(MASK_VELOCITY_YAW | 512, vx=-5.0),  # force targets
         gcs.setpoint_msg(0x0DFF, vx=-5.0),  # neither position nor velocity
     ):
@@ -270,12 +273,12 @@ def test_wrong_frames_and_type_masks_are_refused(gcs):
 # -- commands out of order -----------------------------------------------------------------
 
 
-def test_takeoff_while_disarmed_is_rejected(gcs):
+def test_takeoff_while_disarmed_waits_for_arming_as_px4_does(gcs):
     ack = gcs.command(mavlink.MAV_CMD_NAV_TAKEOFF, NAN, 0, 0, NAN, NAN, NAN, NAN)
-    assert ack.result == TEMPORARILY_REJECTED
-    assert any("Takeoff denied" in t for _, _, t in gcs.texts)
+    assert ack.result == ACCEPTED
     gcs.step(5)
-    assert gcs.mode() == HOLD and not gcs.armed()
+    assert gcs.mode() == TAKEOFF and not gcs.armed()
+    assert gcs.get("LOCAL_POSITION_NED").z > -0.2  # nothing climbs before arming
 
 
 def test_offboard_without_setpoints_is_rejected(gcs):
@@ -306,7 +309,8 @@ def test_arming_in_land_mode_and_odd_parameters(gcs):
     arm = gcs.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1)
     assert arm.result == TEMPORARILY_REJECTED  # ... but there is no stick to arm it with
     ack = gcs.command(mavlink.MAV_CMD_NAV_TAKEOFF, NAN, 0, 0, NAN, NAN, NAN, 5.0)
-    assert ack.result == TEMPORARILY_REJECTED
+    assert ack.result == ACCEPTED  # PX4 switches to AUTO.TAKEOFF, even disarmed
+    assert gcs.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 5).result == DENIED
 
 
 def test_takeoff_altitude_below_home_takes_the_default_as_px4_does(gcs):
@@ -322,7 +326,7 @@ def test_takeoff_altitude_below_home_takes_the_default_as_px4_does(gcs):
 
 def test_unknown_commands_are_unsupported(gcs):
     assert gcs.command(31000).result == UNSUPPORTED
-    assert gcs.command(mavlink.MAV_CMD_DO_FLIGHTTERMINATION, 1).result == UNSUPPORTED
+    assert gcs.command(mavlink.MAV_CMD_DO_PARACHUTE, 1).result == UNSUPPORTED
     assert gcs.command_int(60001, mavlink.MAV_FRAME_GLOBAL_INT).result == UNSUPPORTED
     ack = gcs.command(mavlink.MAV_CMD_USER_5, comp=WORLD)
     assert ack.result == UNSUPPORTED and ack._header.srcComponent == WORLD

@@ -116,6 +116,11 @@ def test_setpoint_decoding_masks_frames_and_clamps():
         gcs.setpoint_msg(MASK_POSITION_YAW, x=1.0, z=-1.0, frame=offset), pos, yaw, _limits()
     )
     assert (sp.x, sp.y, sp.z) == pytest.approx((20.0, 11.0, 6.0))
+    accel = mavlink.MAVLink_set_position_target_local_ned_message(
+        0, 1, 1, 1, 0x0C07, 0, 0, 0, 1.0, 0, 0, 0.5, -0.2, 0.1, 0, 0
+    )  # velocity + acceleration feed-forward, NED -> ENU
+    sp, _ = decode_local_ned(accel, pos, yaw, _limits())
+    assert (sp.vx, sp.vy, sp.ax, sp.ay, sp.az) == pytest.approx((0.0, 1.0, -0.2, 0.5, -0.1))
     rate = 0x05C7  # velocity + yaw rate
     sp, _ = decode_local_ned(gcs.setpoint_msg(rate, yaw_rate=10.0), pos, yaw, _limits())
     assert math.isnan(sp.yaw) and sp.yaw_rate == pytest.approx(-math.radians(200))
@@ -125,7 +130,9 @@ def test_setpoint_decoding_masks_frames_and_clamps():
         gcs.setpoint_msg(MASK_POSITION_YAW, x=1e12),
         gcs.setpoint_msg(MASK_VELOCITY_YAW, frame=mavlink.MAV_FRAME_GLOBAL),
         gcs.setpoint_msg(MASK_VELOCITY_YAW, frame=mavlink.MAV_FRAME_BODY_FRD),
-        gcs.setpoint_msg(0x0C07),  # acceleration not ignored
+        mavlink.MAVLink_set_position_target_local_ned_message(
+            0, 1, 1, 1, 0x0C07, 0, 0, 0, 0, 0, 0, math.inf, 0, 0, 0, 0
+        ),  # an acceleration that is not finite
         gcs.setpoint_msg(MASK_VELOCITY_YAW | 512),
         gcs.setpoint_msg(0x0FFF),
     ):

@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 
 from .airframe import Airframe
-from .state import Setpoint
+from .state import AttitudeTarget, Setpoint
 
 G = 9.81
 
@@ -135,6 +135,8 @@ class MulticopterController:
         ax = kvp[0] * ex + vi[0] - kvd[0] * acc[0] + ffx
         ay = kvp[1] * ey + vi[1] - kvd[1] * acc[1] + ffy
         az = kvp[2] * ez + vi[2] - kvd[2] * acc[2]
+        if sp.ax == sp.ax or sp.ay == sp.ay or sp.az == sp.az:
+            ax, ay, az = _with_acceleration(sp, ax, ay, az)
         amax = af.max_horizontal_accel
         ah = math.hypot(ax, ay)
         sat_h = ah > amax
@@ -228,9 +230,48 @@ class MulticopterController:
             r_sp += sp.yaw_rate
         rmax = self.r_max
         r_sp = -rmax if r_sp < -rmax else rmax if r_sp > rmax else r_sp
-        self.rate_sp = (p_sp, q_sp, r_sp)
+        return self.update_rates(thrust, p_sp, q_sp, r_sp, rates, dt)
 
-        # --- rate PID -> angular acceleration -> torque (with gyroscopic term)
+    def update_attitude(
+        self,
+        target: AttitudeTarget,
+        rot: tuple[float, ...],
+        rates: tuple[float, float, float],
+        dt: float,
+    ) -> tuple[float, float, float, float]:
+        """An attitude or body-rate target: the attitude and rate loops, no outer loops."""
+        thrust = _clamp(target.thrust, 0.0, 1.0) * 4.0 * self.f_max
+        p_sp, q_sp, r_sp = (0.0 if v != v else v for v in target.rates)
+        R = target.rotation
+        if R is None:
+            mr = self.af.max_body_rates
+            self.thrust_sp = thrust
+            return self.update_rates(
+                thrust,
+                _clamp(p_sp, -mr[0], mr[0]),
+                _clamp(q_sp, -mr[1], mr[1]),
+                _clamp(r_sp, -self.r_max, self.r_max),
+                rates,
+                dt,
+            )
+        zx, zy, zz = R[2], R[5], R[8]
+        self.att_sp = (R[0], R[3], R[6], R[1], R[4], R[7], zx, zy, zz)
+        self.force_sp = (thrust * zx, thrust * zy, thrust * zz)
+        self.yaw_hold = math.atan2(R[3], R[0])
+        return self.update_inner(Setpoint(yaw_rate=r_sp), rot, rates, dt)
+
+    def update_rates(
+        self,
+        thrust: float,
+        p_sp: float,
+        q_sp: float,
+        r_sp: float,
+        rates: tuple[float, float, float],
+        dt: float,
+    ) -> tuple[float, float, float, float]:
+        """Rate loop and mixer: collective thrust (N) and FLU body-rate setpoints -> rotors."""
+        self.rate_sp = (p_sp, q_sp, r_sp)
+        af = self.af
         p, q, r = rates
         if self.prev_rates is None:
             self.prev_rates = rates
@@ -308,6 +349,24 @@ class MulticopterController:
             (f2 if f2 > 0.0 else 0.0) if f2 < fmax else fmax,
             (f3 if f3 > 0.0 else 0.0) if f3 < fmax else fmax,
         ), clipped
+
+
+def _with_acceleration(sp: Setpoint, ax: float, ay: float, az: float) -> tuple[float, ...]:
+    """Add the setpoint's acceleration: a feed-forward, or the whole command on an axis
+    with neither position nor velocity."""
+    out = []
+    for a_pid, a_sp, pos, vel in (
+        (ax, sp.ax, sp.x, sp.vx),
+        (ay, sp.ay, sp.y, sp.vy),
+        (az, sp.az, sp.z, sp.vz),
+    ):
+        if a_sp != a_sp:
+            out.append(a_pid)
+        elif pos != pos and vel != vel:
+            out.append(a_sp)
+        else:
+            out.append(a_pid + a_sp)
+    return tuple(out)
 
 
 def _inverse4(a: list[list[float]]) -> list[list[float]]:

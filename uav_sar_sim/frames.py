@@ -51,3 +51,8 @@ def euler_enu_to_ned(roll: float, pitch: float, yaw_enu: float) -> tuple[float, 
     changes reference and direction.
     """
     return roll, -pitch, yaw_enu_to_ned(yaw_enu)
+
+
+def euler_ned_to_enu(roll: float, pitch: float, yaw_ned: float) -> tuple[float, float, float]:
+    """Roll/pitch/yaw of the FRD body in NED -> of the FLU body in ENU (the inverse of above)."""
+    return roll, -pitch, yaw_ned_to_enu(yaw_ned)

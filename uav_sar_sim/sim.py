@@ -18,7 +18,7 @@ from .layout import WorldLayout, generate_layout
 from .lidar import Lidar
 from .mission import Mission, load_mission
 from .quadrotor import Quadrotor
-from .state import Setpoint, VehicleState
+from .state import AttitudeTarget, Setpoint, VehicleState
 from .survivor import HumanProfile, Survivor, load_profiles
 from .tomlconfig import ConfigError, missions_dir
 from .world import SURVIVOR_RADIUS_M, Scene, build_scene, move_survivor
@@ -164,9 +164,17 @@ class Simulator:
         """Stop the motors. In the air the vehicle falls: the caller decides when that is safe."""
         self.armed = False
 
-    def set_setpoint(self, sp: Setpoint) -> None:
-        """Replace the controller's setpoint; NaN means "not controlled", inf is an error."""
-        for name in ("x", "y", "z", "vx", "vy", "vz", "yaw", "yaw_rate"):
+    def set_setpoint(self, sp: Setpoint | AttitudeTarget) -> None:
+        """Replace the controller's setpoint; NaN means "not controlled", inf is an error.
+
+        An ``AttitudeTarget`` flies the attitude and rate loops only."""
+        if type(sp) is AttitudeTarget:
+            values = (*(sp.rotation or ()), *sp.rates, sp.thrust)
+            if any(math.isinf(v) for v in values) or sp.thrust != sp.thrust:
+                raise ValueError("attitude target must be finite (rates may be NaN)")
+            self.setpoint = sp
+            return
+        for name in ("x", "y", "z", "vx", "vy", "vz", "yaw", "yaw_rate", "ax", "ay", "az"):
             v = getattr(sp, name)
             if not isinstance(v, (int, float)) or math.isinf(v):
                 raise ValueError(f"setpoint {name} must be a finite number or NaN, got {v!r}")
@@ -189,9 +197,11 @@ class Simulator:
         if self.armed and not self.battery.empty:
             rates = _body_rates(rot, ang)
             outer = self.physics_step_count % self._outer_every == 0
-            thrusts = self.controller.update(
-                self.setpoint, pos, vel, rot, rates, self.yaw, dt, outer
-            )
+            sp = self.setpoint
+            if type(sp) is AttitudeTarget:
+                thrusts = self.controller.update_attitude(sp, rot, rates, dt)
+            else:
+                thrusts = self.controller.update(sp, pos, vel, rot, rates, self.yaw, dt, outer)
             kf, lo, hi = self._kf, self._w_min, self._w_max
             sqrt = math.sqrt
             f0, f1, f2, f3 = thrusts

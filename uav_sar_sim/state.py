@@ -19,8 +19,10 @@ class Setpoint:
     """A multicopter trajectory setpoint; NaN leaves an axis uncontrolled at that level.
 
     Per axis, a position wins over a velocity; a velocity given together with a
-    position is a feed-forward. ``yaw`` is ENU (counter-clockwise from east);
-    ``yaw_rate`` is used when ``yaw`` is NaN.
+    position is a feed-forward. An acceleration (``ax``, ``ay``, ``az``, m/s^2)
+    is a feed-forward to the velocity loop, or on an axis with neither position
+    nor velocity the commanded acceleration itself. ``yaw`` is ENU
+    (counter-clockwise from east); ``yaw_rate`` is used when ``yaw`` is NaN.
     """
 
     x: float = NAN
@@ -31,6 +33,9 @@ class Setpoint:
     vz: float = NAN
     yaw: float = NAN
     yaw_rate: float = NAN
+    ax: float = NAN
+    ay: float = NAN
+    az: float = NAN
 
     @staticmethod
     def velocity(vx: float, vy: float, z: float, yaw: float) -> Setpoint:
@@ -46,6 +51,21 @@ class Setpoint:
     def hold(x: float, y: float, z: float, yaw: float) -> Setpoint:
         """Hold a point with zero velocity feed-forward."""
         return Setpoint(x=x, y=y, z=z, vx=0.0, vy=0.0, vz=0.0, yaw=yaw)
+
+
+@dataclass(frozen=True)
+class AttitudeTarget:
+    """An attitude (or body-rate) and collective-thrust target: only the inner loops run.
+
+    ``rotation`` is the desired FLU body-to-ENU rotation, row-major (9 floats),
+    or None to fly ``rates`` as body-rate setpoints; with a rotation, ``rates``
+    (FLU, rad/s, NaN = none) add a yaw-rate feed-forward. ``thrust`` is the
+    collective as a fraction (0..1) of the rotors' maximum.
+    """
+
+    rotation: tuple[float, ...] | None
+    rates: tuple[float, float, float]
+    thrust: float
 
 
 @dataclass(frozen=True)

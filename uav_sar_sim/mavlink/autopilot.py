@@ -8,14 +8,14 @@ text)`` (sent as STATUSTEXT). What each mode flies is the ``Navigator``'s
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable
 from typing import TYPE_CHECKING
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from ..frames import enu_to_ned, ned_to_enu, yaw_enu_to_ned, yaw_ned_to_enu
-from ..state import Setpoint, VehicleState
+from ..frames import enu_to_ned
+from ..state import AttitudeTarget, Setpoint, VehicleState
+from .autopilot_actions import GuidedActions
 from .config import Limits
 from .flavour import Behaviour, Flavour, FlightMode
 from .navigation import Navigator, RtlPhase
@@ -43,7 +43,7 @@ BATTERY_EMERGENCY = 0.05
 Result = tuple[int, str]
 
 
-class Autopilot:
+class Autopilot(GuidedActions):
     """PX4-like (or ArduCopter-like) mode logic driving one ``Simulator``.
 
     ``settings`` is the live dict of SI settings behind the parameters
@@ -80,6 +80,8 @@ class Autopilot:
         self._ground_since: float | None = None
         self._battery_level = 0
         self.failsafe = False
+        self.terminated = False
+        self._takeoff_alt: float | None = None
         self._applied = None
 
     def on_reset(self, offboard: bool = False) -> None:
@@ -135,6 +137,8 @@ class Autopilot:
     def system_status(self) -> int:
         """MAV_STATE: STANDBY disarmed, ACTIVE armed, CRITICAL in a failsafe, EMERGENCY empty."""
         remaining = self.sim.state.battery.remaining
+        if self.terminated:
+            return mavlink.MAV_STATE_FLIGHT_TERMINATION
         if remaining <= 0.0:
             return mavlink.MAV_STATE_EMERGENCY
         if self.failsafe or (self.armed and remaining <= BATTERY_CRITICAL):
@@ -146,6 +150,8 @@ class Autopilot:
         if self.armed:
             return ""
         st = self.sim.state
+        if self.terminated:
+            return "flight termination active, restart the vehicle (world-control reset)"
         if st.battery.remaining <= BATTERY_CRITICAL:
             return "battery critical"
         if not st.on_ground:
@@ -153,7 +159,7 @@ class Autopilot:
         b = self.mode.behaviour
         if b is Behaviour.MANUAL:
             return f"no manual control input in {self.mode.name}, switch to an autonomous mode"
-        if b in (Behaviour.LAND, Behaviour.RTL, Behaviour.MISSION):
+        if b in (Behaviour.LAND, Behaviour.RTL, Behaviour.MISSION, Behaviour.ORBIT):
             return f"{self.mode.name} is not an armable mode"
         if b is Behaviour.OFFBOARD and self.flavour.offboard_needs_setpoints:
             if not self.setpoints_fresh():
@@ -182,7 +188,8 @@ class Autopilot:
         if b is Behaviour.HOLD:
             self.nav.hold = self.nav.hold_here(st)
         elif b is Behaviour.TAKEOFF and self.nav.takeoff is None:
-            self.nav.start_takeoff(self.s["takeoff_alt_m"])
+            alt = self._takeoff_alt
+            self.nav.start_takeoff(self.s["takeoff_alt_m"] if alt is None else alt)
         self.notify(INFO, "Armed by external command" + (" (forced)" if force else ""))
         return ACCEPTED, ""
 
@@ -196,7 +203,13 @@ class Autopilot:
         self.armed = False
         self.nav.takeoff = None
         self._ground_since = None
-        if self.mode.behaviour in (Behaviour.TAKEOFF, Behaviour.LAND, Behaviour.RTL):
+        self._takeoff_alt = None
+        if self.mode.behaviour in (
+            Behaviour.TAKEOFF,
+            Behaviour.LAND,
+            Behaviour.RTL,
+            Behaviour.ORBIT,
+        ):
             self._enter(self.flavour.mode(self.flavour.hold_mode))
         self.failsafe = False
         self.notify(INFO, f"Disarmed by {reason}")
@@ -205,9 +218,14 @@ class Autopilot:
     def set_mode(self, mode: FlightMode) -> Result:
         """A client's mode change (DO_SET_MODE / SET_MODE)."""
         b = mode.behaviour
+        if self.terminated:
+            return self._refuse("Mode change denied: flight termination active")
         if mode is self.mode:
             self.failsafe = False
             return ACCEPTED, ""
+        if b in (Behaviour.ORBIT, Behaviour.TERMINATION):
+            what = "MAV_CMD_DO_ORBIT" if b is Behaviour.ORBIT else "DO_FLIGHTTERMINATION"
+            return self._refuse(f"Switching to {mode.name} is not possible: use {what}")
         if b is Behaviour.MISSION:
             return self._refuse(f"Switching to {mode.name} is not possible: no mission")
         if b is Behaviour.MANUAL and self.armed:
@@ -222,10 +240,12 @@ class Autopilot:
         return ACCEPTED, ""
 
     def takeoff(self, rel_alt_m: float) -> Result:
-        """MAV_CMD_NAV_TAKEOFF to ``rel_alt_m`` above home (NaN: the takeoff-altitude setting)."""
-        if not self.armed:
-            return self._refuse("Takeoff denied: disarmed, arm first")
+        """MAV_CMD_NAV_TAKEOFF to ``rel_alt_m`` above home (NaN: the takeoff-altitude setting).
+
+        Disarmed, PX4 switches to AUTO.TAKEOFF and climbs when armed; ArduCopter refuses."""
         f = self.flavour
+        if self.terminated or (not self.armed and not f.takeoff_when_disarmed):
+            return self._refuse("Takeoff denied: disarmed, arm first")
         if f.takeoff_only_in_offboard_mode:
             if self.mode.behaviour is not Behaviour.OFFBOARD:
                 return self._refuse(
@@ -237,7 +257,10 @@ class Autopilot:
         if not 0.5 <= rel <= self.limits.max_altitude_m:
             self.notify(CRITICAL, f"Takeoff denied: {rel:.1f} m above home is out of range")
             return DENIED, "altitude out of range"
-        if f.takeoff_only_in_offboard_mode:
+        if not self.armed:
+            self._enter(f.mode(f.takeoff_mode))
+            self._takeoff_alt = rel
+        elif f.takeoff_only_in_offboard_mode:
             self.nav.start_takeoff(rel)
             self.nav.forget_setpoint()
         else:
@@ -257,46 +280,12 @@ class Autopilot:
         """MAV_CMD_NAV_RETURN_TO_LAUNCH."""
         return self.set_mode(self.flavour.mode(self.flavour.rtl_mode))
 
-    def reposition(self, north: float, east: float, down: float, yaw_ned: float) -> Result:
-        """MAV_CMD_DO_REPOSITION: fly to and hold a point (NaN keeps that coordinate)."""
-        if not self.armed or self.sim.state.on_ground:
-            return self._refuse("Reposition denied: not flying")
-        st = self.sim.state
-        n0, e0, d0 = enu_to_ned(*st.position)
-        n = north if math.isfinite(north) else n0
-        e = east if math.isfinite(east) else e0
-        d = down if math.isfinite(down) else d0
-        if not self.nav.in_range(n, e, d):
-            return DENIED, "position out of range"
-        yaw = yaw_ned if math.isfinite(yaw_ned) else yaw_enu_to_ned(st.euler[2])
-        x, y, z = ned_to_enu(n, e, d)
-        sp = Setpoint.hold(x, y, z, yaw_ned_to_enu(yaw))
-        f = self.flavour
-        if f.hold_on_setpoint_loss:
-            self._enter(f.mode(f.hold_mode))
-            self.nav.hold = sp
-        else:
-            self._enter(f.mode(f.offboard_mode))
-            self.nav.fly(sp, st.time_s)
-        self.failsafe = False
-        return ACCEPTED, ""
-
-    def set_home(self, north: float, east: float, down: float) -> Result:
-        """MAV_CMD_DO_SET_HOME (NaN: the current position)."""
-        if not all(math.isfinite(v) for v in (north, east, down)):
-            x, y, z = self.sim.state.position
-            north, east, down = enu_to_ned(x, y, z)
-        if not self.nav.in_range(north, east, down):
-            return DENIED, "position out of range"
-        self.home_ned = (north, east, down)
-        return ACCEPTED, ""
-
     def home_amsl_m(self) -> float:
         """Home altitude AMSL (the local origin is ``origin_alt_m`` AMSL)."""
         return self.origin_alt_m - self.home_ned[2]
 
-    def offboard_setpoint(self, sp: Setpoint, velocity_only: bool) -> None:
-        """A checked setpoint from SET_POSITION_TARGET_*: flown in OFFBOARD/GUIDED."""
+    def offboard_setpoint(self, sp: Setpoint | AttitudeTarget, velocity_only: bool) -> None:
+        """A checked setpoint (SET_POSITION_TARGET_*, SET_ATTITUDE_TARGET): flown in OFFBOARD."""
         self.nav.fly(sp, self.sim.time_s, velocity_only)
         self.nav.sp_stopped = False
 
@@ -306,6 +295,8 @@ class Autopilot:
         if not self.armed:
             return
         sp = self.nav.setpoint(self.mode.behaviour)
+        if sp is not None and self.nav.roi is not None:
+            sp = self.facing_roi(sp)
         if sp is not None and sp is not self._applied:
             self.sim.set_setpoint(sp)
             self._applied = sp
@@ -316,6 +307,10 @@ class Autopilot:
             return
         t = st.time_s
         on_ground = st.on_ground
+        if self.terminated:
+            if on_ground:
+                self.disarm(force=True, reason="flight termination (on the ground)")
+            return
         if not on_ground:
             self._took_off = True
             self._ground_since = None

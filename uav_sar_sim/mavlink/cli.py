@@ -61,6 +61,14 @@ def build_parser() -> argparse.ArgumentParser:
         "missions/vehicle.toml: 14580; 0 = any free port)",
     )
     p.add_argument(
+        "--gcs",
+        action="append",
+        default=[],
+        metavar="ENDPOINT",
+        help="one more link with its own telemetry streams, e.g. a ground station: "
+        "udpout:127.0.0.1:14550 (sent from any free port) or udpin:0.0.0.0:14550; repeatable",
+    )
+    p.add_argument(
         "--autopilot", choices=sorted(FLAVOURS), default="px4", help="which autopilot to present"
     )
     p.add_argument(
@@ -128,7 +136,8 @@ def main(argv: list[str] | None = None) -> int:
         if args.sysid is not None:
             cfg = cfg.with_system_id(args.sysid)
         endpoint = args.mavlink or cfg.endpoint
-        parse_endpoint(endpoint)
+        for spec in (endpoint, *args.gcs):
+            parse_endpoint(spec)
     except ValueError as exc:
         print(f"uav-sar-sim: {exc}", file=sys.stderr)
         return 2
@@ -149,6 +158,15 @@ def main(argv: list[str] | None = None) -> int:
     except OSError as exc:
         print(f"uav-sar-sim: {_bind_problem(endpoint, local_port, exc)}", file=sys.stderr)
         return 2
+    extra: list[UdpLink] = []
+    for spec in args.gcs:
+        try:
+            extra.append(UdpLink(spec, 0))
+        except OSError as exc:
+            for opened in (link, *extra):
+                opened.close()
+            print(f"uav-sar-sim: {_bind_problem(spec, 0, exc)}", file=sys.stderr)
+            return 2
     recorder = None
     try:
         if args.record is not None:
@@ -159,7 +177,8 @@ def main(argv: list[str] | None = None) -> int:
             )
         sim = Simulator(args.mission, seed=args.seed, gui=args.gui)
     except (ValueError, RuntimeError, OSError) as exc:
-        link.close()
+        for opened in (link, *extra):
+            opened.close()
         print(f"uav-sar-sim: {exc}", file=sys.stderr)
         return 2
     try:
@@ -181,9 +200,11 @@ def main(argv: list[str] | None = None) -> int:
                 )
                 if off
             ),
+            links=extra,
         )
     except Exception:
-        link.close()
+        for opened in (link, *extra):
+            opened.close()
         sim.close()
         raise
     clock = "lockstep" if args.lockstep else "real time"
@@ -202,7 +223,8 @@ def main(argv: list[str] | None = None) -> int:
         + (f", without {', '.join(without)}" if without else ""),
         flush=True,
     )
-    print(f"uav-sar-sim: {link.describe()}", flush=True)
+    for opened in (link, *extra):
+        print(f"uav-sar-sim: {opened.describe()}", flush=True)
     if recorder is not None:
         print(f"uav-sar-sim: recording episodes to {recorder.out_dir}", flush=True)
     try:

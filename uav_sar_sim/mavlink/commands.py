@@ -31,6 +31,8 @@ FORCE_MAGIC = 21196
 """param2 of MAV_CMD_COMPONENT_ARM_DISARM that forces arming or disarming."""
 
 _GLOBAL_AMSL = {mavlink.MAV_FRAME_GLOBAL, mavlink.MAV_FRAME_GLOBAL_INT}
+_INT32_MAX_DEG = (2**31 - 1) * 1e-7
+"""COMMAND_INT's "not given" x / y, as ``Command.from_int`` scales it."""
 _GLOBAL_RELATIVE = {
     mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT,
     mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
@@ -128,6 +130,13 @@ class CommandHandler:
             c.MAV_CMD_GET_MESSAGE_INTERVAL: self._get_interval,
             c.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES: self._capabilities,
             c.MAV_CMD_MISSION_START: self._mission_start,
+            c.MAV_CMD_DO_ORBIT: self._orbit,
+            c.MAV_CMD_DO_SET_ROI_LOCATION: self._roi_location,
+            c.MAV_CMD_DO_SET_ROI_NONE: self._roi_none,
+            c.MAV_CMD_DO_SET_ROI: self._roi,
+            c.MAV_CMD_DO_FLIGHTTERMINATION: self._terminate,
+            c.MAV_CMD_REQUEST_PROTOCOL_VERSION: self._protocol_version,
+            c.MAV_CMD_GET_HOME_POSITION: self._home_position,
         }
 
     def handle(self, cmd: Command) -> Reply:
@@ -202,6 +211,63 @@ class CommandHandler:
         yaw = math.radians(cmd.p4) if math.isfinite(cmd.p4) else math.nan
         return Reply(*v.autopilot.reposition(n, e, d, yaw))
 
+    def _local_point(self, cmd: Command) -> tuple[float, float, float] | Reply:
+        """p5/p6/p7 (lat, lon, alt in the command's frame) as local NED; NaN where not given.
+
+        COMMAND_INT's INT32_MAX for x/y means "not given", as NaN does in COMMAND_LONG."""
+        v = self.v
+        frame = cmd.frame
+        if cmd.is_int and frame not in _GLOBAL_AMSL | _GLOBAL_RELATIVE:
+            return Reply(UNSUPPORTED_FRAME, f"frame {frame} not supported")
+        lat, lon, alt = cmd.p5, cmd.p6, cmd.p7
+        if cmd.is_int and (lat == _INT32_MAX_DEG or lon == _INT32_MAX_DEG):
+            lat = lon = math.nan
+        n = e = d = math.nan
+        if math.isfinite(lat) and math.isfinite(lon):
+            if not (-90 <= lat <= 90 and -180 <= lon <= 180):
+                return Reply(DENIED, "latitude or longitude out of range")
+            n, e, _ = v.geo.to_local(lat, lon, v.geo.alt_m)
+        if math.isfinite(alt):
+            relative = cmd.is_int and frame in _GLOBAL_RELATIVE
+            d = v.autopilot.home_ned[2] - alt if relative else v.geo.alt_m - alt
+        return n, e, d
+
+    def _orbit(self, cmd: Command) -> Reply:
+        point = self._local_point(cmd)
+        if isinstance(point, Reply):
+            return point
+        return Reply(*self.v.autopilot.orbit(cmd.p1, cmd.p2, cmd.p3, *point))
+
+    def _roi_location(self, cmd: Command) -> Reply:
+        point = self._local_point(cmd)
+        if isinstance(point, Reply):
+            return point
+        if not (math.isfinite(point[0]) and math.isfinite(point[1])):
+            return Reply(DENIED, "DO_SET_ROI_LOCATION needs latitude and longitude")
+        return Reply(*self.v.autopilot.set_roi(*point))
+
+    def _roi_none(self, cmd: Command) -> Reply:
+        return Reply(*self.v.autopilot.set_roi(math.nan, math.nan, math.nan))
+
+    def _roi(self, cmd: Command) -> Reply:
+        """The older MAV_CMD_DO_SET_ROI: p1 MAV_ROI_NONE or MAV_ROI_LOCATION only."""
+        if cmd.p1 == mavlink.MAV_ROI_NONE:
+            return self._roi_none(cmd)
+        if cmd.p1 == mavlink.MAV_ROI_LOCATION:
+            return self._roi_location(cmd)
+        return Reply(UNSUPPORTED, f"ROI mode {cmd.p1:g} not supported (no mission, no target)")
+
+    def _terminate(self, cmd: Command) -> Reply:
+        return Reply(*self.v.autopilot.terminate(cmd.p1))
+
+    def _protocol_version(self, cmd: Command) -> Reply:
+        if cmd.p1 != 1.0:
+            return Reply(ACCEPTED)
+        return Reply(ACCEPTED, after=self.v.telemetry.send_protocol_version)
+
+    def _home_position(self, cmd: Command) -> Reply:
+        return Reply(ACCEPTED, after=self.v.telemetry.send_home_position)
+
     def _set_home(self, cmd: Command) -> Reply:
         v = self.v
         if cmd.p1 == 1.0:
@@ -243,7 +309,7 @@ class CommandHandler:
         stream = v.telemetry.by_id.get(msg_id)
         if stream is None:
             return Reply(DENIED, f"message {cmd.p1:g} cannot be requested")
-        return Reply(ACCEPTED, after=stream.send)
+        return Reply(ACCEPTED, after=stream.send_once)
 
     def _set_interval(self, cmd: Command) -> Reply:
         v = self.v

@@ -14,6 +14,7 @@ import logging
 from pymavlink.dialects.v20 import common as mavlink
 
 from ..frames import enu_to_ned, yaw_enu_to_ned
+from .attitude import decode_attitude_target
 from .commands import Command, Reply
 from .flavour import MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
 from .setpoints import SetpointError, decode_global_int, decode_local_ned
@@ -35,6 +36,7 @@ class MessageDispatch:
             m.MAVLINK_MSG_ID_COMMAND_INT: self._on_command_int,
             m.MAVLINK_MSG_ID_SET_POSITION_TARGET_LOCAL_NED: self._on_local_setpoint,
             m.MAVLINK_MSG_ID_SET_POSITION_TARGET_GLOBAL_INT: self._on_global_setpoint,
+            m.MAVLINK_MSG_ID_SET_ATTITUDE_TARGET: self._on_attitude_target,
             m.MAVLINK_MSG_ID_SET_MODE: self._on_set_mode,
             m.MAVLINK_MSG_ID_PARAM_REQUEST_LIST: self._on_param_list,
             m.MAVLINK_MSG_ID_PARAM_REQUEST_READ: self._on_param_read,
@@ -63,6 +65,19 @@ class MessageDispatch:
             m.MAVLINK_MSG_ID_MISSION_ITEM_INT: self.missions.item,
             m.MAVLINK_MSG_ID_MISSION_ITEM: self.missions.item,
         }
+        self._reply_only = {
+            m.MAVLINK_MSG_ID_HEARTBEAT,
+            m.MAVLINK_MSG_ID_TIMESYNC,
+            m.MAVLINK_MSG_ID_PING,
+            *self._mission_handlers,
+            m.MAVLINK_MSG_ID_PARAM_REQUEST_LIST,
+            m.MAVLINK_MSG_ID_PARAM_REQUEST_READ,
+            m.MAVLINK_MSG_ID_PARAM_SET,
+            m.MAVLINK_MSG_ID_PARAM_EXT_REQUEST_LIST,
+            m.MAVLINK_MSG_ID_PARAM_EXT_REQUEST_READ,
+            m.MAVLINK_MSG_ID_PARAM_EXT_SET,
+        }
+        """Messages answered on the link they came on only."""
         self._param_ext_handlers = {
             m.MAVLINK_MSG_ID_PARAM_EXT_REQUEST_LIST: self.world.param_ext_request_list,
             m.MAVLINK_MSG_ID_PARAM_EXT_REQUEST_READ: self.world.param_ext_request_read,
@@ -70,8 +85,16 @@ class MessageDispatch:
         }
 
     # -- input ----------------------------------------------------------------------------
-    def receive(self, data: bytes) -> None:
-        """Handle one chunk of bytes from the link (one datagram or one write)."""
+    def receive(self, data: bytes, channel: int = 0) -> None:
+        """Handle one chunk of bytes from link ``channel`` (one datagram or one write)."""
+        self.input_channel = channel
+        try:
+            self._receive(data)
+        finally:
+            self.input_channel = 0
+        self.flush()
+
+    def _receive(self, data: bytes) -> None:
         try:
             msgs = self.decoder.decode(data)
         except Exception as exc:
@@ -95,7 +118,6 @@ class MessageDispatch:
                 name = msg.get_type()
                 self.log.warning(f"error:{name}", "error handling %s: %r", name, exc)
                 logger.debug("handler failure", exc_info=True)
-        self.outbox.flush()
 
     def _dispatch(self, msg) -> None:
         hdr = msg._header
@@ -108,7 +130,14 @@ class MessageDispatch:
         if handler is None:
             self.log.info(f"unhandled:{hdr.msgId}", "ignoring %s (not handled)", msg.get_type())
             return
-        handler(msg)
+        if hdr.msgId not in self._reply_only:
+            handler(msg)
+            return
+        before = self.only_channel(self.input_channel)
+        try:
+            handler(msg)
+        finally:
+            self.only_channel(before)
 
     def _for_system(self, msg, target_system: int) -> bool:
         if target_system in (0, self.system_id):
@@ -155,9 +184,15 @@ class MessageDispatch:
                 reply.result,
                 reply.text,
             )
-        self._ack(cmd.command, reply, cmd.src_system, cmd.src_component, source)
-        if reply.after is not None:
-            reply.after()
+        before = self.only_channel(self.input_channel)
+        try:
+            self._ack(cmd.command, reply, cmd.src_system, cmd.src_component, source)
+            if reply.after is not None and source == AUTOPILOT_COMPONENT:
+                reply.after()  # a requested message: for the requester
+        finally:
+            self.only_channel(before)
+        if reply.after is not None and source != AUTOPILOT_COMPONENT:
+            reply.after()  # a world-control reset or step: the frame goes to every link
         self._publish_status()
 
     def _publish_status(self) -> None:
@@ -179,13 +214,17 @@ class MessageDispatch:
             else:
                 reply = Reply(*ap.set_mode(mode))
         hdr = msg._header
-        self._ack(
-            self.flavour.set_mode_ack_command,
-            reply,
-            hdr.srcSystem,
-            hdr.srcComponent,
-            AUTOPILOT_COMPONENT,
-        )
+        before = self.only_channel(self.input_channel)
+        try:
+            self._ack(
+                self.flavour.set_mode_ack_command,
+                reply,
+                hdr.srcSystem,
+                hdr.srcComponent,
+                AUTOPILOT_COMPONENT,
+            )
+        finally:
+            self.only_channel(before)
         self._publish_status()
 
     def _setpoint_target_ok(self, msg) -> bool:
@@ -226,6 +265,12 @@ class MessageDispatch:
             return decode_global_int(msg, self.geo, self.autopilot.home_ned[2], self._sp_limits)
 
         self._take_setpoint(msg, decode)
+
+    def _on_attitude_target(self, msg) -> None:
+        if not self._setpoint_target_ok(msg):
+            return
+        max_rate = self.table.settings["max_yaw_rate_rad_s"]
+        self._take_setpoint(msg, lambda: (decode_attitude_target(msg, max_rate), False))
 
     def _param_target_ok(self, msg) -> bool:
         if not self._for_system(msg, msg.target_system):

@@ -38,6 +38,8 @@ class Behaviour(enum.Enum):
     RTL = "rtl"  # climb, fly home, land
     MISSION = "mission"  # fly the uploaded mission: there never is one
     MANUAL = "manual"  # needs stick input, which no client gives: only while disarmed
+    ORBIT = "orbit"  # fly the circle of MAV_CMD_DO_ORBIT
+    TERMINATION = "termination"  # motors off after MAV_CMD_DO_FLIGHTTERMINATION
 
 
 @dataclass(frozen=True)
@@ -89,6 +91,10 @@ class Flavour:
     flight_sw_version: int
     capabilities: int
     params: tuple[ParamSpec, ...]
+    orbit_mode: str | None = None  # PX4: its orbit mode; ArduCopter has no DO_ORBIT
+    termination_mode: str | None = None  # PX4: termination is a mode, latched until reboot
+    takeoff_when_disarmed: bool = False  # PX4: NAV_TAKEOFF disarmed -> TAKEOFF, climb on arm
+    roi_behaviours: frozenset[Behaviour] = frozenset()  # modes that yaw to face the ROI
 
     def mode(self, name: str) -> FlightMode:
         """The mode called ``name`` (KeyError if the flavour has none)."""
@@ -102,7 +108,7 @@ class Flavour:
         if self.autopilot == mavlink.MAV_AUTOPILOT_PX4:
             main = (custom_mode >> 16) & 0xFF
             sub = (custom_mode >> 24) & 0xFF
-            if main != PX4_MAIN_AUTO:
+            if main not in (PX4_MAIN_AUTO, _PX4.POSCTL):
                 sub = 0
             custom_mode = px4_custom_mode(main, sub)
         for m in self.modes:
@@ -142,6 +148,8 @@ class _PX4:
     AUTO_MISSION = mavutil.PX4_CUSTOM_SUB_MODE_AUTO_MISSION
     AUTO_RTL = mavutil.PX4_CUSTOM_SUB_MODE_AUTO_RTL
     AUTO_LAND = mavutil.PX4_CUSTOM_SUB_MODE_AUTO_LAND
+    POSCTL_ORBIT = 1  # PX4_CUSTOM_SUB_MODE_POSCTL_ORBIT: orbit is reported as POSCTL sub 1
+    TERMINATION = 10  # PX4_CUSTOM_MAIN_MODE_TERMINATION
 
 
 _PX4_MODES = (
@@ -169,6 +177,8 @@ _PX4_MODES = (
     ),
     FlightMode("AUTO.RTL", px4_custom_mode(PX4_MAIN_AUTO, _PX4.AUTO_RTL), Behaviour.RTL, _AUTO),
     FlightMode("AUTO.LAND", px4_custom_mode(PX4_MAIN_AUTO, _PX4.AUTO_LAND), Behaviour.LAND, _AUTO),
+    FlightMode("ORBIT", px4_custom_mode(_PX4.POSCTL, _PX4.POSCTL_ORBIT), Behaviour.ORBIT, _AUTO),
+    FlightMode("TERMINATION", px4_custom_mode(_PX4.TERMINATION), Behaviour.TERMINATION, 0),
 )
 
 _ARDUCOPTER_MODES = (
@@ -234,6 +244,10 @@ PX4 = Flavour(
         ParamSpec("RTL_RETURN_ALT", ("rtl_alt_m",)),
         ParamSpec("MAV_SYS_ID", ("system_id",), read_only=True),
     ),
+    orbit_mode="ORBIT",
+    termination_mode="TERMINATION",
+    takeoff_when_disarmed=True,
+    roi_behaviours=frozenset({Behaviour.HOLD, Behaviour.MISSION}),
 )
 
 ARDUPILOT = Flavour(
@@ -268,6 +282,7 @@ ARDUPILOT = Flavour(
         ParamSpec("RTL_ALT", ("rtl_alt_m",), scale=_CM),
         ParamSpec("SYSID_THISMAV", ("system_id",), read_only=True),
     ),
+    roi_behaviours=frozenset({Behaviour.MISSION}),
 )
 
 FLAVOURS = {"px4": PX4, "ardupilot": ARDUPILOT}

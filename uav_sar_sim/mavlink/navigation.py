@@ -20,6 +20,7 @@ from ..frames import ned_to_enu
 from ..state import Setpoint, VehicleState
 from .config import Limits
 from .flavour import Behaviour
+from .orbit import Orbit
 
 if TYPE_CHECKING:
     from ..sim import Simulator
@@ -73,6 +74,8 @@ class Navigator:
         self.land_sp: Setpoint | None = None
         self.rtl_phase = RtlPhase.NONE
         self.rtl_z = 0.0
+        self.orbit: Orbit | None = None
+        self.roi: tuple[float, float, float] | None = None
 
     # -- offboard setpoints ------------------------------------------------------------
     def setpoints_fresh(self) -> bool:
@@ -160,6 +163,8 @@ class Navigator:
             return self._land_setpoint()
         if b is Behaviour.RTL:
             return self._rtl_setpoint()
+        if b is Behaviour.ORBIT and self.orbit is not None:
+            return self.orbit.setpoint(self.sim.state, self.s["max_speed_m_s"])
         return None
 
     def _land_setpoint(self) -> Setpoint:

@@ -6,12 +6,14 @@ between ticks the loop waits on the link and handles at most
 flood of packets delays the physics by one batch at most and the rest waits in
 the socket buffer (or is dropped by the kernel). Lockstep: wait for input and
 handle it; the clock moves only when the input asks (and an idle link gets a
-HEARTBEAT each second, for discovery).
+HEARTBEAT each second, for discovery). A vehicle with several links waits on
+all of them and tells the vehicle which link each chunk came on.
 """
 
 from __future__ import annotations
 
 import logging
+import select
 import threading
 import time
 
@@ -25,18 +27,36 @@ _POLL_S = 0.1
 BEACON_S = 1.0
 
 
-def _drain(vehicle: Vehicle, link: Link, budget: int) -> None:
-    for _ in range(budget):
-        data = link.read()
-        if not data:
-            return
-        vehicle.receive(data)
+def _drain(vehicle: Vehicle, links: list[Link], budget: int) -> None:
+    for channel, link in enumerate(links):
+        for _ in range(budget):
+            data = link.read()
+            if not data:
+                break
+            vehicle.receive(data, channel)
+
+
+def _wait(links: list[Link], timeout: float) -> bool:
+    """Block up to ``timeout`` s until one of the links has something to read."""
+    if len(links) == 1:
+        return links[0].wait(timeout)
+    try:
+        readable, _, _ = select.select(links, [], [], max(0.0, timeout))
+    except (OSError, ValueError, TypeError):
+        return False
+    return bool(readable)
+
+
+def _links(vehicle: Vehicle, link: Link) -> list[Link]:
+    """``link`` and the vehicle's other links (several only for sockets, which select)."""
+    return [link, *vehicle.links[1:]]
 
 
 def run_realtime(vehicle: Vehicle, link: Link, stop: threading.Event) -> None:
     """Run the vehicle at wall-clock rate until ``stop`` is set."""
     period = vehicle.sim.control_period_s
     budget = vehicle.cfg.max_datagrams_per_wake
+    links = _links(vehicle, link)
     next_t = time.monotonic()
     busy = 0.0
     window_start = next_t
@@ -62,10 +82,10 @@ def run_realtime(vehicle: Vehicle, link: Link, stop: threading.Event) -> None:
                 busy = 0.0
                 window_start = after
             continue
-        if link.wait(min(next_t - now, _POLL_S)):
+        if _wait(links, min(next_t - now, _POLL_S)):
             t0 = time.monotonic()
             try:
-                _drain(vehicle, link, budget)
+                _drain(vehicle, links, budget)
             except Exception as exc:
                 vehicle.log.warning("drain", "input handling failed: %r", exc)
             busy += time.monotonic() - t0
@@ -79,12 +99,13 @@ def run_lockstep(vehicle: Vehicle, link: Link, stop: threading.Event) -> None:
     heartbeat carries no time stamp: the simulation is untouched by it).
     """
     budget = vehicle.cfg.max_datagrams_per_wake
+    links = _links(vehicle, link)
     last_input = time.monotonic() - BEACON_S
     next_beacon = 0.0
     while not stop.is_set():
-        if link.wait(_POLL_S):
+        if _wait(links, _POLL_S):
             try:
-                _drain(vehicle, link, budget)
+                _drain(vehicle, links, budget)
             except Exception as exc:
                 vehicle.log.warning("drain", "input handling failed: %r", exc)
             last_input = time.monotonic()

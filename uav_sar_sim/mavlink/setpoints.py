@@ -1,9 +1,10 @@
 """Offboard setpoints: SET_POSITION_TARGET_LOCAL_NED / _GLOBAL_INT -> the simulator's Setpoint.
 
 Checks what PX4 checks (frame, type_mask, finite values) and a little more
-(position range, no acceleration or force targets, which the simulator's
-controller does not take), clamps velocities to the vehicle's limits, and
-converts NED to the simulator's ENU through ``frames``.
+(position range, no force targets), clamps velocities to the vehicle's
+limits, and converts NED to the simulator's ENU through ``frames``.
+Accelerations are feed-forwards to the velocity loop, or the command itself on
+an axis with neither position nor velocity (MAVSDK ``set_acceleration_ned``).
 """
 
 from __future__ import annotations
@@ -19,7 +20,8 @@ from .geo import GeoOrigin
 
 IGNORE_X, IGNORE_Y, IGNORE_Z = 1, 2, 4
 IGNORE_VX, IGNORE_VY, IGNORE_VZ = 8, 16, 32
-IGNORE_ACCEL = 64 | 128 | 256
+IGNORE_AX, IGNORE_AY, IGNORE_AZ = 64, 128, 256
+IGNORE_ACCEL = IGNORE_AX | IGNORE_AY | IGNORE_AZ
 FORCE_SET = 512
 IGNORE_YAW, IGNORE_YAW_RATE = 1024, 2048
 IGNORE_POSITION = IGNORE_X | IGNORE_Y | IGNORE_Z
@@ -64,10 +66,22 @@ class SetpointLimits:
 def _check_mask(mask: int) -> None:
     if mask & FORCE_SET:
         raise SetpointError("force setpoints (type_mask bit 512) are not supported")
-    if mask & IGNORE_ACCEL != IGNORE_ACCEL:
-        raise SetpointError("acceleration setpoints are not supported")
-    if mask & IGNORE_POSITION == IGNORE_POSITION and mask & IGNORE_VELOCITY == IGNORE_VELOCITY:
-        raise SetpointError("type_mask gives neither a position nor a velocity")
+    if (
+        mask & IGNORE_POSITION == IGNORE_POSITION
+        and mask & IGNORE_VELOCITY == IGNORE_VELOCITY
+        and mask & IGNORE_ACCEL == IGNORE_ACCEL
+    ):
+        raise SetpointError("type_mask gives neither a position, a velocity nor an acceleration")
+
+
+def _accel(msg, mask: int) -> tuple[float, float, float]:
+    """The acceleration the mask gives (NED, m/s^2; NaN where ignored)."""
+    nan = math.nan
+    return (
+        _finite("afx", msg.afx) if not mask & IGNORE_AX else nan,
+        _finite("afy", msg.afy) if not mask & IGNORE_AY else nan,
+        _finite("afz", msg.afz) if not mask & IGNORE_AZ else nan,
+    )
 
 
 def _finite(name: str, value: float) -> float:
@@ -105,18 +119,20 @@ def _finish(
     yaw: float,
     yaw_rate: float,
     limits: SetpointLimits,
+    accel: tuple[float, float, float],
 ) -> tuple[Setpoint, bool]:
     lim = limits
+    an, ae, ad = accel
     if (n == n and abs(n) > lim.max_position_m) or (e == e and abs(e) > lim.max_position_m):
         raise SetpointError("position out of range")
     if d == d and abs(d) > lim.max_altitude_m:
         raise SetpointError("altitude out of range")
     vn, ve, vd = _clamp_velocity(vn, ve, vd, lim)
-    if n != n and vn != vn:
+    if n != n and vn != vn and an != an:
         vn = 0.0
-    if e != e and ve != ve:
+    if e != e and ve != ve and ae != ae:
         ve = 0.0
-    if d != d and vd != vd:
+    if d != d and vd != vd and ad != ad:
         vd = 0.0
     if not mask & IGNORE_YAW:
         yaw_enu = yaw_ned_to_enu(_finite("yaw", yaw))
@@ -129,7 +145,10 @@ def _finish(
         yaw_enu, rate_enu = math.nan, 0.0
     x, y, z = ned_to_enu(n, e, d)
     vx, vy, vz = ned_to_enu(vn, ve, vd)
-    sp = Setpoint(x=x, y=y, z=z, vx=vx, vy=vy, vz=vz, yaw=yaw_enu, yaw_rate=rate_enu)
+    ax, ay, az = ned_to_enu(an, ae, ad)
+    sp = Setpoint(
+        x=x, y=y, z=z, vx=vx, vy=vy, vz=vz, yaw=yaw_enu, yaw_rate=rate_enu, ax=ax, ay=ay, az=az
+    )
     return sp, n != n and e != e
 
 
@@ -156,8 +175,12 @@ def decode_local_ned(
     vn = _finite("vx", msg.vx) if not mask & IGNORE_VX else nan
     ve = _finite("vy", msg.vy) if not mask & IGNORE_VY else nan
     vd = _finite("vz", msg.vz) if not mask & IGNORE_VZ else nan
+    an, ae, ad = _accel(msg, mask)
     if frame != mavlink.MAV_FRAME_LOCAL_NED:
         c, s = math.cos(yaw_ned), math.sin(yaw_ned)
+        if frame in _BODY_FRAMES and (an == an or ae == ae):
+            f, r = (0.0 if an != an else an), (0.0 if ae != ae else ae)
+            an, ae = f * c - r * s, f * s + r * c
         if frame in _BODY_FRAMES and (vn == vn or ve == ve):
             f, r = (0.0 if vn != vn else vn), (0.0 if ve != ve else ve)
             vn, ve = f * c - r * s, f * s + r * c
@@ -169,7 +192,7 @@ def decode_local_ned(
                 n, e = position_ned[0] + f, position_ned[1] + r
             if d == d:
                 d = position_ned[2] + d
-    return _finish(mask, n, e, d, vn, ve, vd, msg.yaw, msg.yaw_rate, limits)
+    return _finish(mask, n, e, d, vn, ve, vd, msg.yaw, msg.yaw_rate, limits, (an, ae, ad))
 
 
 def decode_global_int(
@@ -209,4 +232,4 @@ def decode_global_int(
     vn = _finite("vx", msg.vx) if not mask & IGNORE_VX else nan
     ve = _finite("vy", msg.vy) if not mask & IGNORE_VY else nan
     vd = _finite("vz", msg.vz) if not mask & IGNORE_VZ else nan
-    return _finish(mask, n, e, d, vn, ve, vd, msg.yaw, msg.yaw_rate, limits)
+    return _finish(mask, n, e, d, vn, ve, vd, msg.yaw, msg.yaw_rate, limits, _accel(msg, mask))

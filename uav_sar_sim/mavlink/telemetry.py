@@ -4,6 +4,11 @@ Every message object is built once and refilled in place. Rates count in
 "ticks": one tick per control period (one simulator step, or one real-time
 period while paused). A stream is due when its tick comes; streams at or above
 the control rate go out every tick. Times are the simulator clock.
+
+Each link of the vehicle has its own ``Schedule`` (rates and due ticks), as
+each PX4 MAVLink instance has its own streams: SET_MESSAGE_INTERVAL changes
+the schedule of the link it came on, and a schedule's streams go out on its
+link only.
 """
 
 from __future__ import annotations
@@ -14,6 +19,7 @@ from typing import TYPE_CHECKING
 from pymavlink.dialects.v20 import common as mavlink
 
 from .telemetry_messages import TelemetryMessages
+from .telemetry_requested import MESSAGE_IDS, RequestedMessages
 
 if TYPE_CHECKING:
     from .vehicle import Vehicle
@@ -47,8 +53,20 @@ class Stream:
             return -1
         return round(self.interval * 1e6 / control_hz)
 
+    def send_once(self) -> None:
+        """The message now (MAV_CMD_REQUEST_MESSAGE), whatever the stream's rate."""
+        self.send()
 
-class Telemetry(TelemetryMessages):
+
+class Schedule:
+    """The streams of one link: a ``Stream`` per message, in frame order, and by id."""
+
+    def __init__(self, streams: list[Stream]) -> None:
+        self.streams = streams
+        self.by_id = {s.msg_id: s for s in streams}
+
+
+class Telemetry(TelemetryMessages, RequestedMessages):
     """The vehicle's telemetry streams and single-message replies."""
 
     ORDER = (
@@ -64,6 +82,10 @@ class Telemetry(TelemetryMessages):
         "GLOBAL_POSITION_INT",
         "OBSTACLE_DISTANCE",
         "FOLLOW_TARGET",
+        "ATTITUDE_QUATERNION",
+        "SYSTEM_TIME",
+        "ORBIT_EXECUTION_STATUS",
+        "PROTOCOL_VERSION",
         "LOCAL_POSITION_NED",
     )
     """Streams in the order a frame carries them; LOCAL_POSITION_NED closes a lockstep frame."""
@@ -89,45 +111,72 @@ class Telemetry(TelemetryMessages):
         if not absent <= self.OPTIONAL:
             raise ValueError(f"streams that cannot be left out: {', '.join(sorted(absent))}")
         self.absent = absent
-        self.streams: list[Stream] = []
-        self.by_id: dict[int, Stream] = {}
-        for name in self.ORDER:
-            if name in absent:
-                continue
-            msg_id = getattr(mavlink, f"MAVLINK_MSG_ID_{name}")
-            send = getattr(self, f"send_{name.lower()}")
-            s = Stream(msg_id, name, send, rates.get(name, 0.0), control_hz)
-            self.streams.append(s)
-            self.by_id[msg_id] = s
+        self.rates = rates
+        self.schedules: list[Schedule] = [self._new_schedule()]
         self._build_messages(vehicle)
+        self._build_requested()
+
+    def _new_schedule(self) -> Schedule:
+        streams = []
+        for name in self.ORDER:
+            if name in self.absent:
+                continue
+            msg_id = MESSAGE_IDS.get(name) or getattr(mavlink, f"MAVLINK_MSG_ID_{name}")
+            send = getattr(self, f"send_{name.lower()}")
+            streams.append(Stream(msg_id, name, send, self.rates.get(name, 0.0), self.control_hz))
+        return Schedule(streams)
+
+    def add_schedule(self) -> None:
+        """Streams for one more link, at the configured rates."""
+        self.schedules.append(self._new_schedule())
+
+    @property
+    def schedule(self) -> Schedule:
+        """The schedule of the link the vehicle is handling input from."""
+        return self.schedules[self.v.input_channel]
+
+    @property
+    def by_id(self) -> dict[int, Stream]:
+        """The streams, by message id, of the link the vehicle is handling input from."""
+        return self.schedule.by_id
 
     # -- scheduling ---------------------------------------------------------------------
     def restart(self, tick: int) -> None:
         """Make every stream due at ``tick`` (a new episode starts with a full frame)."""
-        for s in self.streams:
-            s.next_due = float(tick)
+        self.restart_clock()
+        for sched in self.schedules:
+            for s in sched.streams:
+                s.next_due = float(tick)
 
     def due_now(self, msg_ids: tuple[int, ...], tick: int) -> None:
         """Make these streams due at ``tick`` (state changes go out in the next frame)."""
-        for msg_id in msg_ids:
-            s = self.by_id[msg_id]
-            if s.interval:
-                s.next_due = min(s.next_due, float(tick))
+        for sched in self.schedules:
+            for msg_id in msg_ids:
+                s = sched.by_id[msg_id]
+                if s.interval:
+                    s.next_due = min(s.next_due, float(tick))
 
     def set_control_rate(self, control_hz: float) -> None:
         """A mission with another control rate: keep every stream's rate in Hz."""
         self.control_hz = control_hz
-        for s in self.streams:
-            s.set_rate(s.hz, control_hz)
+        for sched in self.schedules:
+            for s in sched.streams:
+                s.set_rate(s.hz, control_hz)
 
     def emit(self, tick: int) -> None:
-        """Send every stream due at ``tick``, in frame order."""
-        for s in self.streams:
-            interval = s.interval
-            if interval and tick >= s.next_due:
-                s.send()
-                nxt = s.next_due + interval
-                s.next_due = nxt if nxt > tick else tick + interval
+        """Send every stream due at ``tick``, in frame order, each link its own."""
+        v = self.v
+        for index, sched in enumerate(self.schedules):
+            before = v.only_channel(index)
+            try:
+                for s in sched.streams:
+                    interval = s.interval
+                    if interval and tick >= s.next_due:
+                        s.send()
+                        nxt = s.next_due + interval
+                        s.next_due = nxt if nxt > tick else tick + interval
+            finally:
+                v.only_channel(before)
 
     def set_interval(self, msg_id: int, interval_us: float) -> bool:
         """MAV_CMD_SET_MESSAGE_INTERVAL: -1 off, 0 the configured default, else that period."""

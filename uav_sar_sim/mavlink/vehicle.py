@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import logging
 import math
+from collections.abc import Sequence
 from typing import TYPE_CHECKING
 
 from pymavlink.dialects.v20 import common as mavlink
@@ -55,6 +56,10 @@ class Vehicle(MessageDispatch):
     ``world_control=False`` leaves out the simulator-only world-control component
     (as a real autopilot has none); ``absent_streams`` names optional streams
     (``OBSTACLE_DISTANCE``, ``FOLLOW_TARGET``) the vehicle does not have.
+    ``links`` are more links (a ground station beside the offboard link, as
+    PX4 SITL serves 14540 and 14550): each has its own streams and message
+    intervals, input from any is handled, and replies go to the link the
+    request came on. ``link`` is link 0.
     """
 
     def __init__(
@@ -71,6 +76,7 @@ class Vehicle(MessageDispatch):
         recorder: EpisodeRecorder | None = None,
         world_control: bool = True,
         absent_streams: frozenset[str] = frozenset(),
+        links: Sequence[Link] = (),
     ) -> None:
         cfg = config if config is not None else load_vehicle_config()
         if system_id is not None:
@@ -88,7 +94,11 @@ class Vehicle(MessageDispatch):
         self._text_id = 0
         self._status: tuple = ()
         self.log = RateLimitedLog(logger, cfg.log_interval_s)
-        self.outbox = Outbox(link, cfg.system_id, cfg.max_datagram_bytes)
+        self.links: list[Link] = [link, *links]
+        self.outboxes = [Outbox(lk, cfg.system_id, cfg.max_datagram_bytes) for lk in self.links]
+        self.outbox = self.outboxes[0]
+        self.input_channel = 0
+        self._only: int | None = None
         self.decoder = FrameDecoder()
         self._decoder_errors = 0
         mission = sim.mission
@@ -107,10 +117,13 @@ class Vehicle(MessageDispatch):
             sim, self.flavour, self.table.settings, cfg.limits, self._notify, mission.home.alt_m
         )
         self.telemetry = Telemetry(self, cfg.streams, mission.sim.control_hz, absent_streams)
+        for _ in links:
+            self.telemetry.add_schedule()
         if lockstep:
-            marker = self.telemetry.by_id[Telemetry.FRAME_MARKER]
-            marker.default_hz = EVERY_STEP
-            marker.set_rate(EVERY_STEP, mission.sim.control_hz)
+            for sched in self.telemetry.schedules:
+                marker = sched.by_id[Telemetry.FRAME_MARKER]
+                marker.default_hz = EVERY_STEP
+                marker.set_rate(EVERY_STEP, mission.sim.control_hz)
         self.params = ParameterServer(self.table, self.send)
         self.missions = MissionProtocol(self.send)
         self.commands = CommandHandler(self)
@@ -124,7 +137,7 @@ class Vehicle(MessageDispatch):
         )
         self.reset_episode(seed=sim.seed if seed is None else seed, airborne=airborne)
         self.after_reset()
-        self.outbox.flush()
+        self.flush()
 
     # -- configuration ------------------------------------------------------------------
     @staticmethod
@@ -228,21 +241,35 @@ class Vehicle(MessageDispatch):
             self.telemetry.emit(self.tick)
         else:
             self.advance(1)
-        self.outbox.flush()
+        self.flush()
 
     def beacon(self) -> None:
         """A HEARTBEAT now (lockstep discovery on an idle link), flushed."""
         self.telemetry.send_heartbeat()
-        self.outbox.flush()
+        self.flush()
 
     # -- output ---------------------------------------------------------------------------
     def send(self, msg: mavlink.MAVLink_message, component: int = AUTOPILOT_COMPONENT) -> None:
-        """Queue one message from one of the vehicle's components."""
-        try:
-            self.outbox.send(msg, component)
-        except Exception as exc:
-            self.outbox.pack_errors += 1
-            self.log.warning(f"pack:{msg.get_type()}", "cannot pack %s: %r", msg.get_type(), exc)
+        """Queue one message from one of the vehicle's components, on every link (or the one
+        ``only_channel`` chose)."""
+        only = self._only
+        for box in self.outboxes if only is None else (self.outboxes[only],):
+            try:
+                box.send(msg, component)
+            except Exception as exc:
+                box.pack_errors += 1
+                name = msg.get_type()
+                self.log.warning(f"pack:{name}", "cannot pack %s: %r", name, exc)
+
+    def only_channel(self, index: int | None) -> int | None:
+        """Send on link ``index`` only from now (None: on every link); returns the previous."""
+        before, self._only = self._only, index
+        return before
+
+    def flush(self) -> None:
+        """Write what is queued on every link."""
+        for box in self.outboxes:
+            box.flush()
 
     def statustext(self, severity: int, text: str, component: int = AUTOPILOT_COMPONENT) -> None:
         """STATUSTEXT, split into 50-byte chunks sharing an id when longer."""
@@ -278,8 +305,9 @@ class Vehicle(MessageDispatch):
 
     # -- lifecycle ------------------------------------------------------------------------
     def close(self) -> None:
-        """Close the link and the simulator."""
+        """Close the links and the simulator."""
         try:
-            self.link.close()
+            for link in self.links:
+                link.close()
         finally:
             self.sim.close()

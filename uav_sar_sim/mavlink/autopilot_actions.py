@@ -1,0 +1,172 @@
+"""Reposition, home, orbit, region of interest, flight termination: the commander's actions.
+
+``GuidedActions`` is the part of ``autopilot.Autopilot`` that repositions the
+vehicle (DO_REPOSITION), sets home (DO_SET_HOME), starts an orbit
+(MAV_CMD_DO_ORBIT), points the vehicle at a region of interest
+(DO_SET_ROI_*) and terminates a flight (DO_FLIGHTTERMINATION). Positions come
+in the local NED frame and go to the simulator in ENU through ``frames``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+from typing import TYPE_CHECKING
+
+from pymavlink.dialects.v20 import common as mavlink
+
+from ..frames import enu_to_ned, ned_to_enu, yaw_enu_to_ned, yaw_ned_to_enu
+from ..state import Setpoint
+from .flavour import Behaviour
+from .orbit import (
+    DEFAULT_RADIUS_M,
+    DEFAULT_SPEED_M_S,
+    MAX_RADIUS_M,
+    MIN_RADIUS_M,
+    YAW_BEHAVIOURS,
+    YAW_TO_CENTRE,
+    Orbit,
+)
+
+if TYPE_CHECKING:
+    from .autopilot import Autopilot
+
+ACCEPTED = mavlink.MAV_RESULT_ACCEPTED
+DENIED = mavlink.MAV_RESULT_DENIED
+UNSUPPORTED = mavlink.MAV_RESULT_UNSUPPORTED
+
+ROI_MIN_DISTANCE_M = 1.0
+"""Closer than this (horizontally) to the ROI, the heading is kept instead of spinning."""
+
+Result = tuple[int, str]
+
+
+class GuidedActions:
+    """Orbit, ROI and termination of an ``Autopilot`` (its base class)."""
+
+    terminated: bool
+
+    def orbit(
+        self: Autopilot,
+        radius: float,
+        speed: float,
+        yaw_behaviour: float,
+        north: float,
+        east: float,
+        down: float,
+    ) -> Result:
+        """MAV_CMD_DO_ORBIT; NaN keeps the running orbit's value, or the default / here."""
+        f = self.flavour
+        if f.orbit_mode is None:
+            return UNSUPPORTED, f"no orbit in {f.name}"
+        st = self.sim.state
+        if not self.armed or st.on_ground or self.terminated:
+            return self._refuse("Orbit denied: not flying")
+        now = self.nav.orbit if self.mode.behaviour is Behaviour.ORBIT else None
+        if not math.isfinite(radius):
+            radius = now.radius if now is not None else DEFAULT_RADIUS_M
+        if not MIN_RADIUS_M <= abs(radius) <= MAX_RADIUS_M:
+            return DENIED, f"radius {radius:g} m outside {MIN_RADIUS_M:g}..{MAX_RADIUS_M:g}"
+        if not math.isfinite(speed) or speed == 0.0:
+            speed = now.speed if now is not None else DEFAULT_SPEED_M_S
+        if not math.isfinite(yaw_behaviour):
+            yaw_behaviour = now.yaw_behaviour if now is not None else YAW_TO_CENTRE
+        if yaw_behaviour not in YAW_BEHAVIOURS:
+            return DENIED, f"yaw behaviour {yaw_behaviour:g} unknown"
+        x, y, z = st.position
+        n0, e0, d0 = enu_to_ned(x, y, z)
+        if now is not None:
+            n0, e0, d0 = enu_to_ned(now.cx, now.cy, now.z)
+        n = north if math.isfinite(north) else n0
+        e = east if math.isfinite(east) else e0
+        d = down if math.isfinite(down) else d0
+        if not self.nav.in_range(n, e, d):
+            return DENIED, "orbit centre out of range"
+        cx, cy, cz = ned_to_enu(n, e, d)
+        self.nav.orbit = Orbit(
+            cx,
+            cy,
+            cz,
+            radius,
+            abs(speed),
+            int(yaw_behaviour),
+            now.initial_yaw if now is not None else st.euler[2],
+        )
+        if now is None:
+            self._enter(f.mode(f.orbit_mode))
+        self.failsafe = False
+        self.notify(mavlink.MAV_SEVERITY_INFO, f"Orbit: radius {radius:.1f} m at {speed:.1f} m/s")
+        return ACCEPTED, ""
+
+    def set_roi(self: Autopilot, north: float, east: float, down: float) -> Result:
+        """DO_SET_ROI_LOCATION (NaN north/east: no ROI, as DO_SET_ROI_NONE)."""
+        if not (math.isfinite(north) and math.isfinite(east)):
+            self.nav.roi = None
+            return ACCEPTED, ""
+        if not self.nav.in_range(north, east, down if math.isfinite(down) else 0.0):
+            return DENIED, "region of interest out of range"
+        self.nav.roi = ned_to_enu(north, east, down if math.isfinite(down) else 0.0)
+        return ACCEPTED, ""
+
+    def facing_roi(self: Autopilot, sp: Setpoint) -> Setpoint:
+        """``sp`` with its heading towards the region of interest, in the modes that do that."""
+        roi = self.nav.roi
+        if roi is None or self.mode.behaviour not in self.flavour.roi_behaviours:
+            return sp
+        x, y, _ = self.sim.state.position
+        dx, dy = roi[0] - x, roi[1] - y
+        if math.hypot(dx, dy) < ROI_MIN_DISTANCE_M:
+            return sp
+        return replace(sp, yaw=math.atan2(dy, dx), yaw_rate=math.nan)
+
+    def terminate(self: Autopilot, param1: float) -> Result:
+        """MAV_CMD_DO_FLIGHTTERMINATION: motors off at once; the vehicle falls."""
+        if not param1 > 0.5:
+            return DENIED, "param1 must be 1 to terminate"
+        if not self.armed:
+            return DENIED, "not armed"
+        f = self.flavour
+        self.notify(mavlink.MAV_SEVERITY_EMERGENCY, "Flight termination active")
+        if f.termination_mode is None:
+            return self.disarm(force=True, reason="flight termination")
+        self.sim.disarm()
+        self.terminated = True
+        self.nav.takeoff = None
+        self._enter(f.mode(f.termination_mode))
+        return ACCEPTED, ""
+
+    def reposition(
+        self: Autopilot, north: float, east: float, down: float, yaw_ned: float
+    ) -> Result:
+        """MAV_CMD_DO_REPOSITION: fly to and hold a point (NaN keeps that coordinate)."""
+        if not self.armed or self.sim.state.on_ground:
+            return self._refuse("Reposition denied: not flying")
+        st = self.sim.state
+        n0, e0, d0 = enu_to_ned(*st.position)
+        n = north if math.isfinite(north) else n0
+        e = east if math.isfinite(east) else e0
+        d = down if math.isfinite(down) else d0
+        if not self.nav.in_range(n, e, d):
+            return DENIED, "position out of range"
+        yaw = yaw_ned if math.isfinite(yaw_ned) else yaw_enu_to_ned(st.euler[2])
+        x, y, z = ned_to_enu(n, e, d)
+        sp = Setpoint.hold(x, y, z, yaw_ned_to_enu(yaw))
+        f = self.flavour
+        if f.hold_on_setpoint_loss:
+            self._enter(f.mode(f.hold_mode))
+            self.nav.hold = sp
+        else:
+            self._enter(f.mode(f.offboard_mode))
+            self.nav.fly(sp, st.time_s)
+        self.failsafe = False
+        return ACCEPTED, ""
+
+    def set_home(self: Autopilot, north: float, east: float, down: float) -> Result:
+        """MAV_CMD_DO_SET_HOME (NaN: the current position)."""
+        if not all(math.isfinite(v) for v in (north, east, down)):
+            x, y, z = self.sim.state.position
+            north, east, down = enu_to_ned(x, y, z)
+        if not self.nav.in_range(north, east, down):
+            return DENIED, "position out of range"
+        self.home_ned = (north, east, down)
+        return ACCEPTED, ""
