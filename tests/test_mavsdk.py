@@ -7,6 +7,7 @@ which MAVSDK listens (``udpin://0.0.0.0:PORT``), as PX4 SITL does to 14540.
 from __future__ import annotations
 
 import contextlib
+import math
 import os
 import subprocess
 import sys
@@ -19,11 +20,13 @@ from gcs_harness import ROOT, free_udp_port
 
 mavsdk = pytest.importorskip("mavsdk", minversion="4.0")
 from mavsdk import ComponentType, Configuration, Mavsdk  # noqa: E402
-from mavsdk.plugins.action import Action  # noqa: E402
+from mavsdk.plugins.action import Action, OrbitYawBehavior  # noqa: E402
 from mavsdk.plugins.offboard import Offboard, VelocityNedYaw  # noqa: E402
 from mavsdk.plugins.telemetry import FlightMode, LandedState, Telemetry  # noqa: E402
 
 pytestmark = [pytest.mark.slow, pytest.mark.timeout(150)]
+
+EARTH_RADIUS_M = 6378137.0
 
 
 @contextlib.contextmanager
@@ -129,3 +132,38 @@ def test_mavsdk_sees_an_ardupilot_vehicle_and_holds_with_brake():
         wait_for(lambda: telemetry.flight_mode() == FlightMode.HOLD, 3.0, "HOLD (BRAKE)")
         action.arm()
         wait_for(telemetry.armed, 3.0, "armed")
+
+
+def test_mavsdk_do_orbit_settles_on_its_radius():
+    """Action.do_orbit (MAV_CMD_DO_ORBIT): a 6 m circle at 3 m/s, measured over a lap."""
+    with mavsdk_vehicle("--seed", "5", "--airborne") as system:
+        telemetry, action = Telemetry(system), Action(system)
+        wait_for(lambda: telemetry.health().is_global_position_ok, 15.0, "a position")
+        here = telemetry.position()
+        lat0, lon0 = here.latitude_deg, here.longitude_deg
+        centre_lat = lat0 + math.degrees(6.0 / EARTH_RADIUS_M)  # 6 m north: start on the circle
+        action.do_orbit(
+            6.0,
+            3.0,
+            OrbitYawBehavior.HOLD_FRONT_TO_CIRCLE_CENTER,
+            centre_lat,
+            lon0,
+            here.absolute_altitude_m,
+        )
+        time.sleep(4.0)  # settle: pull onto the circle and turn to face the centre
+        # PX4 reports orbit as POSCTL sub mode 1; this MAVSDK has no orbit flight mode
+        assert telemetry.flight_mode() == FlightMode.POSCTL
+        radii = []
+        deadline = time.monotonic() + 13.0  # a lap is 2 pi 6 / 3 = 12.6 s
+        while time.monotonic() < deadline:
+            p = telemetry.position()
+            north = math.radians(p.latitude_deg - centre_lat) * EARTH_RADIUS_M
+            east = (
+                math.radians(p.longitude_deg - lon0)
+                * EARTH_RADIUS_M
+                * math.cos(math.radians(centre_lat))
+            )
+            radii.append(math.hypot(north, east))
+            time.sleep(0.2)
+        assert max(abs(r - 6.0) for r in radii) < 0.5, radii
+        assert abs(telemetry.position().absolute_altitude_m - here.absolute_altitude_m) < 1.0

@@ -211,10 +211,11 @@ class CommandHandler:
         yaw = math.radians(cmd.p4) if math.isfinite(cmd.p4) else math.nan
         return Reply(*v.autopilot.reposition(n, e, d, yaw))
 
-    def _local_point(self, cmd: Command) -> tuple[float, float, float] | Reply:
+    def _local_point(self, cmd: Command, amsl: bool = False) -> tuple[float, float, float] | Reply:
         """p5/p6/p7 (lat, lon, alt in the command's frame) as local NED; NaN where not given.
 
-        COMMAND_INT's INT32_MAX for x/y means "not given", as NaN does in COMMAND_LONG."""
+        COMMAND_INT's INT32_MAX for x/y means "not given", as NaN does in COMMAND_LONG.
+        ``amsl``: the altitude is AMSL whatever the global frame says."""
         v = self.v
         frame = cmd.frame
         if cmd.is_int and frame not in _GLOBAL_AMSL | _GLOBAL_RELATIVE:
@@ -228,12 +229,14 @@ class CommandHandler:
                 return Reply(DENIED, "latitude or longitude out of range")
             n, e, _ = v.geo.to_local(lat, lon, v.geo.alt_m)
         if math.isfinite(alt):
-            relative = cmd.is_int and frame in _GLOBAL_RELATIVE
+            relative = cmd.is_int and frame in _GLOBAL_RELATIVE and not amsl
             d = v.autopilot.home_ned[2] - alt if relative else v.geo.alt_m - alt
         return n, e, d
 
     def _orbit(self, cmd: Command) -> Reply:
-        point = self._local_point(cmd)
+        # PX4 reads DO_ORBIT's altitude as AMSL in any global frame; MAVSDK's do_orbit sends
+        # its absolute altitude in MAV_FRAME_GLOBAL_RELATIVE_ALT
+        point = self._local_point(cmd, amsl=True)
         if isinstance(point, Reply):
             return point
         return Reply(*self.v.autopilot.orbit(cmd.p1, cmd.p2, cmd.p3, *point))

@@ -164,7 +164,8 @@ class Navigator:
         if b is Behaviour.RTL:
             return self._rtl_setpoint()
         if b is Behaviour.ORBIT and self.orbit is not None:
-            return self.orbit.setpoint(self.sim.state, self.s["max_speed_m_s"])
+            st = self.sim.state
+            return self.orbit.setpoint(st, self.s["max_speed_m_s"], self.sim.control_period_s)
         return None
 
     def _land_setpoint(self) -> Setpoint:

@@ -10,7 +10,7 @@ no MAVLink here beyond the ORBIT_YAW_BEHAVIOUR numbers.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field
 
 from ..state import Setpoint, VehicleState
 
@@ -29,17 +29,21 @@ MAX_RADIUS_M = 1000.0
 """PX4's radius range (MC_ORBIT_RAD_MAX is 1000 m)."""
 MAX_CENTRIPETAL_M_S2 = 2.0
 """Speed is reduced so that v**2 / r stays below this (a gentle, trackable circle)."""
-RADIAL_GAIN = 1.0
+RADIAL_GAIN = 2.0
 """1/s: radial velocity per metre off the circle."""
+RADIAL_INTEGRAL_GAIN = 0.5
+"""1/s^2: the integral term that removes the velocity loop's steady lag in the turn."""
+MAX_RADIAL_INTEGRAL_M_S = 2.0
 
 
-@dataclass(frozen=True)
+@dataclass
 class Orbit:
     """A circle in the simulator's ENU frame.
 
     ``radius`` is signed as in MAVLink: positive clockwise seen from above,
     negative counter-clockwise. ``speed`` is the tangential speed (m/s, > 0).
-    ``initial_yaw`` is the ENU heading when the orbit started.
+    ``initial_yaw`` is the ENU heading when the orbit started. ``radial_i``
+    is the integral of the radius error (m/s of radial velocity).
     """
 
     cx: float
@@ -49,14 +53,15 @@ class Orbit:
     speed: float
     yaw_behaviour: int
     initial_yaw: float
+    radial_i: float = field(default=0.0, compare=False)
 
     def limited_speed(self, max_speed: float) -> float:
         """The tangential speed flown: the commanded one within the speed and turn limits."""
         r = abs(self.radius)
         return min(self.speed, max_speed, math.sqrt(MAX_CENTRIPETAL_M_S2 * r))
 
-    def setpoint(self, st: VehicleState, max_speed: float) -> Setpoint:
-        """What to fly this control period from the vehicle's state ``st``."""
+    def setpoint(self, st: VehicleState, max_speed: float, dt: float) -> Setpoint:
+        """What to fly for the next ``dt`` seconds from the vehicle's state ``st``."""
         x, y, _ = st.position
         dx, dy = x - self.cx, y - self.cy
         dist = math.hypot(dx, dy)
@@ -69,7 +74,11 @@ class Orbit:
         sense = 1.0 if self.radius > 0 else -1.0
         tx, ty = sense * uy, -sense * ux
         v = self.limited_speed(max_speed)
-        radial = max(-max_speed, min(max_speed, RADIAL_GAIN * (r - dist)))
+        error = r - dist
+        if abs(error) < 0.5 * r:  # on the circle: integrate, not while still approaching
+            lim = MAX_RADIAL_INTEGRAL_M_S
+            self.radial_i = max(-lim, min(lim, self.radial_i + RADIAL_INTEGRAL_GAIN * error * dt))
+        radial = max(-max_speed, min(max_speed, RADIAL_GAIN * error + self.radial_i))
         vx = v * tx + radial * ux
         vy = v * ty + radial * uy
         # centripetal feed-forward, so the velocity loop does not lag the turning vector
@@ -86,7 +95,3 @@ class Orbit:
         return Setpoint(
             vx=vx, vy=vy, z=self.z, yaw=yaw, yaw_rate=rate, ax=-a_in * ux, ay=-a_in * uy
         )
-
-    def updated(self, **changes: float) -> Orbit:
-        """The same orbit with some fields changed (a DO_ORBIT while orbiting)."""
-        return replace(self, **changes)

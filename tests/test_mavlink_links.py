@@ -1,0 +1,116 @@
+"""Two links, as PX4 SITL serves the offboard API (14540) and a ground station (14550).
+
+A real-time vehicle in its own process sends to two loopback UDP ports
+(``--mavlink`` and ``--gcs``); a pymavlink ground station listens on each.
+Rates are counted against the vehicle's clock (the time stamps it sends), so
+a busy machine does not change them.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import subprocess
+import sys
+import tempfile
+import time
+
+import pytest
+from conftest import stop_process
+from gcs_harness import RESET, ROOT, WORLD, Gcs, UdpTransport
+from pymavlink.dialects.v20 import common as mavlink
+
+pytestmark = [pytest.mark.slow, pytest.mark.timeout(60)]
+
+
+@contextlib.contextmanager
+def two_link_vehicle(*args: str):
+    """A real-time vehicle sending to two ground stations; yields (offboard Gcs, second Gcs)."""
+    a, b = UdpTransport(), UdpTransport()
+    log = tempfile.TemporaryFile(mode="w+")
+    env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    cmd = [
+        sys.executable,
+        "-m",
+        "uav_sar_sim",
+        "--realtime",
+        "--mavlink",
+        f"udpout:127.0.0.1:{a.port}",
+        "--local-port",
+        "0",
+        "--gcs",
+        f"udpout:127.0.0.1:{b.port}",
+        "--log-level",
+        "WARNING",
+        *args,
+    ]
+    proc = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, env=env, cwd=ROOT)
+    try:
+        yield Gcs(a), Gcs(b)
+    except BaseException:
+        log.seek(0)
+        print(log.read()[-3000:])
+        raise
+    finally:
+        stop_process(proc)
+        a.close()
+        b.close()
+        log.close()
+
+
+def _rates(msgs: list) -> dict[str, float]:
+    """Messages per second of vehicle time between the first and last LOCAL_POSITION_NED."""
+    stamps = [i for i, m in enumerate(msgs) if m.get_type() == "LOCAL_POSITION_NED"]
+    first, last = stamps[0], stamps[-1]
+    span_s = (msgs[last].time_boot_ms - msgs[first].time_boot_ms) / 1000.0
+    counts: dict[str, int] = {}
+    for m in msgs[first:last]:
+        counts[m.get_type()] = counts.get(m.get_type(), 0) + 1
+    return {name: n / span_s for name, n in counts.items()}
+
+
+def test_two_links_each_get_full_streams_at_their_own_rates():
+    with two_link_vehicle("--seed", "3") as (offboard, ground):
+        offboard.connect()
+        ground.connect()
+        ack = ground.command(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, 30, 200_000)  # ATTITUDE 5 Hz
+        assert ack.result == mavlink.MAV_RESULT_ACCEPTED
+        assert not [m for m in offboard.poll(0.3) if m.get_type() == "COMMAND_ACK"]
+        offboard.poll()
+        ground.poll()
+        got_a, got_b = [], []
+        deadline = time.monotonic() + 8.0
+        while time.monotonic() < deadline:
+            got_a += offboard.poll(0.02)
+            got_b += ground.poll(0.02)
+        rate_a, rate_b = _rates(got_a), _rates(got_b)
+        for rates in (rate_a, rate_b):
+            assert rates["HEARTBEAT"] == pytest.approx(1.0, rel=0.25)  # 1 Hz: 7 or 8 in 7.x s
+            assert rates["LOCAL_POSITION_NED"] == pytest.approx(10.0, rel=0.1)
+        assert rate_a["ATTITUDE"] == pytest.approx(10.0, rel=0.1)
+        assert rate_b["ATTITUDE"] == pytest.approx(5.0, rel=0.1)
+
+
+def test_replies_go_back_on_their_link_and_simulator_texts_come_from_world_control():
+    with two_link_vehicle("--seed", "3") as (offboard, ground):
+        offboard.connect()
+        ground.connect()
+        ground.poll()
+        ack = offboard.command(mavlink.MAV_CMD_REQUEST_MESSAGE, 148)  # AUTOPILOT_VERSION
+        assert ack.result == mavlink.MAV_RESULT_ACCEPTED
+        offboard.wait_type("AUTOPILOT_VERSION")
+        assert ack._header.srcComponent == 1
+        later = ground.poll(0.5)
+        assert not [m for m in later if m.get_type() in ("COMMAND_ACK", "AUTOPILOT_VERSION")]
+        ack = ground.command(RESET, 9, 0, 0, comp=WORLD)
+        assert ack.result == mavlink.MAV_RESULT_ACCEPTED
+        for gcs in (offboard, ground):
+            gcs.wait(
+                lambda m: m.get_type() == "STATUSTEXT" and m.text.startswith("reset:"),
+                3.0,
+                "the reset report",
+            )
+            world = [t for comp, _, t in gcs.texts if comp == WORLD]
+            autopilot = [t for comp, _, t in gcs.texts if comp == 1]
+            assert "reset: mission train seed 9" in world
+            assert not [t for t in autopilot if t.startswith(("reset:", "step_limit"))]
