@@ -239,3 +239,36 @@ def test_requested_messages(airborne):
     for _ in range(10):  # 1 s, one frame a control period
         gcs.step(1)
     assert gcs.count["ATTITUDE_QUATERNION"] - before in (5, 6)  # phase of the first
+
+
+def _sticks(x: int = 0, y: int = 0, z: int = 500, r: int = 0):
+    return mavlink.MAVLink_manual_control_message(1, x, y, z, r, 0)
+
+
+def test_manual_control_flies_posctl_as_velocity_and_holds_when_centred():
+    vehicle, gcs = memory_vehicle(seed=4)
+    try:
+        assert gcs.set_mode(3).result == ACCEPTED  # POSCTL
+        arm = gcs.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+        assert arm.result == mavlink.MAV_RESULT_TEMPORARILY_REJECTED  # no sticks yet
+        gcs.send(_sticks(z=500))
+        assert gcs.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == ACCEPTED
+        for _ in range(40):  # throttle full up for 4 s: climb at MPC_Z_VEL_MAX_UP
+            gcs.send(_sticks(z=1000))
+            gcs.step(1)
+        assert gcs.get("LOCAL_POSITION_NED").vz == pytest.approx(-3.0, abs=0.3)
+        for _ in range(40):  # full forward stick, heading north: 10 m/s north
+            gcs.send(_sticks(x=1000))
+            gcs.step(1)
+        lp = gcs.get("LOCAL_POSITION_NED")
+        assert lp.vx == pytest.approx(10.0, abs=1.0) and abs(lp.vz) < 0.5
+        for _ in range(60):  # centred: brake and hold
+            gcs.send(_sticks())
+            gcs.step(1)
+        lp = gcs.get("LOCAL_POSITION_NED")
+        assert math.hypot(lp.vx, lp.vy) < 0.3
+        gcs.step(10)  # sticks lost for 1 s (COM_RC_LOSS_T 0.5 s): hold
+        assert gcs.mode() == HOLD
+        assert any("manual control lost" in t for _, _, t in gcs.texts)
+    finally:
+        vehicle.close()

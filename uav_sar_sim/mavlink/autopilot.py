@@ -16,8 +16,10 @@ from pymavlink.dialects.v20 import common as mavlink
 from ..frames import enu_to_ned
 from ..state import AttitudeTarget, Setpoint, VehicleState
 from .autopilot_actions import GuidedActions
+from .battery_levels import BATTERY_CRITICAL, TEXTS, battery_band
 from .config import Limits
 from .flavour import Behaviour, Flavour, FlightMode
+from .manual_control import StickFlight
 from .navigation import Navigator, RtlPhase
 
 if TYPE_CHECKING:
@@ -35,10 +37,6 @@ CRITICAL = mavlink.MAV_SEVERITY_CRITICAL
 WARNING = mavlink.MAV_SEVERITY_WARNING
 INFO = mavlink.MAV_SEVERITY_INFO
 
-BATTERY_LOW = 0.15
-BATTERY_CRITICAL = 0.07
-BATTERY_EMERGENCY = 0.05
-"""State-of-charge thresholds (PX4's BAT_LOW_THR, BAT_CRIT_THR, BAT_EMERGEN_THR)."""
 
 Result = tuple[int, str]
 
@@ -69,6 +67,7 @@ class Autopilot(GuidedActions):
         self.armed = False
         self.failsafe = False
         self.nav = Navigator(sim, settings, limits, notify)
+        self.sticks = StickFlight()
         self._applied: Setpoint | None = None
         self._reset_flight_state()
 
@@ -101,7 +100,7 @@ class Autopilot(GuidedActions):
         self._enter(f.mode(name))
         if offboard and self.armed:
             self.nav.fly(self.nav.hold_here(st), st.time_s)
-        self._battery_level = self._battery_band(st.battery.remaining)
+        self._battery_level = battery_band(st.battery.remaining)
 
     @property
     def home_ned(self) -> tuple[float, float, float]:
@@ -157,8 +156,8 @@ class Autopilot(GuidedActions):
         if not st.on_ground:
             return "vehicle not on the ground"
         b = self.mode.behaviour
-        if b is Behaviour.MANUAL:
-            return f"no manual control input in {self.mode.name}, switch to an autonomous mode"
+        if b is Behaviour.MANUAL and (why := self.stick_refusal(self.mode)):
+            return why
         if b in (Behaviour.LAND, Behaviour.RTL, Behaviour.MISSION, Behaviour.ORBIT):
             return f"{self.mode.name} is not an armable mode"
         if b is Behaviour.OFFBOARD and self.flavour.offboard_needs_setpoints:
@@ -228,10 +227,8 @@ class Autopilot(GuidedActions):
             return self._refuse(f"Switching to {mode.name} is not possible: use {what}")
         if b is Behaviour.MISSION:
             return self._refuse(f"Switching to {mode.name} is not possible: no mission")
-        if b is Behaviour.MANUAL and self.armed:
-            return self._refuse(
-                f"Switching to {mode.name} is not possible: no manual control input"
-            )
+        if b is Behaviour.MANUAL and self.armed and (why := self.stick_refusal(mode)):
+            return self._refuse(f"Switching to {mode.name} is not possible: {why}")
         if b is Behaviour.OFFBOARD and self.flavour.offboard_needs_setpoints:
             if not self.setpoints_fresh():
                 return self._refuse(f"Switching to {mode.name} is not possible: no setpoints")
@@ -294,7 +291,8 @@ class Autopilot(GuidedActions):
         """Give the simulator the setpoint the current mode flies."""
         if not self.armed:
             return
-        sp = self.nav.setpoint(self.mode.behaviour)
+        b = self.mode.behaviour
+        sp = self.nav.setpoint(b) if b is not Behaviour.MANUAL else self.stick_setpoint()
         if sp is not None and self.nav.roi is not None:
             sp = self.facing_roi(sp)
         if sp is not None and sp is not self._applied:
@@ -324,6 +322,8 @@ class Autopilot(GuidedActions):
             self._check_setpoint_loss(st)
         elif b is Behaviour.RTL:
             self.nav.rtl_progress(st)
+        elif b is Behaviour.MANUAL:
+            self.check_stick_loss(st)
         if not on_ground or self.nav.takeoff is not None or not self.armed:
             return
         landing = self.nav.landing(self.mode.behaviour)
@@ -345,6 +345,7 @@ class Autopilot(GuidedActions):
 
     def _enter(self, mode: FlightMode, takeoff_alt: float | None = None) -> None:
         self.mode = mode
+        self.sticks.reset()
         needs_setpoints = self.flavour.offboard_needs_setpoints
         self.nav.enter(mode.behaviour, self.armed, needs_setpoints, takeoff_alt)
         self.notify(INFO, f"Mode {mode.name}")
@@ -375,19 +376,8 @@ class Autopilot(GuidedActions):
             nav.sp_stopped = True
             self.notify(WARNING, f"{self.mode.name}: velocity setpoints timed out, stopping")
 
-    @staticmethod
-    def _battery_band(remaining: float) -> int:
-        if remaining <= BATTERY_EMERGENCY:
-            return 3
-        if remaining <= BATTERY_CRITICAL:
-            return 2
-        if remaining <= BATTERY_LOW:
-            return 1
-        return 0
-
     def _check_battery(self, remaining: float) -> None:
-        band = self._battery_band(remaining)
+        band = battery_band(remaining)
         if band > self._battery_level:
             self._battery_level = band
-            text = ("", "Low battery level!", "Critical battery level!", "Emergency battery level!")
-            self.notify(WARNING if band == 1 else CRITICAL, text[band])
+            self.notify(WARNING if band == 1 else CRITICAL, TEXTS[band])

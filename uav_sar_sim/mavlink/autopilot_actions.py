@@ -16,8 +16,9 @@ from typing import TYPE_CHECKING
 from pymavlink.dialects.v20 import common as mavlink
 
 from ..frames import enu_to_ned, ned_to_enu, yaw_enu_to_ned, yaw_ned_to_enu
-from ..state import Setpoint
-from .flavour import Behaviour
+from ..state import Setpoint, VehicleState
+from .flavour import Behaviour, FlightMode
+from .manual_control import Sticks
 from .orbit import (
     DEFAULT_RADIUS_M,
     DEFAULT_SPEED_M_S,
@@ -34,6 +35,7 @@ if TYPE_CHECKING:
 ACCEPTED = mavlink.MAV_RESULT_ACCEPTED
 DENIED = mavlink.MAV_RESULT_DENIED
 UNSUPPORTED = mavlink.MAV_RESULT_UNSUPPORTED
+CRITICAL = mavlink.MAV_SEVERITY_CRITICAL
 
 ROI_MIN_DISTANCE_M = 1.0
 """Closer than this (horizontally) to the ROI, the heading is kept instead of spinning."""
@@ -170,3 +172,33 @@ class GuidedActions:
             return DENIED, "position out of range"
         self.home_ned = (north, east, down)
         return ACCEPTED, ""
+
+    # -- MANUAL_CONTROL --------------------------------------------------------------------
+    def manual_control(self: Autopilot, x: int, y: int, z: int, r: int) -> None:
+        """MANUAL_CONTROL: the sticks, flown in the flavour's velocity stick modes."""
+        self.sticks.sticks = Sticks.from_message(x, y, z, r, self.sim.time_s)
+
+    def stick_refusal(self: Autopilot, mode: FlightMode) -> str:
+        """Why the sticks cannot fly ``mode`` now ("" when they can)."""
+        if mode.name not in dict(self.flavour.stick_modes):
+            return f"no stick input for {mode.name} here, switch to an autonomous mode"
+        if not self.sticks.fresh(self.sim.time_s):
+            return "no manual control input (MANUAL_CONTROL)"
+        return ""
+
+    def stick_setpoint(self: Autopilot) -> Setpoint | None:
+        """What the sticks fly in a velocity stick mode (None in the other stick modes)."""
+        lock = dict(self.flavour.stick_modes).get(self.mode.name)
+        if lock is None:
+            return None
+        s = self.s
+        return self.sticks.setpoint(self.sim.state, s["max_climb_m_s"], s["max_descent_m_s"], lock)
+
+    def check_stick_loss(self: Autopilot, st: VehicleState) -> None:
+        """Manual control lost in a stick mode: hold position (PX4 would return, NAV_RCL_ACT)."""
+        if self.sticks.fresh(st.time_s):
+            return
+        f = self.flavour
+        self._enter(f.mode(f.hold_mode))
+        self.failsafe = True
+        self.notify(CRITICAL, "Failsafe: manual control lost, holding position")

@@ -37,6 +37,7 @@ class MessageDispatch:
             m.MAVLINK_MSG_ID_SET_POSITION_TARGET_LOCAL_NED: self._on_local_setpoint,
             m.MAVLINK_MSG_ID_SET_POSITION_TARGET_GLOBAL_INT: self._on_global_setpoint,
             m.MAVLINK_MSG_ID_SET_ATTITUDE_TARGET: self._on_attitude_target,
+            m.MAVLINK_MSG_ID_MANUAL_CONTROL: self._on_manual_control,
             m.MAVLINK_MSG_ID_SET_MODE: self._on_set_mode,
             m.MAVLINK_MSG_ID_PARAM_REQUEST_LIST: self._on_param_list,
             m.MAVLINK_MSG_ID_PARAM_REQUEST_READ: self._on_param_read,
@@ -271,6 +272,10 @@ class MessageDispatch:
             return
         max_rate = self.table.settings["max_yaw_rate_rad_s"]
         self._take_setpoint(msg, lambda: (decode_attitude_target(msg, max_rate), False))
+
+    def _on_manual_control(self, msg) -> None:
+        if self._for_system(msg, msg.target):
+            self.autopilot.manual_control(msg.x, msg.y, msg.z, msg.r)
 
     def _param_target_ok(self, msg) -> bool:
         if not self._for_system(msg, msg.target_system):

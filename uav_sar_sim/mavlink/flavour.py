@@ -95,6 +95,7 @@ class Flavour:
     termination_mode: str | None = None  # PX4: termination is a mode, latched until reboot
     takeoff_when_disarmed: bool = False  # PX4: NAV_TAKEOFF disarmed -> TAKEOFF, climb on arm
     roi_behaviours: frozenset[Behaviour] = frozenset()  # modes that yaw to face the ROI
+    stick_modes: tuple[tuple[str, bool], ...] = ()  # MANUAL_CONTROL as velocity: (mode, lock)
 
     def mode(self, name: str) -> FlightMode:
         """The mode called ``name`` (KeyError if the flavour has none)."""
@@ -248,6 +249,7 @@ PX4 = Flavour(
     termination_mode="TERMINATION",
     takeoff_when_disarmed=True,
     roi_behaviours=frozenset({Behaviour.HOLD, Behaviour.MISSION}),
+    stick_modes=(("POSCTL", True), ("ALTCTL", False)),
 )
 
 ARDUPILOT = Flavour(
