@@ -18,10 +18,18 @@ import pytest
 from conftest import stop_process
 from gcs_harness import ROOT, free_udp_port
 
+from uav_sar_sim.mission import load_mission
+
 mavsdk = pytest.importorskip("mavsdk", minversion="4.0")
 from mavsdk import ComponentType, Configuration, Mavsdk  # noqa: E402
 from mavsdk.plugins.action import Action, OrbitYawBehavior  # noqa: E402
-from mavsdk.plugins.offboard import Offboard, VelocityNedYaw  # noqa: E402
+from mavsdk.plugins.manual_control import ManualControl  # noqa: E402
+from mavsdk.plugins.offboard import (  # noqa: E402
+    AccelerationNed,
+    Attitude,
+    Offboard,
+    VelocityNedYaw,
+)
 from mavsdk.plugins.telemetry import FlightMode, LandedState, Telemetry  # noqa: E402
 
 pytestmark = [pytest.mark.slow, pytest.mark.timeout(150)]
@@ -167,3 +175,53 @@ def test_mavsdk_do_orbit_settles_on_its_radius():
             time.sleep(0.2)
         assert max(abs(r - 6.0) for r in radii) < 0.5, radii
         assert abs(telemetry.position().absolute_altitude_m - here.absolute_altitude_m) < 1.0
+
+
+def _hover_thrust() -> float:
+    airframe = load_mission("train").uav.airframe
+    return airframe.mass_kg * 9.81 / (4.0 * airframe.max_rotor_thrust_n)
+
+
+def test_mavsdk_offboard_attitude_and_acceleration_then_terminate():
+    with mavsdk_vehicle("--seed", "5", "--airborne") as system:
+        telemetry, action, offboard = Telemetry(system), Action(system), Offboard(system)
+        wait_for(lambda: telemetry.health().is_local_position_ok, 15.0, "a position")
+        pitch = -5.0  # nose down: accelerate north
+        attitude = Attitude(0.0, pitch, 0.0, _hover_thrust() / math.cos(math.radians(pitch)))
+        offboard.set_attitude(attitude)
+        offboard.start()
+        wait_for(lambda: telemetry.flight_mode() == FlightMode.OFFBOARD, 3.0, "OFFBOARD")
+        end = time.monotonic() + 3.0
+        while time.monotonic() < end:
+            offboard.set_attitude(attitude)
+            time.sleep(0.05)
+        assert telemetry.attitude_euler().pitch_deg == pytest.approx(pitch, abs=1.5)
+        assert telemetry.velocity_ned().north_m_s > 0.8
+        east0 = telemetry.velocity_ned().east_m_s
+        end = time.monotonic() + 2.0
+        while time.monotonic() < end:
+            offboard.set_acceleration_ned(AccelerationNed(0.0, 1.0, 0.0))
+            time.sleep(0.05)
+        assert telemetry.velocity_ned().east_m_s - east0 > 1.0
+        action.terminate()
+        wait_for(lambda: not telemetry.armed(), 10.0, "disarmed on the ground")
+        assert telemetry.landed_state() == LandedState.ON_GROUND
+
+
+def test_mavsdk_manual_control_position_mode():
+    with mavsdk_vehicle("--seed", "5", "--airborne") as system:
+        telemetry, manual = Telemetry(system), ManualControl(system)
+        wait_for(lambda: telemetry.health().is_local_position_ok, 15.0, "a position")
+        for _ in range(10):
+            manual.set_manual_control_input(0.0, 0.0, 0.5, 0.0)
+            time.sleep(0.05)
+        manual.start_position_control()
+        wait_for(lambda: telemetry.flight_mode() == FlightMode.POSCTL, 3.0, "POSCTL")
+        end = time.monotonic() + 3.0
+        while time.monotonic() < end:
+            manual.set_manual_control_input(1.0, 0.0, 0.5, 0.0)  # full forward
+            time.sleep(0.05)
+        yaw = math.radians(telemetry.attitude_euler().yaw_deg)
+        v = telemetry.velocity_ned()
+        assert v.north_m_s * math.cos(yaw) + v.east_m_s * math.sin(yaw) > 6.0
+        assert abs(v.down_m_s) < 0.5
