@@ -18,7 +18,7 @@ from uav_sar_sim.mavlink.flavour import px4_custom_mode
 ACCEPTED = mavlink.MAV_RESULT_ACCEPTED
 DENIED = mavlink.MAV_RESULT_DENIED
 ORBIT = px4_custom_mode(3, 1)
-TERMINATION = px4_custom_mode(10)
+TERMINATION = px4_custom_mode(1)  # PX4 reports termination as MANUAL
 MASK_ATTITUDE_THRUST = 0x07  # body rates ignored: attitude + thrust
 MASK_RATES_THRUST = 0x80  # attitude ignored: body rates + thrust
 

@@ -150,7 +150,6 @@ class _PX4:
     AUTO_RTL = mavutil.PX4_CUSTOM_SUB_MODE_AUTO_RTL
     AUTO_LAND = mavutil.PX4_CUSTOM_SUB_MODE_AUTO_LAND
     POSCTL_ORBIT = 1  # PX4_CUSTOM_SUB_MODE_POSCTL_ORBIT: orbit is reported as POSCTL sub 1
-    TERMINATION = 10  # PX4_CUSTOM_MAIN_MODE_TERMINATION
 
 
 _PX4_MODES = (
@@ -178,8 +177,19 @@ _PX4_MODES = (
     ),
     FlightMode("AUTO.RTL", px4_custom_mode(PX4_MAIN_AUTO, _PX4.AUTO_RTL), Behaviour.RTL, _AUTO),
     FlightMode("AUTO.LAND", px4_custom_mode(PX4_MAIN_AUTO, _PX4.AUTO_LAND), Behaviour.LAND, _AUTO),
-    FlightMode("ORBIT", px4_custom_mode(_PX4.POSCTL, _PX4.POSCTL_ORBIT), Behaviour.ORBIT, _AUTO),
-    FlightMode("TERMINATION", px4_custom_mode(_PX4.TERMINATION), Behaviour.TERMINATION, 0),
+    FlightMode(
+        "ORBIT",
+        px4_custom_mode(_PX4.POSCTL, _PX4.POSCTL_ORBIT),
+        Behaviour.ORBIT,
+        _MANUAL | MAV_MODE_FLAG_GUIDED_ENABLED,
+    ),
+    # PX4 reports termination as MANUAL (main mode 1); a SET_MODE to 1 means MANUAL
+    FlightMode(
+        "TERMINATION",
+        px4_custom_mode(_PX4.MANUAL),
+        Behaviour.TERMINATION,
+        MAV_MODE_FLAG_MANUAL_INPUT_ENABLED,
+    ),
 )
 
 _ARDUCOPTER_MODES = (
