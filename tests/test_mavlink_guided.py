@@ -72,7 +72,8 @@ def test_orbit_settles_on_its_radius_and_reports_it(airborne):
         angles.append(math.atan2(e - ce, n - cn))
         assert abs(d - d0) < 1.0
     settled = radii[15:]  # after 15 s: the approach and the first half lap
-    assert max(abs(r - 15.0) for r in settled) < 0.75, settled
+    # measured: within 0.03 m once settled (lockstep, deterministic); 0.25 m is the margin
+    assert max(abs(r - 15.0) for r in settled) < 0.25, settled
     assert max(yaw_errors[15:]) < math.radians(10)
     turned = sum(
         (b - a + math.pi) % (2 * math.pi) - math.pi
