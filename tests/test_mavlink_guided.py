@@ -14,6 +14,7 @@ from gcs_harness import ARMED, HOLD, NAN, TAKEOFF, memory_vehicle
 from pymavlink.dialects.v20 import common as mavlink
 
 from uav_sar_sim.mavlink.flavour import px4_custom_mode
+from uav_sar_sim.mavlink.setpoints import SetpointLimits, decode_local_ned
 
 ACCEPTED = mavlink.MAV_RESULT_ACCEPTED
 DENIED = mavlink.MAV_RESULT_DENIED
@@ -273,3 +274,28 @@ def test_manual_control_flies_posctl_as_velocity_and_holds_when_centred():
         assert any("manual control lost" in t for _, _, t in gcs.texts)
     finally:
         vehicle.close()
+
+
+@pytest.mark.parametrize(
+    ("mask", "given"),
+    [
+        (0x0DF8, {"x", "y", "z"}),  # position only: heading kept (yaw rate 0)
+        (0x09F8, {"x", "y", "z", "yaw"}),  # position + yaw (MAVSDK set_position_ned)
+        (0x09C0, {"x", "y", "z", "vx", "vy", "vz", "yaw"}),  # position + velocity + yaw
+        (0x0C07, {"vx", "vy", "vz", "ax", "ay", "az"}),  # velocity + acceleration
+        (0x0C3F, {"ax", "ay", "az"}),  # acceleration only (MAVSDK set_acceleration_ned)
+        (0x05C7, {"vx", "vy", "vz", "yaw_rate"}),  # velocity + yaw rate
+    ],
+)
+def test_type_masks_select_the_fields(mask, given):
+    limits = SetpointLimits(22.0, 3.0, 1.5, 3.0, 1e4, 500.0)
+    msg = mavlink.MAVLink_set_position_target_local_ned_message(
+        0, 1, 1, 1, mask, 1.0, 2.0, -3.0, 0.5, 0.6, 0.7, 0.1, 0.2, 0.3, 0.4, 0.5
+    )
+    sp, _ = decode_local_ned(msg, (0.0, 0.0, 0.0), 0.0, limits)
+    finite = {name for name in given if math.isfinite(getattr(sp, name))}
+    assert finite == given
+    for name in {"x", "y", "z", "ax", "ay", "az", "yaw"} - given:
+        assert math.isnan(getattr(sp, name)), name
+    if "yaw" not in given and "yaw_rate" not in given:
+        assert sp.yaw_rate == 0.0  # neither: keep the heading

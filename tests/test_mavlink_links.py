@@ -59,14 +59,22 @@ def two_link_vehicle(*args: str):
 
 
 def _rates(msgs: list) -> dict[str, float]:
-    """Messages per second of vehicle time between the first and last LOCAL_POSITION_NED."""
-    stamps = [i for i, m in enumerate(msgs) if m.get_type() == "LOCAL_POSITION_NED"]
-    first, last = stamps[0], stamps[-1]
-    span_s = (msgs[last].time_boot_ms - msgs[first].time_boot_ms) / 1000.0
-    counts: dict[str, int] = {}
-    for m in msgs[first:last]:
-        counts[m.get_type()] = counts.get(m.get_type(), 0) + 1
-    return {name: n / span_s for name, n in counts.items()}
+    """Messages per second of vehicle time, each stamped with its frame's time.
+
+    Every period's streams go out in frame order with LOCAL_POSITION_NED last,
+    so a message belongs to the frame of the next LOCAL_POSITION_NED (a
+    HEARTBEAT carries no time of its own). Rate = (n - 1) / (last - first).
+    """
+    stamps: dict[str, list[float]] = {}
+    pending: list[str] = []
+    for m in msgs:
+        pending.append(m.get_type())
+        if m.get_type() == "LOCAL_POSITION_NED":
+            t = m.time_boot_ms / 1000.0
+            for name in pending:
+                stamps.setdefault(name, []).append(t)
+            pending = []
+    return {name: (len(ts) - 1) / (ts[-1] - ts[0]) for name, ts in stamps.items() if ts[-1] > ts[0]}
 
 
 def test_two_links_each_get_full_streams_at_their_own_rates():
@@ -84,8 +92,9 @@ def test_two_links_each_get_full_streams_at_their_own_rates():
             got_a += offboard.poll(0.02)
             got_b += ground.poll(0.02)
         rate_a, rate_b = _rates(got_a), _rates(got_b)
+        print("rates offboard link", rate_a, "second link", rate_b)
         for rates in (rate_a, rate_b):
-            assert rates["HEARTBEAT"] == pytest.approx(1.0, rel=0.25)  # 1 Hz: 7 or 8 in 7.x s
+            assert rates["HEARTBEAT"] == pytest.approx(1.0, rel=0.1)
             assert rates["LOCAL_POSITION_NED"] == pytest.approx(10.0, rel=0.1)
         assert rate_a["ATTITUDE"] == pytest.approx(10.0, rel=0.1)
         assert rate_b["ATTITUDE"] == pytest.approx(5.0, rel=0.1)
