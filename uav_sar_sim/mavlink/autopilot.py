@@ -346,6 +346,7 @@ class Autopilot(GuidedActions):
     def _enter(self, mode: FlightMode, takeoff_alt: float | None = None) -> None:
         self.mode = mode
         self.sticks.reset()
+        self._takeoff_alt = None
         needs_setpoints = self.flavour.offboard_needs_setpoints
         self.nav.enter(mode.behaviour, self.armed, needs_setpoints, takeoff_alt)
         self.notify(INFO, f"Mode {mode.name}")
