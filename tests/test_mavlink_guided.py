@@ -65,7 +65,7 @@ def test_orbit_settles_on_its_radius_and_reports_it(airborne):
     assert gcs.mode() == ORBIT
     cn, ce = n0 + 20.0, e0
     radii, yaw_errors, angles = [], [], []
-    for _ in range(40):  # 40 s; a lap at 4 m/s on 15 m is 24 s
+    for _ in range(90):  # 90 s: a lap at 4 m/s on 15 m is 24 s, so over three laps
         gcs.step(10)
         n, e, d = _ned(gcs)
         radii.append(math.hypot(n - cn, e - ce))
