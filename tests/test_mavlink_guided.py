@@ -299,3 +299,17 @@ def test_type_masks_select_the_fields(mask, given):
         assert math.isnan(getattr(sp, name)), name
     if "yaw" not in given and "yaw_rate" not in given:
         assert sp.yaw_rate == 0.0  # neither: keep the heading
+
+
+def test_simulator_texts_come_from_world_control_only():
+    vehicle, gcs = memory_vehicle(seed=4)
+    try:
+        gcs.reset(seed=4)
+        gcs.step(vehicle.sim.mission.episode.max_steps)
+        world = [t for comp, _, t in gcs.texts if comp == 25]
+        autopilot = [t for comp, _, t in gcs.texts if comp == 1]
+        assert "reset: mission train seed 4" in world
+        assert any(t.startswith("step_limit") for t in world)
+        assert not [t for t in autopilot if t.startswith(("reset", "step_limit"))]
+    finally:
+        vehicle.close()
