@@ -225,3 +225,21 @@ def test_mavsdk_manual_control_position_mode():
         v = telemetry.velocity_ned()
         assert v.north_m_s * math.cos(yaw) + v.east_m_s * math.sin(yaw) > 6.0
         assert abs(v.down_m_s) < 0.5
+
+
+def test_two_mavsdk_instances_on_two_links():
+    """An offboard API on --mavlink and a ground station on --gcs, as PX4 SITL's 14540/14550."""
+    port2 = free_udp_port()
+    with mavsdk_vehicle("--seed", "5", "--gcs", f"udpout:127.0.0.1:{port2}") as system:
+        sdk2 = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
+        try:
+            sdk2.add_any_connection(f"udpin://0.0.0.0:{port2}")
+            ground = sdk2.first_autopilot(20.0)
+            assert ground is not None, "no autopilot on the second link"
+            offboard_tel, ground_tel = Telemetry(system), Telemetry(ground)
+            wait_for(lambda: ground_tel.health().is_home_position_ok, 15.0, "home on link 2")
+            Action(ground).arm()  # the ACK must come back on link 2 for this to return
+            wait_for(offboard_tel.armed, 3.0, "link 1 sees the arming")
+            assert ground_tel.armed()
+        finally:
+            sdk2.destroy()
