@@ -97,6 +97,23 @@ def test_orbit_refused_on_the_ground_and_by_mode_change():
         vehicle.close()
 
 
+@pytest.mark.parametrize("behaviour", [1, 3])
+def test_orbit_yaw_behaviours(airborne, behaviour):
+    vehicle, gcs = airborne
+    gcs.step(1)
+    yaw0 = _yaw(gcs)
+    ack = gcs.command(mavlink.MAV_CMD_DO_ORBIT, 8.0, 2.0, behaviour, NAN, NAN, NAN, NAN)
+    assert ack.result == ACCEPTED  # centre NaN: around where it is now
+    gcs.step(150)
+    for _ in range(5):
+        gcs.step(10)
+        if behaviour == 1:  # hold the initial heading
+            assert _angle(_yaw(gcs), yaw0) < math.radians(5)
+        else:  # front along the tangent: the heading is the course over ground
+            lp = gcs.get("LOCAL_POSITION_NED")
+            assert _angle(_yaw(gcs), math.atan2(lp.vy, lp.vx)) < math.radians(10)
+
+
 def test_roi_turns_a_holding_vehicle_to_face_it(airborne):
     vehicle, gcs = airborne
     gcs.step(1)
@@ -148,11 +165,13 @@ def test_px4_takeoff_while_disarmed_climbs_when_armed():
         vehicle.close()
 
 
-def test_ardupilot_refuses_takeoff_while_disarmed():
+def test_ardupilot_refuses_takeoff_while_disarmed_and_has_no_orbit():
     vehicle, gcs = memory_vehicle(seed=4, autopilot="ardupilot")
     try:
         ack = gcs.command(mavlink.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 5)
         assert ack.result == mavlink.MAV_RESULT_FAILED
+        ack = gcs.command(mavlink.MAV_CMD_DO_ORBIT, 10.0, 2.0, 0.0, NAN, NAN, NAN, NAN)
+        assert ack.result == mavlink.MAV_RESULT_UNSUPPORTED
     finally:
         vehicle.close()
 
