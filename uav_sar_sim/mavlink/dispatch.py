@@ -73,12 +73,12 @@ class MessageDispatch:
             *self._mission_handlers,
             m.MAVLINK_MSG_ID_PARAM_REQUEST_LIST,
             m.MAVLINK_MSG_ID_PARAM_REQUEST_READ,
-            m.MAVLINK_MSG_ID_PARAM_SET,
             m.MAVLINK_MSG_ID_PARAM_EXT_REQUEST_LIST,
             m.MAVLINK_MSG_ID_PARAM_EXT_REQUEST_READ,
             m.MAVLINK_MSG_ID_PARAM_EXT_SET,
         }
-        """Messages answered on the link they came on only."""
+        """Messages answered on the link they came on only (a PARAM_SET's PARAM_VALUE goes
+        to every link, as the parameter protocol announces a change)."""
         self._param_ext_handlers = {
             m.MAVLINK_MSG_ID_PARAM_EXT_REQUEST_LIST: self.world.param_ext_request_list,
             m.MAVLINK_MSG_ID_PARAM_EXT_REQUEST_READ: self.world.param_ext_request_read,
