@@ -7,6 +7,7 @@ which MAVSDK listens (``udpin://0.0.0.0:PORT``), as PX4 SITL does to 14540.
 from __future__ import annotations
 
 import contextlib
+import math
 import os
 import subprocess
 import sys
@@ -17,13 +18,23 @@ import pytest
 from conftest import stop_process
 from gcs_harness import ROOT, free_udp_port
 
+from uav_sar_sim.mission import load_mission
+
 mavsdk = pytest.importorskip("mavsdk", minversion="4.0")
 from mavsdk import ComponentType, Configuration, Mavsdk  # noqa: E402
-from mavsdk.plugins.action import Action  # noqa: E402
-from mavsdk.plugins.offboard import Offboard, VelocityNedYaw  # noqa: E402
+from mavsdk.plugins.action import Action, OrbitYawBehavior  # noqa: E402
+from mavsdk.plugins.manual_control import ManualControl  # noqa: E402
+from mavsdk.plugins.offboard import (  # noqa: E402
+    AccelerationNed,
+    Attitude,
+    Offboard,
+    VelocityNedYaw,
+)
 from mavsdk.plugins.telemetry import FlightMode, LandedState, Telemetry  # noqa: E402
 
 pytestmark = [pytest.mark.slow, pytest.mark.timeout(150)]
+
+EARTH_RADIUS_M = 6378137.0
 
 
 @contextlib.contextmanager
@@ -129,3 +140,106 @@ def test_mavsdk_sees_an_ardupilot_vehicle_and_holds_with_brake():
         wait_for(lambda: telemetry.flight_mode() == FlightMode.HOLD, 3.0, "HOLD (BRAKE)")
         action.arm()
         wait_for(telemetry.armed, 3.0, "armed")
+
+
+def test_mavsdk_do_orbit_settles_on_its_radius():
+    """Action.do_orbit (MAV_CMD_DO_ORBIT): a 6 m circle at 3 m/s, measured over a lap."""
+    with mavsdk_vehicle("--seed", "5", "--airborne") as system:
+        telemetry, action = Telemetry(system), Action(system)
+        wait_for(lambda: telemetry.health().is_global_position_ok, 15.0, "a position")
+        here = telemetry.position()
+        lat0, lon0 = here.latitude_deg, here.longitude_deg
+        centre_lat = lat0 + math.degrees(6.0 / EARTH_RADIUS_M)  # 6 m north: start on the circle
+        action.do_orbit(
+            6.0,
+            3.0,
+            OrbitYawBehavior.HOLD_FRONT_TO_CIRCLE_CENTER,
+            centre_lat,
+            lon0,
+            here.absolute_altitude_m,
+        )
+        time.sleep(4.0)  # settle: pull onto the circle and turn to face the centre
+        # PX4 reports orbit as POSCTL sub mode 1; this MAVSDK has no orbit flight mode
+        assert telemetry.flight_mode() == FlightMode.POSCTL
+        radii = []
+        deadline = time.monotonic() + 13.0  # a lap is 2 pi 6 / 3 = 12.6 s
+        while time.monotonic() < deadline:
+            p = telemetry.position()
+            north = math.radians(p.latitude_deg - centre_lat) * EARTH_RADIUS_M
+            east = (
+                math.radians(p.longitude_deg - lon0)
+                * EARTH_RADIUS_M
+                * math.cos(math.radians(centre_lat))
+            )
+            radii.append(math.hypot(north, east))
+            time.sleep(0.2)
+        assert max(abs(r - 6.0) for r in radii) < 0.5, radii
+        assert abs(telemetry.position().absolute_altitude_m - here.absolute_altitude_m) < 1.0
+
+
+def _hover_thrust() -> float:
+    airframe = load_mission("train").uav.airframe
+    return airframe.mass_kg * 9.81 / (4.0 * airframe.max_rotor_thrust_n)
+
+
+def test_mavsdk_offboard_attitude_and_acceleration_then_terminate():
+    with mavsdk_vehicle("--seed", "5", "--airborne") as system:
+        telemetry, action, offboard = Telemetry(system), Action(system), Offboard(system)
+        wait_for(lambda: telemetry.health().is_local_position_ok, 15.0, "a position")
+        pitch = -5.0  # nose down: accelerate north
+        attitude = Attitude(0.0, pitch, 0.0, _hover_thrust() / math.cos(math.radians(pitch)))
+        offboard.set_attitude(attitude)
+        offboard.start()
+        wait_for(lambda: telemetry.flight_mode() == FlightMode.OFFBOARD, 3.0, "OFFBOARD")
+        end = time.monotonic() + 3.0
+        while time.monotonic() < end:
+            offboard.set_attitude(attitude)
+            time.sleep(0.05)
+        assert telemetry.attitude_euler().pitch_deg == pytest.approx(pitch, abs=1.5)
+        assert telemetry.velocity_ned().north_m_s > 0.8
+        east0 = telemetry.velocity_ned().east_m_s
+        end = time.monotonic() + 2.0
+        while time.monotonic() < end:
+            offboard.set_acceleration_ned(AccelerationNed(0.0, 1.0, 0.0))
+            time.sleep(0.05)
+        assert telemetry.velocity_ned().east_m_s - east0 > 1.0
+        action.terminate()
+        wait_for(lambda: not telemetry.armed(), 10.0, "disarmed on the ground")
+        assert telemetry.landed_state() == LandedState.ON_GROUND
+
+
+def test_mavsdk_manual_control_position_mode():
+    with mavsdk_vehicle("--seed", "5", "--airborne") as system:
+        telemetry, manual = Telemetry(system), ManualControl(system)
+        wait_for(lambda: telemetry.health().is_local_position_ok, 15.0, "a position")
+        for _ in range(10):
+            manual.set_manual_control_input(0.0, 0.0, 0.5, 0.0)
+            time.sleep(0.05)
+        manual.start_position_control()
+        wait_for(lambda: telemetry.flight_mode() == FlightMode.POSCTL, 3.0, "POSCTL")
+        end = time.monotonic() + 3.0
+        while time.monotonic() < end:
+            manual.set_manual_control_input(1.0, 0.0, 0.5, 0.0)  # full forward
+            time.sleep(0.05)
+        yaw = math.radians(telemetry.attitude_euler().yaw_deg)
+        v = telemetry.velocity_ned()
+        assert v.north_m_s * math.cos(yaw) + v.east_m_s * math.sin(yaw) > 6.0
+        assert abs(v.down_m_s) < 0.5
+
+
+def test_two_mavsdk_instances_on_two_links():
+    """An offboard API on --mavlink and a ground station on --gcs, as PX4 SITL's 14540/14550."""
+    port2 = free_udp_port()
+    with mavsdk_vehicle("--seed", "5", "--gcs", f"udpout:127.0.0.1:{port2}") as system:
+        sdk2 = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
+        try:
+            sdk2.add_any_connection(f"udpin://0.0.0.0:{port2}")
+            ground = sdk2.first_autopilot(20.0)
+            assert ground is not None, "no autopilot on the second link"
+            offboard_tel, ground_tel = Telemetry(system), Telemetry(ground)
+            wait_for(lambda: ground_tel.health().is_home_position_ok, 15.0, "home on link 2")
+            Action(ground).arm()  # the ACK must come back on link 2 for this to return
+            wait_for(offboard_tel.armed, 3.0, "link 1 sees the arming")
+            assert ground_tel.armed()
+        finally:
+            sdk2.destroy()

@@ -38,6 +38,8 @@ class Behaviour(enum.Enum):
     RTL = "rtl"  # climb, fly home, land
     MISSION = "mission"  # fly the uploaded mission (mission_flight)
     MANUAL = "manual"  # needs stick input, which no client gives: only while disarmed
+    ORBIT = "orbit"  # fly the circle of MAV_CMD_DO_ORBIT
+    TERMINATION = "termination"  # motors off after MAV_CMD_DO_FLIGHTTERMINATION
 
 
 @dataclass(frozen=True)
@@ -92,6 +94,11 @@ class Flavour:
     arm_in_mission_mode: bool = False  # PX4 arms in AUTO.MISSION and takes off into the mission
     mission_seq0_is_home: bool = False  # ArduPilot: mission item 0 is home, not flown
     fence_actions: tuple[str, ...] = ()  # breach action per fence-action parameter value
+    orbit_mode: str | None = None  # PX4: its orbit mode; ArduCopter has no DO_ORBIT
+    termination_mode: str | None = None  # PX4: termination is a mode, latched until reboot
+    takeoff_when_disarmed: bool = False  # PX4: NAV_TAKEOFF disarmed -> TAKEOFF, climb on arm
+    roi_behaviours: frozenset[Behaviour] = frozenset()  # modes that yaw to face the ROI
+    stick_modes: tuple[tuple[str, bool], ...] = ()  # MANUAL_CONTROL as velocity: (mode, lock)
 
     def mode(self, name: str) -> FlightMode:
         """The mode called ``name`` (KeyError if the flavour has none)."""
@@ -105,7 +112,7 @@ class Flavour:
         if self.autopilot == mavlink.MAV_AUTOPILOT_PX4:
             main = (custom_mode >> 16) & 0xFF
             sub = (custom_mode >> 24) & 0xFF
-            if main != PX4_MAIN_AUTO:
+            if main not in (PX4_MAIN_AUTO, _PX4.POSCTL):
                 sub = 0
             custom_mode = px4_custom_mode(main, sub)
         for m in self.modes:
@@ -145,6 +152,7 @@ class _PX4:
     AUTO_MISSION = mavutil.PX4_CUSTOM_SUB_MODE_AUTO_MISSION
     AUTO_RTL = mavutil.PX4_CUSTOM_SUB_MODE_AUTO_RTL
     AUTO_LAND = mavutil.PX4_CUSTOM_SUB_MODE_AUTO_LAND
+    POSCTL_ORBIT = 1  # PX4_CUSTOM_SUB_MODE_POSCTL_ORBIT: orbit is reported as POSCTL sub 1
 
 
 _PX4_MODES = (
@@ -172,6 +180,19 @@ _PX4_MODES = (
     ),
     FlightMode("AUTO.RTL", px4_custom_mode(PX4_MAIN_AUTO, _PX4.AUTO_RTL), Behaviour.RTL, _AUTO),
     FlightMode("AUTO.LAND", px4_custom_mode(PX4_MAIN_AUTO, _PX4.AUTO_LAND), Behaviour.LAND, _AUTO),
+    FlightMode(
+        "ORBIT",
+        px4_custom_mode(_PX4.POSCTL, _PX4.POSCTL_ORBIT),
+        Behaviour.ORBIT,
+        _MANUAL | MAV_MODE_FLAG_GUIDED_ENABLED,
+    ),
+    # PX4 reports termination as MANUAL (main mode 1); a SET_MODE to 1 means MANUAL
+    FlightMode(
+        "TERMINATION",
+        px4_custom_mode(_PX4.MANUAL),
+        Behaviour.TERMINATION,
+        MAV_MODE_FLAG_MANUAL_INPUT_ENABLED,
+    ),
 )
 
 _ARDUCOPTER_MODES = (
@@ -241,6 +262,11 @@ PX4 = Flavour(
     arm_in_mission_mode=True,
     # GF_ACTION: 0 none, 1 warning, 2 hold, 3 return, 4 terminate (held instead), 5 land
     fence_actions=("none", "warn", "hold", "rtl", "hold", "land"),
+    orbit_mode="ORBIT",
+    termination_mode="TERMINATION",
+    takeoff_when_disarmed=True,
+    roi_behaviours=frozenset({Behaviour.HOLD, Behaviour.MISSION}),
+    stick_modes=(("POSCTL", True), ("ALTCTL", False)),
 )
 
 ARDUPILOT = Flavour(
@@ -279,6 +305,7 @@ ARDUPILOT = Flavour(
     mission_seq0_is_home=True,
     # FENCE_ACTION: 0 report, 1 RTL or land, 2 land, 3 SmartRTL, 4 brake, 5 SmartRTL or land
     fence_actions=("warn", "rtl", "land", "rtl", "hold", "rtl"),
+    roi_behaviours=frozenset({Behaviour.MISSION}),
 )
 
 FLAVOURS = {"px4": PX4, "ardupilot": ARDUPILOT}

@@ -20,6 +20,7 @@ from ..frames import ned_to_enu
 from ..state import Setpoint, VehicleState
 from .config import Limits
 from .flavour import Behaviour
+from .orbit import Orbit
 
 if TYPE_CHECKING:
     from ..sim import Simulator
@@ -78,6 +79,8 @@ class Navigator:
         self.rtl_dest = (0.0, 0.0)
         if self.mission is not None:
             self.mission.restart()
+        self.orbit: Orbit | None = None
+        self.roi: tuple[float, float, float] | None = None
 
     # -- offboard setpoints ------------------------------------------------------------
     def setpoints_fresh(self) -> bool:
@@ -182,6 +185,9 @@ class Navigator:
             return self._rtl_setpoint()
         if b is Behaviour.MISSION and self.mission is not None:
             return self.mission.setpoint()
+        if b is Behaviour.ORBIT and self.orbit is not None:
+            st = self.sim.state
+            return self.orbit.setpoint(st, self.s["max_speed_m_s"], self.sim.control_period_s)
         return None
 
     def land_setpoint(self) -> Setpoint:
