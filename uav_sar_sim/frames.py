@@ -83,3 +83,8 @@ class LocalFrame:
     def to_world_ned(self, n: float, e: float, d: float) -> tuple[float, float, float]:
         """A local NED point -> world NED."""
         return n + self.north, e + self.east, d + self.down
+
+
+def euler_ned_to_enu(roll: float, pitch: float, yaw_ned: float) -> tuple[float, float, float]:
+    """Roll/pitch/yaw of the FRD body in NED -> of the FLU body in ENU (the inverse of above)."""
+    return roll, -pitch, yaw_ned_to_enu(yaw_ned)

@@ -20,9 +20,11 @@ from ..frames import LocalFrame
 from ..state import Setpoint, VehicleState
 from .config import Limits
 from .flavour import Behaviour
+from .orbit import Orbit
 
 if TYPE_CHECKING:
     from ..sim import Simulator
+    from .mission_flight import MissionFlight
 
 INFO = mavlink.MAV_SEVERITY_INFO
 
@@ -62,6 +64,7 @@ class Navigator:
         self.notify = notify
         self.home_ned = (0.0, 0.0, 0.0)
         self.frame = LocalFrame()
+        self.mission: MissionFlight | None = None
         self.reset()
 
     def reset(self) -> None:
@@ -78,6 +81,11 @@ class Navigator:
         self.land_sp: Setpoint | None = None
         self.rtl_phase = RtlPhase.NONE
         self.rtl_z = 0.0
+        self.rtl_dest = (0.0, 0.0)
+        if self.mission is not None:
+            self.mission.restart()
+        self.orbit: Orbit | None = None
+        self.roi: tuple[float, float, float] | None = None
 
     # -- offboard setpoints ------------------------------------------------------------
     def setpoints_fresh(self) -> bool:
@@ -110,8 +118,14 @@ class Navigator:
 
     # -- modes --------------------------------------------------------------------------
     def landing(self, b: Behaviour) -> bool:
-        """``b`` is descending to land (LAND, or RTL's last phase)."""
+        """``b`` is descending to land (LAND, RTL's last phase, a mission's NAV_LAND)."""
+        if b is Behaviour.MISSION:
+            return self.mission is not None and self.mission.landing
         return b is Behaviour.LAND or (b is Behaviour.RTL and self.rtl_phase is RtlPhase.LAND)
+
+    def mission_ready(self) -> bool:
+        """There is an uploaded mission to fly."""
+        return self.mission is not None and self.mission.ready()
 
     def enter(
         self, b: Behaviour, armed: bool, needs_setpoints: bool, takeoff_alt: float | None
@@ -140,6 +154,15 @@ class Navigator:
             self.rtl_z = max(st.position[2], home_up + self.s["rtl_alt_m"])
             x, y, _ = st.position
             self.land = (x, y, st.euler[2])
+            self.rtl_dest = self._rtl_destination(x, y)
+        elif b is Behaviour.MISSION and self.mission is not None:
+            self.mission.enter()
+
+    def _rtl_destination(self, x: float, y: float) -> tuple[float, float]:
+        """Home or the nearest rally point, whichever is closer (PX4's RTL_TYPE 0)."""
+        hx, hy, _ = self.frame.enu(*self.home_ned)
+        places = [(hx, hy)] + (self.mission.rally_points() if self.mission is not None else [])
+        return min(places, key=lambda p: math.hypot(p[0] - x, p[1] - y))
 
     def start_takeoff(self, rel_alt: float) -> None:
         st = self.sim.state
@@ -173,9 +196,14 @@ class Navigator:
         if sp is not None:
             return self._cruise_to(sp) if self.goto else sp
         if self.landing(b) or b is Behaviour.MANUAL:  # MANUAL: RC throttle low, it settles
-            return self._land_setpoint()
+            return self.land_setpoint()
         if b is Behaviour.RTL:
             return self._rtl_setpoint()
+        if b is Behaviour.MISSION and self.mission is not None:
+            return self.mission.setpoint()
+        if b is Behaviour.ORBIT and self.orbit is not None:
+            st = self.sim.state
+            return self.orbit.setpoint(st, self.s["max_speed_m_s"], self.sim.control_period_s)
         return None
 
     def _cruise_to(self, target: Setpoint) -> Setpoint:
@@ -188,7 +216,7 @@ class Navigator:
         v = max(self.s["cruise_speed_m_s"], _MIN_SPEED) / dist
         return Setpoint(vx=dx * v, vy=dy * v, z=target.z, yaw=target.yaw)
 
-    def _land_setpoint(self) -> Setpoint:
+    def land_setpoint(self) -> Setpoint:
         x, y, yaw = self.land if self.land is not None else (*self.sim.state.position[:2], 0.0)
         height = self.sim.state.position[2] + self.home_ned[2]
         fast = height > self.s["land_slow_alt_m"]
@@ -206,7 +234,7 @@ class Navigator:
         if self.rtl_phase is RtlPhase.CLIMB:
             lx, ly, _ = self.land if self.land is not None else (x, y, 0.0)
             return Setpoint.position(lx, ly, self.rtl_z, yaw)
-        hx, hy, _ = self.frame.enu(*self.home_ned)
+        hx, hy = self.rtl_dest
         dx, dy = hx - x, hy - y
         dist = math.hypot(dx, dy)
         if dist <= _RTL_POSITION_RANGE_M:
@@ -223,7 +251,7 @@ class Navigator:
             self.rtl_phase = RtlPhase.RETURN
             self.notify(INFO, "RTL: return at %.0f m" % (self.rtl_z + self.home_ned[2]))
         elif self.rtl_phase is RtlPhase.RETURN:
-            hx, hy, _ = self.frame.enu(*self.home_ned)
+            hx, hy = self.rtl_dest
             if math.hypot(hx - x, hy - y) <= RTL_ARRIVED_M and st.horizontal_speed < 1.0:
                 self.rtl_phase = RtlPhase.LAND
                 self.land = (hx, hy, st.euler[2])

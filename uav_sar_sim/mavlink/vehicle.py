@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import logging
 import math
+from collections.abc import Sequence
 from typing import TYPE_CHECKING
 
 from pymavlink.dialects.v20 import common as mavlink
@@ -22,9 +23,12 @@ from .codec import FrameDecoder, Outbox
 from .commands import CommandHandler, Reply
 from .config import EVERY_STEP, VehicleConfig, load_vehicle_config
 from .dispatch import AUTOPILOT_COMPONENT, MessageDispatch
-from .flavour import flavour
+from .flavour import Behaviour, flavour
 from .geo import GeoOrigin
+from .geofence import Geofence
 from .link import Link
+from .mission_flight import MissionFlight
+from .mission_items import FENCE, MISSION
 from .mission_protocol import MissionProtocol
 from .params import ParameterServer, ParameterTable
 from .ratelog import RateLimitedLog
@@ -56,6 +60,10 @@ class Vehicle(MessageDispatch):
     ``world_control=False`` leaves out the simulator-only world-control component
     (as a real autopilot has none); ``absent_streams`` names optional streams
     (``OBSTACLE_DISTANCE``, ``FOLLOW_TARGET``) the vehicle does not have.
+    ``links`` are more links (a ground station beside the offboard link, as
+    PX4 SITL serves 14540 and 14550): each has its own streams and message
+    intervals, input from any is handled, and replies go to the link the
+    request came on. ``link`` is link 0.
     """
 
     def __init__(
@@ -72,6 +80,7 @@ class Vehicle(MessageDispatch):
         recorder: EpisodeRecorder | None = None,
         world_control: bool = True,
         absent_streams: frozenset[str] = frozenset(),
+        links: Sequence[Link] = (),
     ) -> None:
         cfg = config if config is not None else load_vehicle_config()
         if system_id is not None:
@@ -89,7 +98,11 @@ class Vehicle(MessageDispatch):
         self._text_id = 0
         self._status: tuple = ()
         self.log = RateLimitedLog(logger, cfg.log_interval_s)
-        self.outbox = Outbox(link, cfg.system_id, cfg.max_datagram_bytes)
+        self.links: list[Link] = [link, *links]
+        self.outboxes = [Outbox(lk, cfg.system_id, cfg.max_datagram_bytes) for lk in self.links]
+        self.outbox = self.outboxes[0]
+        self.input_channel = 0
+        self._only: int | None = None
         self.decoder = FrameDecoder()
         self._decoder_errors = 0
         mission = sim.mission
@@ -112,12 +125,20 @@ class Vehicle(MessageDispatch):
         if self.flavour.rc is None:
             absent_streams = absent_streams | {"RC_CHANNELS"}
         self.telemetry = Telemetry(self, cfg.streams, mission.sim.control_hz, absent_streams)
+        for _ in links:
+            self.telemetry.add_schedule()
         if lockstep:
-            marker = self.telemetry.by_id[Telemetry.FRAME_MARKER]
-            marker.default_hz = EVERY_STEP
-            marker.set_rate(EVERY_STEP, mission.sim.control_hz)
+            for sched in self.telemetry.schedules:
+                marker = sched.by_id[Telemetry.FRAME_MARKER]
+                marker.default_hz = EVERY_STEP
+                marker.set_rate(EVERY_STEP, mission.sim.control_hz)
         self.params = ParameterServer(self.table, self.send, self._notify)
-        self.missions = MissionProtocol(self.send)
+        self.missions = MissionProtocol(
+            self.send, self._missions_changed, lambda seq: self.mission_flight.set_current(seq)
+        )
+        self.mission_flight = MissionFlight(self)
+        self.autopilot.nav.mission = self.mission_flight
+        self.fence = Geofence(self)
         self.commands = CommandHandler(self)
         self.world = WorldControl(self, enabled=world_control)
         self._sp_limits = self._setpoint_limits()
@@ -130,7 +151,7 @@ class Vehicle(MessageDispatch):
         self._set_origin: tuple[int, int] | None = None
         self.reset_episode(seed=sim.seed if seed is None else seed, airborne=airborne)
         self.after_reset()
-        self.outbox.flush()
+        self.flush()
 
     @property
     def frame(self) -> LocalFrame:
@@ -250,6 +271,7 @@ class Vehicle(MessageDispatch):
             self.tick += 1
             world.report(st.events, st.control_step)
             ap.after_step(st)
+            self._mission_step(st)
             if recorder is not None:
                 recorder.step(st)
         if self._status_changed():
@@ -264,28 +286,63 @@ class Vehicle(MessageDispatch):
         self._status = key
         return True
 
+    def _mission_step(self, st) -> None:
+        """After the autopilot's own checks: mission progress, then the geofence."""
+        ap = self.autopilot
+        if ap.armed and ap.mode.behaviour is Behaviour.MISSION:
+            self.mission_flight.progress(st)
+        self.fence.check(st)
+
+    def _missions_changed(self, mission_type: int) -> None:
+        if mission_type == MISSION:
+            self.mission_flight.on_change()
+        elif mission_type == FENCE:
+            self.fence.on_change()
+
+    def poll_missions(self) -> None:
+        """The mission protocol's timers (an upload's retries and timeout)."""
+        why = self.missions.poll()
+        if why:
+            self.log.info("mission-timeout", "%s", why)
+
     def realtime_tick(self) -> None:
         """One real-time control period: step (unless paused), send what is due, flush."""
+        self.poll_missions()
         if self.paused:
             self.tick += 1
             self.telemetry.emit(self.tick)
         else:
             self.advance(1)
-        self.outbox.flush()
+        self.flush()
 
     def beacon(self) -> None:
         """A HEARTBEAT now (lockstep discovery on an idle link), flushed."""
+        self.poll_missions()
         self.telemetry.send_heartbeat()
-        self.outbox.flush()
+        self.flush()
 
     # -- output ---------------------------------------------------------------------------
     def send(self, msg: mavlink.MAVLink_message, component: int = AUTOPILOT_COMPONENT) -> None:
-        """Queue one message from one of the vehicle's components."""
-        try:
-            self.outbox.send(msg, component)
-        except Exception as exc:
-            self.outbox.pack_errors += 1
-            self.log.warning(f"pack:{msg.get_type()}", "cannot pack %s: %r", msg.get_type(), exc)
+        """Queue one message from one of the vehicle's components, on every link (or the one
+        ``only_channel`` chose)."""
+        only = self._only
+        for box in self.outboxes if only is None else (self.outboxes[only],):
+            try:
+                box.send(msg, component)
+            except Exception as exc:
+                box.pack_errors += 1
+                name = msg.get_type()
+                self.log.warning(f"pack:{name}", "cannot pack %s: %r", name, exc)
+
+    def only_channel(self, index: int | None) -> int | None:
+        """Send on link ``index`` only from now (None: on every link); returns the previous."""
+        before, self._only = self._only, index
+        return before
+
+    def flush(self) -> None:
+        """Write what is queued on every link."""
+        for box in self.outboxes:
+            box.flush()
 
     def statustext(self, severity: int, text: str, component: int = AUTOPILOT_COMPONENT) -> None:
         """STATUSTEXT, split into 50-byte chunks sharing an id when longer."""
@@ -321,8 +378,9 @@ class Vehicle(MessageDispatch):
 
     # -- lifecycle ------------------------------------------------------------------------
     def close(self) -> None:
-        """Close the link and the simulator."""
+        """Close the links and the simulator."""
         try:
-            self.link.close()
+            for link in self.links:
+                link.close()
         finally:
             self.sim.close()
