@@ -1,4 +1,7 @@
-"""Episodes of the shipped policy, summarised for the mission-frame regression fixture.
+"""Episodes of a fixed policy, summarised for the mission-frame regression fixture.
+
+The policy is ``tests/data/flight_policy.pt`` (the first grid's AHP-TD3, seed 0), so
+the fixture does not change when the shipped policy does.
 
 ``python tests/frame_episodes.py`` records ``tests/data/shipped_e2_episodes.json``
 from the code as it is; ``test_mission_frame_episodes`` flies the same episodes
@@ -16,12 +19,12 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from agents.demo import DEFAULT_POLICY
 from agents.env import SarEnv
 from agents.policy_io import load_policy
 from agents.rollout import Episode, greedy
 
 FIXTURE = Path(__file__).parent / "data" / "shipped_e2_episodes.json"
+FLIGHT_POLICY = Path(__file__).parent / "data" / "flight_policy.pt"
 SEEDS = (1_000_000, 1_000_001, 1_000_002)
 EVERY = 25
 
@@ -47,9 +50,9 @@ def _summary(env: SarEnv, act, seed: int) -> dict:
 
 
 def fly_episodes(endpoint: str | None = None, seeds: tuple[int, ...] = SEEDS) -> list[dict]:
-    """Fly the shipped policy greedily on e2 for ``seeds``; one summary per episode."""
+    """Fly the fixed policy greedily on e2 for ``seeds``; one summary per episode."""
     torch.set_num_threads(1)
-    agent, _ = load_policy(DEFAULT_POLICY)
+    agent, _ = load_policy(FLIGHT_POLICY)
     env = SarEnv("e2", endpoint=endpoint)
     try:
         return [_summary(env, greedy(agent), seed) for seed in seeds]

@@ -32,7 +32,9 @@ from agents.telemetry import Telemetry
 pytestmark = pytest.mark.slow
 
 ROOT = Path(__file__).resolve().parents[1]
-POLICY = str(ROOT / "agents" / "policies" / "ahp_td3.pt")
+# a fixed policy, so the flights below (and the seeds on which it arrives) do not
+# change when the shipped policy does: the first grid's AHP-TD3, seed 0
+POLICY = str(ROOT / "tests" / "data" / "flight_policy.pt")
 ENV = {
     **os.environ,
     "PYTHONPATH": os.pathsep.join(filter(None, [str(ROOT), os.environ.get("PYTHONPATH")])),
