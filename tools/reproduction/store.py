@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 
 from agents.cli import ALGORITHMS
+from agents.torch_files import fsync_dir
 
 ROOT = Path(__file__).resolve().parents[2]
 RESULTS = ROOT / "results"
@@ -86,19 +87,20 @@ def plain(x: Any) -> Any:
 
 
 def write_json(path: Path, data: Any) -> None:
-    """Write atomically (a temporary file, then a rename)."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(".tmp")
-    tmp.write_text(json.dumps(plain(data), indent=2) + "\n")
-    os.replace(tmp, path)
+    """Write atomically (a temporary file, fsync, then a rename)."""
+    write_text(path, json.dumps(plain(data), indent=2) + "\n")
 
 
 def write_text(path: Path, text: str) -> None:
-    """Write atomically (a temporary file, then a rename)."""
+    """Write atomically (a temporary file, fsync, then a rename)."""
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_suffix(".tmp")
-    tmp.write_text(text)
+    with open(tmp, "w") as fh:
+        fh.write(text)
+        fh.flush()
+        os.fsync(fh.fileno())
     os.replace(tmp, path)
+    fsync_dir(path.parent)
 
 
 def read_json(path: Path) -> dict[str, Any] | None:
