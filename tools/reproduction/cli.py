@@ -69,7 +69,12 @@ def build_parser() -> argparse.ArgumentParser:
 
     def common(p: argparse.ArgumentParser, writes: str) -> None:
         p.add_argument(
-            "--runs", default=None, help=f"training run folders (default: {DEFAULT_RUNS})"
+            "--runs",
+            "--runs-dir",
+            dest="runs",
+            default=None,
+            help=f"training run folders; for a cluster a path every node reaches "
+            f"(default: {DEFAULT_RUNS})",
         )
         p.add_argument(
             "--out", default=None, help=f"where to write {writes} (default: {DEFAULT_OUT})"
@@ -85,13 +90,18 @@ def build_parser() -> argparse.ArgumentParser:
             help="with --write-results: write even if it drops cells, sections or profiles "
             "the folder holds",
         )
-        p.add_argument("--threads", type=_positive, default=1, help="torch threads")
+        p.add_argument(
+            "--threads", type=_positive, default=1, help="torch threads (per cell: its CPUs)"
+        )
 
     r = sub.add_parser(
         "run",
         help="train and evaluate the (algorithm, seed) cells",
-        description="Train and evaluate each cell (about an hour each here); a cell already "
-        "written is skipped and an interrupted one resumes.",
+        description="Train and evaluate each cell (about an hour each here), as many at once "
+        "as the CPUs allow: as Ray tasks when ray is installed (a local instance, or a "
+        "cluster with --address), else in local worker processes. A cell already written "
+        "is skipped, an interrupted one resumes from its checkpoint, and one whose worker "
+        "died is started again (--retries). See docs/CLUSTER.md.",
         formatter_class=HelpFormatter,
     )
     common(r, "OUT/cells/ALGO_sSEED.json")
@@ -116,7 +126,38 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument(
         "--eval-episodes", type=_positive, default=20, help="episodes per periodic evaluation"
     )
-    r.add_argument("--no-progress", action="store_true", help="no progress bars on stderr")
+    r.add_argument("--no-progress", action="store_true", help="no progress lines on stderr")
+    r.add_argument(
+        "--backend",
+        choices=("auto", "ray", "local"),
+        default="auto",
+        help="where cells run: Ray tasks, local worker processes, or Ray when installed",
+    )
+    r.add_argument(
+        "--address",
+        default=None,
+        help="join a Ray cluster: auto, HOST:PORT or ray://HOST:10001 (default: start a "
+        "local Ray instance)",
+    )
+    r.add_argument(
+        "--cpus",
+        type=_positive,
+        default=None,
+        help="CPUs of the local Ray instance or process pool (default: the machine's); "
+        "cells at a time = CPUS / --threads",
+    )
+    r.add_argument(
+        "--retries",
+        type=int,
+        default=3,
+        help="times a cell is started again after its worker or node died",
+    )
+    r.add_argument(
+        "--progress-every",
+        type=float,
+        default=30.0,
+        help="seconds between progress lines when stderr is not a terminal",
+    )
     r.set_defaults(func=cmd_run)
 
     p = sub.add_parser(

@@ -4,13 +4,17 @@
 from __future__ import annotations
 
 import argparse
+import sys
 import time
 from pathlib import Path
 from typing import Any
 
 from agents.evaluate import EVAL_SEED_BASE
 
+from .cell import CellSpec
 from .figures import fig7_curves, fig8_paths
+from .progress import Board
+from .scheduler import make_backend, other_commit, run_grid, summary
 from .speed import learning_speed
 from .store import (
     DEFAULT_OUT,
@@ -42,76 +46,6 @@ def _folder(given: str | None, default: Path) -> Path:
     return Path(given) if given else ROOT / default
 
 
-def train_cell(algo: str, seed: int, folder: Path, args: argparse.Namespace) -> dict[str, Any]:
-    """Train, resume, or (when its checkpoint is at --steps already) just reload one run.
-
-    ``agents.train.train`` ends a run with its last episode, so a finished run holds
-    a little over ``--steps`` steps and training it again with the same steps is a no-op.
-    """
-    from agents.train import TrainConfig, train
-
-    verb = "resuming" if (folder / "checkpoint.pt").exists() else "training"
-    print(f"  {verb} {folder} to {args.steps} steps", flush=True)
-    cfg = TrainConfig(
-        algo=algo,
-        mission="train",
-        seed=seed,
-        steps=args.steps,
-        out=str(folder),
-        checkpoint_every=args.checkpoint_every,
-        eval_every=args.eval_every,
-        eval_episodes=args.eval_episodes,
-        eval_mission="e2",
-        threads=args.threads,
-        progress=not args.no_progress,
-    )
-    t0 = time.perf_counter()
-    card = train(cfg)
-    if card["steps"] < args.steps:
-        raise ValueError(f"{folder}: training stopped at {card['steps']} of {args.steps} steps")
-    return {"card": card, "session_wall_s": time.perf_counter() - t0}
-
-
-def run_cell(algo: str, seed: int, args: argparse.Namespace) -> dict[str, Any]:
-    """Train and evaluate one cell; writes and returns its JSON record."""
-    from agents.evaluate import evaluate
-    from agents.policy_io import load_policy
-
-    folder = _folder(args.runs, DEFAULT_RUNS) / cell_name(algo, seed)
-    trained = train_cell(algo, seed, folder, args)
-    print(f"  evaluating on {','.join(MISSIONS)}, {args.episodes} episodes each", flush=True)
-    agent, card = load_policy(folder / "policy.pt")
-    t0 = time.perf_counter()
-    results = evaluate(
-        agent,
-        list(MISSIONS),
-        args.episodes,
-        EVAL_SEED_BASE,
-        progress=not args.no_progress,
-        threads=args.threads,
-    )
-    eval_wall = time.perf_counter() - t0
-    cell = {
-        "algo": algo,
-        "seed": seed,
-        "steps": args.steps,
-        "episodes": args.episodes,
-        "seed_base": EVAL_SEED_BASE,
-        "missions": list(MISSIONS),
-        "run_dir": display_path(folder),
-        "card": card,
-        "git": git_info(),
-        "threads": args.threads,
-        "train_wall_s": trained["card"].get("wall_s"),
-        "train_session_wall_s": round(trained["session_wall_s"], 2),
-        "eval_wall_s": round(eval_wall, 2),
-        "finished": now(),
-        "results": results,
-    }
-    write_json(_folder(args.out, DEFAULT_OUT) / "cells" / f"{cell_name(algo, seed)}.json", cell)
-    return cell
-
-
 def cell_is_done(path: Path, steps: int, episodes: int) -> bool:
     """Whether the cell JSON at ``path`` holds an evaluation of these steps and episodes."""
     cell = read_json(path)
@@ -125,39 +59,60 @@ def cell_is_done(path: Path, steps: int, episodes: int) -> bool:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    """Train and evaluate every requested cell that is not written yet."""
-    import torch
-
-    torch.set_num_threads(args.threads)
+    """Train and evaluate every requested cell that is not written yet, in parallel."""
     out = _folder(args.out, DEFAULT_OUT)
     check_out(out, args.write_results)
+    runs = _folder(args.runs, DEFAULT_RUNS).resolve()
     cells = args.only or [(a, s) for a in args.algos for s in args.seeds]
     todo = []
-    for algo, seed in cells:
-        path = out / "cells" / f"{cell_name(algo, seed)}.json"
-        if not cell_is_done(path, args.steps, args.episodes):
-            todo.append((algo, seed))
-            if path.exists():
-                refuse_losses(path, [f"cell {cell_name(algo, seed)} as written"], args.force)
     for k, (algo, seed) in enumerate(cells, 1):
         name = cell_name(algo, seed)
         path = out / "cells" / f"{name}.json"
-        if (algo, seed) not in todo:
+        if cell_is_done(path, args.steps, args.episodes):
             print(f"[{k}/{len(cells)}] {name}: skip, {path} is complete", flush=True)
             continue
-        print(f"[{k}/{len(cells)}] {name}", flush=True)
-        cell = run_cell(algo, seed, args)
-        summary = "  ".join(
+        if path.exists():
+            refuse_losses(path, [f"cell {name} as written"], args.force)
+        todo.append(CellSpec(
+            algo, seed, args.steps, args.episodes, str(runs), args.checkpoint_every,
+            args.eval_every, args.eval_episodes, args.threads,
+        ))  # fmt: skip
+    if not todo:
+        return 0
+    backend = make_backend(args)
+    board = Board(sys.stderr, args.progress_every, on=not args.no_progress)
+    order = {cell_name(a, s): k for k, (a, s) in enumerate(cells, 1)}
+    written: list[dict[str, Any]] = []
+
+    def done(spec: CellSpec, cell: dict[str, Any]) -> None:
+        path = out / "cells" / f"{spec.name}.json"
+        write_json(path, cell)
+        written.append(cell)
+        elsewhere = other_commit(cell)
+        if elsewhere:
+            print(f"{spec.name}: warning: its node ran commit {elsewhere}", flush=True)
+        results = "  ".join(
             f"{m.upper()} success {100 * r['success_rate']:.1f} % "
             f"collision {100 * r['collision_rate']:.1f} % reward {r['mean_reward']:.1f}"
             for m, r in cell["results"].items()
         )
         print(
-            f"[{k}/{len(cells)}] {name}: done (train {cell['train_wall_s']} s, "
-            f"eval {cell['eval_wall_s']} s) {summary}; wrote {path}",
+            f"[{order[spec.name]}/{len(cells)}] {spec.name}: done on {cell['node']} (train "
+            f"{cell['train_wall_s']} s, eval {cell['eval_wall_s']} s) {results}; wrote {path}",
             flush=True,
         )
-    return 0
+
+    print(f"{len(todo)} cell(s) to run, {args.threads} thread(s) each; runs in {runs}", flush=True)
+    t0 = time.perf_counter()
+    try:
+        failed = run_grid(todo, backend, board, done)
+    finally:
+        backend.close()
+    for line in summary(written, time.perf_counter() - t0, out / "cells"):
+        print(line, flush=True)
+    for spec, exc in failed:
+        print(f"reproduce.py: {spec.name} failed: {exc}", file=sys.stderr)
+    return 1 if failed else 0
 
 
 def cmd_report(args: argparse.Namespace) -> int:

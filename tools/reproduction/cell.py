@@ -1,0 +1,134 @@
+"""One cell as a unit of work: train (or resume) one run, evaluate it, return its record.
+
+The same function runs in a local worker process or in a Ray worker on any node.
+Everything it writes lies in the cell's run folder under the runs directory:
+checkpoint, logs, ``policy.pt``, ``progress.json`` (what the driver shows) and
+``cell.log`` (the worker's output). The record goes back to the driver, which
+writes the cells folder. A worker that dies is started again on the same folder and
+resumes from the last checkpoint, which training makes exact.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import resource
+import socket
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from .progress import start_progress, write_progress
+from .store import MISSIONS, cell_name, display_path, git_info, now
+
+
+@dataclass(frozen=True)
+class CellSpec:
+    """What one cell trains and evaluates, and where its run folder lies."""
+
+    algo: str
+    seed: int
+    steps: int
+    episodes: int
+    runs: str
+    checkpoint_every: int = 10_000
+    eval_every: int = 25_000
+    eval_episodes: int = 20
+    threads: int = 1
+
+    @property
+    def name(self) -> str:
+        """``ALGO_sSEED``."""
+        return cell_name(self.algo, self.seed)
+
+    @property
+    def folder(self) -> Path:
+        """The cell's training run folder."""
+        return Path(self.runs) / self.name
+
+
+def folder_bytes(folder: Path) -> int:
+    """Bytes of the files under ``folder``."""
+    return sum(p.stat().st_size for p in folder.rglob("*") if p.is_file())
+
+
+def peak_rss_mb() -> float:
+    """This process's peak resident memory, in MB (a worker runs one cell)."""
+    return round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1)
+
+
+def _train(spec: CellSpec) -> dict[str, Any]:
+    """Train, resume, or (when its checkpoint is at ``steps`` already) just reload the run."""
+    from agents.train import TrainConfig, train
+
+    folder = spec.folder
+    verb = "resuming" if (folder / "checkpoint.pt").exists() else "training"
+    print(f"{now()} {verb} {folder} to {spec.steps} steps", flush=True)
+    cfg = TrainConfig(
+        algo=spec.algo,
+        mission="train",
+        seed=spec.seed,
+        steps=spec.steps,
+        out=str(folder),
+        checkpoint_every=spec.checkpoint_every,
+        eval_every=spec.eval_every,
+        eval_episodes=spec.eval_episodes,
+        eval_mission="e2",
+        threads=spec.threads,
+        progress=False,
+    )
+    t0 = time.perf_counter()
+    card = train(cfg)
+    if card["steps"] < spec.steps:
+        raise ValueError(f"{folder}: training stopped at {card['steps']} of {spec.steps} steps")
+    return {"card": card, "session_wall_s": time.perf_counter() - t0}
+
+
+def run_cell(spec: CellSpec) -> dict[str, Any]:
+    """Train and evaluate one cell; returns its record (the cells folder's JSON)."""
+    folder = spec.folder
+    folder.mkdir(parents=True, exist_ok=True)
+    node = socket.gethostname()
+    start_progress(folder, node=node, pid=os.getpid(), steps=spec.steps)
+    with open(folder / "cell.log", "a") as log, contextlib.redirect_stdout(log):
+        with contextlib.redirect_stderr(log):
+            record = _run(spec, node)
+    write_progress(folder, phase="done", finished=record["finished"])
+    return record
+
+
+def _run(spec: CellSpec, node: str) -> dict[str, Any]:
+    from agents.evaluate import EVAL_SEED_BASE, evaluate
+    from agents.policy_io import load_policy
+
+    folder = spec.folder
+    trained = _train(spec)
+    write_progress(folder, phase="evaluating")
+    print(f"{now()} evaluating on {','.join(MISSIONS)}, {spec.episodes} episodes each", flush=True)
+    agent, card = load_policy(folder / "policy.pt")
+    t0 = time.perf_counter()
+    results = evaluate(
+        agent, list(MISSIONS), spec.episodes, EVAL_SEED_BASE, progress=False, threads=spec.threads
+    )
+    eval_wall = time.perf_counter() - t0
+    print(f"{now()} done", flush=True)
+    return {
+        "algo": spec.algo,
+        "seed": spec.seed,
+        "steps": spec.steps,
+        "episodes": spec.episodes,
+        "seed_base": EVAL_SEED_BASE,
+        "missions": list(MISSIONS),
+        "run_dir": display_path(folder),
+        "card": card,
+        "git": git_info(),
+        "threads": spec.threads,
+        "node": node,
+        "train_wall_s": trained["card"].get("wall_s"),
+        "train_session_wall_s": round(trained["session_wall_s"], 2),
+        "eval_wall_s": round(eval_wall, 2),
+        "cost": {"peak_rss_mb": peak_rss_mb(), "run_dir_mb": round(folder_bytes(folder) / 2**20)},
+        "finished": now(),
+        "results": results,
+    }
