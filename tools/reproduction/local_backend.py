@@ -1,11 +1,11 @@
 """Cells in local worker processes, for a machine without Ray.
 
-A pool of ``cpus // threads`` fresh processes (spawned, one cell each, so a cell's
-peak memory is its own). A worker that dies breaks the whole pool in
-``concurrent.futures``; the pool is then built again and every unfinished cell is
-submitted again, up to ``retries`` times, each resuming from its last checkpoint. A
-worker whose driver has gone asks itself to stop (SIGTERM: training saves a
-checkpoint), so a restarted driver never shares a run folder with an orphan.
+At most ``cpus // threads`` cells run at once, each in a fresh spawned process of
+its own (so a cell's peak memory is its own, and one dying takes no other with it).
+A worker that dies without sending its record is started again, up to ``retries``
+times, and resumes from the cell's last checkpoint. A worker whose driver has gone
+asks itself to stop (SIGTERM: training saves a checkpoint), so a restarted driver
+never shares a run folder with an orphan.
 """
 
 from __future__ import annotations
@@ -15,8 +15,10 @@ import os
 import signal
 import threading
 import time
-from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
-from concurrent.futures.process import BrokenProcessPool
+from collections import deque
+from dataclasses import dataclass
+from multiprocessing.connection import Connection, wait
+from multiprocessing.process import BaseProcess
 from typing import Any
 
 from .cell import CellSpec, run_cell
@@ -31,16 +33,35 @@ def _watch_parent(parent: int) -> None:
     threading.Thread(target=watch, daemon=True).start()
 
 
+def _worker(spec: CellSpec, conn: Connection, parent: int) -> None:
+    """A worker process: run the cell, send back its record or its error as one line."""
+    _watch_parent(parent)
+    try:
+        conn.send(("ok", run_cell(spec)))
+    except BaseException as exc:  # exceptions do not all pickle: send the message
+        conn.send(("error", f"{type(exc).__name__}: {exc}"))
+    finally:
+        conn.close()
+
+
+@dataclass
+class _Running:
+    spec: CellSpec
+    proc: BaseProcess
+    conn: Connection
+
+
 class LocalBackend:
-    """Runs cells in a pool of local processes, ``cpus // threads`` at a time."""
+    """Runs cells in local processes, ``cpus // threads`` at a time."""
 
     def __init__(self, cpus: int | None, threads: int, retries: int) -> None:
         self.cpus = cpus or os.cpu_count() or 1
         self.slots = max(1, self.cpus // threads)
         self.retries = retries
+        self.ctx = multiprocessing.get_context("spawn")
         self.tries: dict[str, int] = {}
-        self.futures: dict[Future, CellSpec] = {}
-        self.pool = self._pool()
+        self.queue: deque[CellSpec] = deque()
+        self.running: list[_Running] = []
 
     def describe(self) -> str:
         """One line saying where cells run."""
@@ -49,52 +70,61 @@ class LocalBackend:
             f"on {self.cpus} CPUs"
         )
 
-    def _pool(self) -> ProcessPoolExecutor:
-        return ProcessPoolExecutor(
-            self.slots,
-            mp_context=multiprocessing.get_context("spawn"),
-            initializer=_watch_parent,
-            initargs=(os.getpid(),),
-            max_tasks_per_child=1,
-        )
-
     def submit(self, spec: CellSpec) -> None:
         """Queue one cell."""
-        self.tries[spec.name] = self.tries.get(spec.name, 0) + 1
-        self.futures[self.pool.submit(run_cell, spec)] = spec
+        self.queue.append(spec)
+        self._fill()
+
+    def _fill(self) -> None:
+        while self.queue and len(self.running) < self.slots:
+            spec = self.queue.popleft()
+            self.tries[spec.name] = self.tries.get(spec.name, 0) + 1
+            ours, theirs = self.ctx.Pipe(duplex=False)
+            proc = self.ctx.Process(
+                target=_worker, args=(spec, theirs, os.getpid()), name=f"cell {spec.name}"
+            )
+            proc.start()
+            theirs.close()
+            self.running.append(_Running(spec, proc, ours))
 
     def poll(self, timeout: float) -> list[tuple[CellSpec, dict[str, Any] | BaseException]]:
         """Cells that ended within ``timeout`` seconds: their record or their error."""
-        if not self.futures:
+        if not self.running:
             return []
-        done, _ = wait(self.futures, timeout=timeout, return_when=FIRST_COMPLETED)
+        wait([r.conn for r in self.running] + [r.proc.sentinel for r in self.running], timeout)
         ended: list[tuple[CellSpec, dict[str, Any] | BaseException]] = []
-        again: list[CellSpec] = []
-        for fut in done:
-            spec = self.futures.pop(fut)
-            exc = fut.exception()
-            if isinstance(exc, BrokenProcessPool):
-                if self.tries[spec.name] <= self.retries:
-                    again.append(spec)
+        for r in list(self.running):
+            message = None
+            if r.conn.poll():
+                try:
+                    message = r.conn.recv()
+                except (EOFError, OSError):
+                    message = None
+            elif r.proc.is_alive():
+                continue
+            self.running.remove(r)
+            r.conn.close()
+            r.proc.join(timeout=30)
+            if message is None:
+                if self.tries[r.spec.name] <= self.retries:
+                    self.queue.appendleft(r.spec)  # resumes from its last checkpoint
                     continue
-                exc = RuntimeError(f"{spec.name}: its worker died {self.tries[spec.name]} times")
-            ended.append((spec, exc if exc is not None else fut.result()))
-        if again:
-            self._rebuild(again)
+                message = ("error", f"its worker died {self.tries[r.spec.name]} times")
+            status, value = message
+            ended.append((r.spec, value if status == "ok" else RuntimeError(value)))
+        self._fill()
         return ended
 
-    def _rebuild(self, again: list[CellSpec]) -> None:
-        """A dead worker broke the pool: a new pool for every cell not ended."""
-        self.pool.shutdown(wait=True, cancel_futures=True)
-        again += list(self.futures.values())
-        self.futures.clear()
-        self.pool = self._pool()
-        for spec in again:
-            self.submit(spec)
-
     def close(self) -> None:
-        """Stop the pool; running cells get SIGTERM (they save a checkpoint and stop)."""
-        for proc in list(getattr(self.pool, "_processes", {}).values()):
-            if proc.is_alive():
-                proc.terminate()
-        self.pool.shutdown(wait=True, cancel_futures=True)
+        """Stop what still runs: SIGTERM (training saves a checkpoint), then SIGKILL."""
+        self.queue.clear()
+        for r in self.running:
+            if r.proc.is_alive():
+                r.proc.terminate()
+        for r in self.running:
+            r.proc.join(timeout=60)
+            if r.proc.is_alive():
+                r.proc.kill()
+                r.proc.join()
+            r.conn.close()
+        self.running.clear()
