@@ -8,7 +8,10 @@
 ``run`` trains every (algorithm, seed) cell on the training world into
 ``<runs>/ALGO_sSEED`` (resuming from its checkpoint) and evaluates its ``policy.pt`` on
 E1, E2, E3 with fixed world seeds from 1,000,000, writing ``<out>/cells/ALGO_sSEED.json``;
-a cell whose JSON already holds the same steps and episodes is skipped. ``report``
+a cell whose JSON already holds the same steps and episodes is skipped. Cells run in
+parallel, one per ``--threads`` CPUs: as Ray tasks when ray is installed (a local
+instance, or a cluster with ``--address``), else in local worker processes; a worker
+that dies is started again and resumes (docs/CLUSTER.md). ``report``
 aggregates the cells in ``--cells`` into ``table3.md`` / ``table3.json`` (mean and 95 %
 Student-t confidence half-width over seeds), ``fig7_curves.png`` (training curves) and
 ``fig8_paths_e2.png`` (the seed-0 policies flown on one E2 world). ``profiles`` evaluates

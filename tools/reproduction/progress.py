@@ -72,7 +72,7 @@ def read_cell(folder: Path, name: str, target: int, since: float) -> CellProgres
     (a time on the worker's clock)."""
     info = read_json(folder / PROGRESS) or {}
     cell = CellProgress(name, 0, target)
-    if float(info.get("started", 0)) < since:
+    if "started" not in info or float(info["started"]) < since:
         return cell
     cell.phase, cell.node = info.get("phase", "?"), info.get("node", "")
     cell.starts = int(info.get("starts", 1))
