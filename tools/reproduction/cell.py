@@ -86,14 +86,25 @@ def _train(spec: CellSpec) -> dict[str, Any]:
 
 
 def run_cell(spec: CellSpec) -> dict[str, Any]:
-    """Train and evaluate one cell; returns its record (the cells folder's JSON)."""
+    """Train and evaluate one cell in a worker process; returns its record (the cells JSON).
+
+    SIGINT or SIGTERM (a node drained, a driver gone) makes training save its checkpoint;
+    the worker then exits as a dead one would, so that the backend starts the cell again.
+    """
+    from agents.interrupt import Interrupted
+
     folder = spec.folder
     folder.mkdir(parents=True, exist_ok=True)
     node = socket.gethostname()
     start_progress(folder, node=node, pid=os.getpid(), steps=spec.steps)
     with open(folder / "cell.log", "a") as log, contextlib.redirect_stdout(log):
         with contextlib.redirect_stderr(log):
-            record = _run(spec, node)
+            try:
+                record = _run(spec, node)
+            except Interrupted as exc:
+                print(f"{now()} stopped by {exc.name}; the checkpoint is saved", flush=True)
+                log.flush()
+                os._exit(exc.exit_code)
     write_progress(folder, phase="done", finished=record["finished"])
     return record
 

@@ -14,6 +14,7 @@ from agents.evaluate import EVAL_SEED_BASE
 from .cell import CellSpec
 from .figures import fig7_curves, fig8_paths
 from .progress import Board
+from .ray_backend import check_address
 from .scheduler import make_backend, other_commit, run_grid, summary
 from .speed import learning_speed
 from .store import (
@@ -60,6 +61,8 @@ def cell_is_done(path: Path, steps: int, episodes: int) -> bool:
 
 def cmd_run(args: argparse.Namespace) -> int:
     """Train and evaluate every requested cell that is not written yet, in parallel."""
+    if args.address is not None:
+        check_address(args.address)
     out = _folder(args.out, DEFAULT_OUT)
     check_out(out, args.write_results)
     runs = _folder(args.runs, DEFAULT_RUNS).resolve()

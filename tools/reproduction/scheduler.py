@@ -43,7 +43,7 @@ def make_backend(args: argparse.Namespace) -> Backend:
             choice = "ray"
     if choice == "ray":
         if not ray_available():
-            raise ValueError('--backend ray needs the ray package: pip install -e ".[cluster]"')
+            raise ValueError('ray is not installed: pip install -e ".[cluster]"')
         backend: Backend = RayBackend(args.address, args.cpus, args.threads, args.retries)
     else:
         if args.address is not None:
