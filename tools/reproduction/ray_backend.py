@@ -74,6 +74,13 @@ class RayBackend:
         self.ray = ray
         self.address = address
         self.cpus = int(ray.cluster_resources().get("CPU", 0))
+        widest = max((n["Resources"].get("CPU", 0) for n in ray.nodes() if n["Alive"]), default=0)
+        if threads > widest:
+            ray.shutdown()
+            raise ValueError(
+                f"--threads {threads}: no node of the Ray cluster has that many CPUs "
+                f"(the most is {widest:g})"
+            )
         self.slots = max(1, self.cpus // threads)
         self.task = ray.remote(num_cpus=threads, max_retries=retries, max_calls=1)(run_cell)
         self.refs: dict[Any, CellSpec] = {}
