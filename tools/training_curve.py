@@ -3,8 +3,9 @@
 Reads each run folder's ``episodes.csv`` (one row per training episode) and
 ``eval.csv`` (the deterministic E2 evaluations made during training) and prints,
 per run, the success and failure shares of the training episodes in windows of
-``--window`` steps, the periodic E2 success, the wall time, and whether success was
-still rising over the last third of the run. With ``--plot`` it also draws both
+``--window`` steps (a last window the run did not fill is left out), the periodic
+E2 success, the wall time, and whether success still rose at the end (its last
+three windows against the three before). With ``--plot`` it also draws both
 curves for all runs in one PNG.
 
     python tools/training_curve.py runs/v4/td3_s0 runs/v4/ahp_td3_s0 --plot out/curve.png
@@ -57,14 +58,18 @@ def curve(run: Path, window: int) -> dict[str, Any]:
     if not episodes:
         raise ValueError(f"{run / 'episodes.csv'}: no episodes")
     evals = _rows(run / "eval.csv") if (run / "eval.csv").exists() else []
-    wins = windows(episodes, window)
-    third = max(len(wins) // 3, 1)
-    early, late = wins[-2 * third : -third] or wins[:third], wins[-third:]
+    steps = int(episodes[-1]["step"])
+    # a last window the run did not fill (it ends with its last episode) is left out
+    wins = [w for w in windows(episodes, window) if w["until_step"] <= steps] or windows(
+        episodes, window
+    )
+    k = max(min(3, len(wins) // 2), 1)
+    before, last = wins[-2 * k : -k] or wins[:k], wins[-k:]
     mean = lambda ws: sum(w["success"] for w in ws) / len(ws)  # noqa: E731
     last100 = episodes[-100:]
     return {
         "run": str(run),
-        "steps": int(episodes[-1]["step"]),
+        "steps": steps,
         "episodes": len(episodes),
         "wall_s": round(float(episodes[-1]["wall_s"]), 1),
         "success_last_100": round(sum(r["success"] == "1" for r in last100) / len(last100), 3),
@@ -77,9 +82,9 @@ def curve(run: Path, window: int) -> dict[str, Any]:
             }
             for e in evals
         ],
-        "success_middle_third": round(mean(early), 3),
-        "success_last_third": round(mean(late), 3),
-        "still_rising": mean(late) > mean(early),
+        "success_windows_before_last": round(mean(before), 3),
+        "success_last_windows": round(mean(last), 3),
+        "still_rising": mean(last) > mean(before),
     }
 
 
