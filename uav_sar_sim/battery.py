@@ -53,7 +53,9 @@ class Battery:
         """Integrate one step of power draw; the pack sags under load."""
         shaft = self.k_p * rotor_speed_cubes + drag_power_w
         power = self.avionics + (shaft / self.eff if armed else 0.0)
-        v_oc = self.open_circuit_v
+        soc = self.soc
+        v_empty = self.v_empty
+        v_oc = v_empty + (self.v_full - v_empty) * soc
         r = self.r_int
         disc = v_oc * v_oc - 4.0 * r * power
         if r > 0.0 and disc > 0.0:
@@ -64,8 +66,9 @@ class Battery:
         self.current_a = current
         self.voltage_v = v_oc - r * current
         self.energy_j += power * dt
-        if self.soc > 0.0:
-            self.soc = max(0.0, self.soc - current * dt / self.capacity_c)
+        if soc > 0.0:
+            soc -= current * dt / self.capacity_c
+            self.soc = soc if soc > 0.0 else 0.0
 
     def state(self) -> BatteryState:
         return BatteryState(

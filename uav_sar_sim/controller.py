@@ -48,7 +48,19 @@ class MulticopterController:
             [-s * af.moment_coefficient for s in af.rotor_spin],
         ]
         inv = _inverse4(rows)
-        self._mix = tuple(tuple(inv[i][j] for j in range(4)) for i in range(4))
+        self._mix_k = tuple(inv[i][j] for i in range(4) for j in range(4))
+        # the inner loops' gains and limits as plain floats, unpacked once per step
+        mr = af.max_body_rates
+        self._attitude_k = (*af.attitude_p, mr[0], mr[1], self.r_max, 4.0 * self.f_max)
+        self._rate_k = (
+            *af.rate_p,
+            *af.rate_i,
+            *af.rate_d,
+            *af.rate_i_limit,
+            self.ixx,
+            self.iyy,
+            self.izz,
+        )
         self.reset(0.0)
 
     def reset(self, yaw: float) -> None:
@@ -73,7 +85,6 @@ class MulticopterController:
         vel: tuple[float, float, float],
         rot: tuple[float, ...],
         rates: tuple[float, float, float],
-        yaw: float,
         dt: float,
         outer: bool = True,
     ) -> tuple[float, float, float, float]:
@@ -199,13 +210,13 @@ class MulticopterController:
         dt: float,
     ) -> tuple[float, float, float, float]:
         """Attitude and rate loops and the mixer, at the physics rate."""
-        af = self.af
         fx, fy, fz = self.force_sp
         xx, xy, xz, yx, yy, yz, zx, zy, zz = self.att_sp
+        kap0, kap1, kap2, mr0, mr1, rmax, f_all = self._attitude_k
         # collective thrust: project the desired force on the current body z axis
         r00, r01, r02, r10, r11, r12, r20, r21, r22 = rot
         thrust = fx * r02 + fy * r12 + fz * r22
-        thrust = _clamp(thrust, 0.0, 4.0 * self.f_max)
+        thrust = 0.0 if thrust < 0.0 else f_all if thrust > f_all else thrust
         self.thrust_sp = thrust
 
         # --- attitude error on SO(3): e = 1/2 vee(Rd^T R - R^T Rd), body frame
@@ -219,16 +230,14 @@ class MulticopterController:
         ex_r = 0.5 * (m21 - m12)
         ey_r = 0.5 * (m02 - m20)
         ez_r = 0.5 * (m10 - m01)
-        kap = af.attitude_p
-        mr = af.max_body_rates
-        p_sp = -kap[0] * ex_r
-        q_sp = -kap[1] * ey_r
-        p_sp = -mr[0] if p_sp < -mr[0] else mr[0] if p_sp > mr[0] else p_sp
-        q_sp = -mr[1] if q_sp < -mr[1] else mr[1] if q_sp > mr[1] else q_sp
-        r_sp = -kap[2] * ez_r
-        if sp.yaw != sp.yaw and sp.yaw_rate == sp.yaw_rate:
-            r_sp += sp.yaw_rate
-        rmax = self.r_max
+        p_sp = -kap0 * ex_r
+        q_sp = -kap1 * ey_r
+        p_sp = -mr0 if p_sp < -mr0 else mr0 if p_sp > mr0 else p_sp
+        q_sp = -mr1 if q_sp < -mr1 else mr1 if q_sp > mr1 else q_sp
+        r_sp = -kap2 * ez_r
+        yaw_rate = sp.yaw_rate
+        if yaw_rate == yaw_rate and sp.yaw != sp.yaw:
+            r_sp += yaw_rate
         r_sp = -rmax if r_sp < -rmax else rmax if r_sp > rmax else r_sp
         return self.update_rates(thrust, p_sp, q_sp, r_sp, rates, dt)
 
@@ -269,55 +278,46 @@ class MulticopterController:
         rates: tuple[float, float, float],
         dt: float,
     ) -> tuple[float, float, float, float]:
-        """Rate loop and mixer: collective thrust (N) and FLU body-rate setpoints -> rotors."""
+        """Rate loop and mixer: collective thrust (N) and FLU body-rate setpoints -> rotors.
+
+        The mixer desaturates like PX4's (airmode off): roll and pitch come first, and
+        if they do not fit they are scaled down; then the collective is shifted to
+        bring every rotor inside [0, f_max]; yaw gets what headroom is left. Unrolled,
+        with the gains held as plain floats: this runs at the physics rate.
+        """
         self.rate_sp = (p_sp, q_sp, r_sp)
-        af = self.af
         p, q, r = rates
-        if self.prev_rates is None:
-            self.prev_rates = rates
-        pp, pq, pr = self.prev_rates
+        prev = self.prev_rates
+        pp, pq, pr = rates if prev is None else prev
         self.prev_rates = rates
-        krp, kri, krd, rlim = af.rate_p, af.rate_i, af.rate_d, af.rate_i_limit
+        (krp0, krp1, krp2, kri0, kri1, kri2, krd0, krd1, krd2,
+         rl0, rl1, rl2, ixx, iyy, izz) = self._rate_k  # fmt: skip
         ri = self.rate_int
+        ri0, ri1, ri2 = ri
         e0, e1, e2 = p_sp - p, q_sp - q, r_sp - r
-        al0 = krp[0] * e0 + ri[0] - krd[0] * (p - pp) / dt
-        al1 = krp[1] * e1 + ri[1] - krd[1] * (q - pq) / dt
-        al2 = krp[2] * e2 + ri[2] - krd[2] * (r - pr) / dt
-        ixx, iyy, izz = self.ixx, self.iyy, self.izz
+        al0 = krp0 * e0 + ri0 - krd0 * (p - pp) / dt
+        al1 = krp1 * e1 + ri1 - krd1 * (q - pq) / dt
+        al2 = krp2 * e2 + ri2 - krd2 * (r - pr) / dt
         tx = ixx * al0 + (izz - iyy) * q * r
         ty = iyy * al1 + (ixx - izz) * p * r
         tz = izz * al2 + (iyy - ixx) * p * q
 
-        # --- mixer with desaturation: roll/pitch first, then thrust, then yaw
-        f, clipped = self._mix_torques(thrust, tx, ty, tz)
-        if not clipped:
-            i0 = ri[0] + kri[0] * e0 * dt
-            i1 = ri[1] + kri[1] * e1 * dt
-            i2 = ri[2] + kri[2] * e2 * dt
-            ri[0] = -rlim[0] if i0 < -rlim[0] else rlim[0] if i0 > rlim[0] else i0
-            ri[1] = -rlim[1] if i1 < -rlim[1] else rlim[1] if i1 > rlim[1] else i1
-            ri[2] = -rlim[2] if i2 < -rlim[2] else rlim[2] if i2 > rlim[2] else i2
-        return f
-
-    def _mix_torques(
-        self, thrust: float, tx: float, ty: float, tz: float
-    ) -> tuple[tuple[float, float, float, float], bool]:
-        """Rotor thrusts for the wrench, desaturated like PX4's mixer (airmode off).
-
-        Roll and pitch come first: if they do not fit they are scaled down; then the
-        collective is shifted to bring every rotor inside [0, f_max]; yaw gets what
-        headroom is left. Unrolled: this runs at the physics rate.
-        """
-        (m0, m1, m2, m3) = self._mix
+        # --- mixer: [T, tau_x, tau_y, tau_z] -> four rotor thrusts
+        (a00, a01, a02, a03, a10, a11, a12, a13,
+         a20, a21, a22, a23, a30, a31, a32, a33) = self._mix_k  # fmt: skip
         fmax = self.f_max
-        b0, b1, b2, b3 = m0[0] * thrust, m1[0] * thrust, m2[0] * thrust, m3[0] * thrust
-        r0 = m0[1] * tx + m0[2] * ty
-        r1 = m1[1] * tx + m1[2] * ty
-        r2 = m2[1] * tx + m2[2] * ty
-        r3 = m3[1] * tx + m3[2] * ty
+        b0, b1, b2, b3 = a00 * thrust, a10 * thrust, a20 * thrust, a30 * thrust
+        r0 = a01 * tx + a02 * ty
+        r1 = a11 * tx + a12 * ty
+        r2 = a21 * tx + a22 * ty
+        r3 = a31 * tx + a32 * ty
         f0, f1, f2, f3 = b0 + r0, b1 + r1, b2 + r2, b3 + r3
-        lo = min(f0, f1, f2, f3)
-        hi = max(f0, f1, f2, f3)
+        lo = f0 if f0 < f1 else f1
+        lo = lo if lo < f2 else f2
+        lo = lo if lo < f3 else f3
+        hi = f0 if f0 > f1 else f1
+        hi = hi if hi > f2 else f2
+        hi = hi if hi > f3 else f3
         clipped = False
         if lo < 0.0 or hi > fmax:
             clipped = True
@@ -332,23 +332,46 @@ class MulticopterController:
             elif hi > fmax:
                 d = hi - fmax
                 f0, f1, f2, f3 = f0 - d, f1 - d, f2 - d, f3 - d
-        y0, y1, y2, y3 = m0[3] * tz, m1[3] * tz, m2[3] * tz, m3[3] * tz
+        y0, y1, y2, y3 = a03 * tz, a13 * tz, a23 * tz, a33 * tz
         scale = 1.0
-        for f, y in ((f0, y0), (f1, y1), (f2, y2), (f3, y3)):
-            if y > 0.0 and f + y > fmax:
-                scale = min(scale, (fmax - f) / y)
-            elif y < 0.0 and f + y < 0.0:
-                scale = min(scale, -f / y)
+        if y0 > 0.0:
+            if f0 + y0 > fmax:
+                scale = min(scale, (fmax - f0) / y0)
+        elif y0 < 0.0 and f0 + y0 < 0.0:
+            scale = min(scale, -f0 / y0)
+        if y1 > 0.0:
+            if f1 + y1 > fmax:
+                scale = min(scale, (fmax - f1) / y1)
+        elif y1 < 0.0 and f1 + y1 < 0.0:
+            scale = min(scale, -f1 / y1)
+        if y2 > 0.0:
+            if f2 + y2 > fmax:
+                scale = min(scale, (fmax - f2) / y2)
+        elif y2 < 0.0 and f2 + y2 < 0.0:
+            scale = min(scale, -f2 / y2)
+        if y3 > 0.0:
+            if f3 + y3 > fmax:
+                scale = min(scale, (fmax - f3) / y3)
+        elif y3 < 0.0 and f3 + y3 < 0.0:
+            scale = min(scale, -f3 / y3)
         if scale < 1.0:
             clipped = True
             scale = max(scale, 0.0)
         f0, f1, f2, f3 = f0 + scale * y0, f1 + scale * y1, f2 + scale * y2, f3 + scale * y3
+
+        if not clipped:
+            i0 = ri0 + kri0 * e0 * dt
+            i1 = ri1 + kri1 * e1 * dt
+            i2 = ri2 + kri2 * e2 * dt
+            ri[0] = -rl0 if i0 < -rl0 else rl0 if i0 > rl0 else i0
+            ri[1] = -rl1 if i1 < -rl1 else rl1 if i1 > rl1 else i1
+            ri[2] = -rl2 if i2 < -rl2 else rl2 if i2 > rl2 else i2
         return (
             (f0 if f0 > 0.0 else 0.0) if f0 < fmax else fmax,
             (f1 if f1 > 0.0 else 0.0) if f1 < fmax else fmax,
             (f2 if f2 > 0.0 else 0.0) if f2 < fmax else fmax,
             (f3 if f3 > 0.0 else 0.0) if f3 < fmax else fmax,
-        ), clipped
+        )
 
 
 def _with_acceleration(sp: Setpoint, ax: float, ay: float, az: float) -> tuple[float, ...]:

@@ -2,7 +2,8 @@
 
 Beam 0 points along the vehicle's heading and beams go clockwise seen from above,
 the order of MAVLink's OBSTACLE_DISTANCE. Rays start just outside the airframe so
-the vehicle never sees itself.
+the vehicle never sees itself. The rays' ends are built in two reused arrays, which
+PyBullet reads faster than lists of tuples.
 """
 
 from __future__ import annotations
@@ -14,6 +15,8 @@ import pybullet as p
 
 from .mission import LidarConfig
 from .state import LidarScan
+
+_ray_test_batch = p.rayTestBatch
 
 RAY_START_M = 0.35  # outside the airframe's collision box, whatever its tilt
 
@@ -29,20 +32,24 @@ class Lidar:
         self.rng = rng
         self.increment = 2.0 * math.pi / config.beams
         # clockwise from the heading: body angle -i * increment (ENU is counter-clockwise)
-        self._offsets = [-i * self.increment for i in range(config.beams)]
+        self._offsets = -self.increment * np.arange(config.beams, dtype=float)
         self._span = self.range_m - RAY_START_M
+        self._starts = np.empty((config.beams, 3))
+        self._ends = np.empty((config.beams, 3))
 
     def scan(self, x: float, y: float, z: float, yaw: float, time_s: float) -> LidarScan:
         """Cast all beams from (x, y, z) around heading ``yaw`` (ENU)."""
         r0, r1 = RAY_START_M, self.range_m
-        starts = []
-        ends = []
-        for off in self._offsets:
-            a = yaw + off
-            ca, sa = math.cos(a), math.sin(a)
-            starts.append((x + r0 * ca, y + r0 * sa, z))
-            ends.append((x + r1 * ca, y + r1 * sa, z))
-        hits = p.rayTestBatch(starts, ends, physicsClientId=self.client)
+        angles = yaw + self._offsets
+        ca, sa = np.cos(angles), np.sin(angles)
+        starts, ends = self._starts, self._ends
+        starts[:, 0] = x + r0 * ca
+        starts[:, 1] = y + r0 * sa
+        starts[:, 2] = z
+        ends[:, 0] = x + r1 * ca
+        ends[:, 1] = y + r1 * sa
+        ends[:, 2] = z
+        hits = _ray_test_batch(starts, ends, physicsClientId=self.client)
         span = self._span
         ranges = [r0 + h[2] * span if h[0] >= 0 else r1 for h in hits]
         if self.noise > 0.0:

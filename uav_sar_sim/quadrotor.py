@@ -1,8 +1,9 @@
 """The quadrotor as a PyBullet rigid body: motor lag, per-rotor thrust, drag torques.
 
-Forces are applied per rotor at the rotor positions (body frame), so roll and pitch
-torques come from the physics, not from a shortcut. Rotor drag (yaw) torque, airframe
-drag and rotational damping are applied in the world frame.
+Each rotor's thrust acts at its position in the body frame, so roll and pitch torques
+come from the rotor layout, not from a shortcut; each rotor's drag torque acts about
+the body z axis. The rotors, the airframe drag and the rotational damping are summed
+into the equivalent wrench about the centre of mass and applied in the world frame.
 """
 
 from __future__ import annotations
@@ -12,6 +13,10 @@ import math
 import pybullet as p
 
 from .airframe import Airframe
+
+_apply_force = p.applyExternalForce
+_apply_torque = p.applyExternalTorque
+_WORLD = p.WORLD_FRAME
 
 
 class Quadrotor:
@@ -25,6 +30,12 @@ class Quadrotor:
         self.km = airframe.moment_coefficient
         self.positions = tuple((x, y, 0.0) for x, y in airframe.rotor_positions_m)
         self.spin = airframe.rotor_spin
+        self._rx = tuple(x for x, _ in airframe.rotor_positions_m)
+        self._ry = tuple(y for _, y in airframe.rotor_positions_m)
+        self._yaw = tuple(-s * self.km for s in airframe.rotor_spin)
+        self._drag_q = airframe.drag_quadratic
+        self._drag_l = airframe.drag_linear
+        self._drag_ang = airframe.drag_angular
         self.alpha_up = 1.0 - math.exp(-physics_dt / airframe.motor_tau_up_s)
         self.alpha_down = 1.0 - math.exp(-physics_dt / airframe.motor_tau_down_s)
         self.body = -1
@@ -81,40 +92,47 @@ class Quadrotor:
     ) -> tuple[float, float]:
         """Advance the motors one step toward ``commands`` (rad/s) and apply the forces.
 
-        Returns the sum of cubed rotor speeds and the power the airframe loses to drag
-        (W), which the battery model turns into electrical power.
+        The four rotor thrusts and drag torques, the airframe drag and the rotational
+        damping are summed into one force at the centre of mass and one torque, both in
+        the world frame: the same wrench as a force at each rotor, in two calls into
+        PyBullet instead of six. Returns the sum of cubed rotor speeds and the power the
+        airframe loses to drag (W), which the battery model turns into electrical power.
         """
         sp = self.speeds
         au, ad = self.alpha_up, self.alpha_down
-        kf, km = self.kf, self.km
-        body, c = self.body, self.client
-        frame = p.LINK_FRAME
-        yaw_torque = 0.0
-        cubes = 0.0
-        for i in range(4):
-            w = sp[i]
-            cmd = commands[i]
-            w += (cmd - w) * (au if cmd > w else ad)
-            sp[i] = w
-            f = kf * w * w
-            cubes += w * w * w
-            yaw_torque -= self.spin[i] * km * f
-            p.applyExternalForce(
-                body, -1, (0.0, 0.0, f), self.positions[i], frame, physicsClientId=c
-            )
+        kf = self.kf
+        c0, c1, c2, c3 = commands
+        w0, w1, w2, w3 = sp
+        w0 += (c0 - w0) * (au if c0 > w0 else ad)
+        w1 += (c1 - w1) * (au if c1 > w1 else ad)
+        w2 += (c2 - w2) * (au if c2 > w2 else ad)
+        w3 += (c3 - w3) * (au if c3 > w3 else ad)
+        sp[0], sp[1], sp[2], sp[3] = w0, w1, w2, w3
+        f0, f1, f2, f3 = kf * w0 * w0, kf * w1 * w1, kf * w2 * w2, kf * w3 * w3
+        cubes = w0 * w0 * w0 + w1 * w1 * w1 + w2 * w2 * w2 + w3 * w3 * w3
+        # body-frame torque of the rotors: r_i x (0, 0, f_i), and their drag torques
+        y0, y1, y2, y3 = self._ry
+        x0, x1, x2, x3 = self._rx
+        s0, s1, s2, s3 = self._yaw
+        tbx = y0 * f0 + y1 * f1 + y2 * f2 + y3 * f3
+        tby = -(x0 * f0 + x1 * f1 + x2 * f2 + x3 * f3)
+        tbz = s0 * f0 + s1 * f1 + s2 * f2 + s3 * f3
+        thrust = f0 + f1 + f2 + f3
         # airframe drag on the centre of mass, world frame
         vx, vy, vz = vel
         speed = math.sqrt(vx * vx + vy * vy + vz * vz)
-        k = self.af.drag_quadratic * speed + self.af.drag_linear
+        k = self._drag_q * speed + self._drag_l
         drag_power = k * speed * speed
-        if k > 0.0:
-            p.applyExternalForce(
-                body, -1, (-k * vx, -k * vy, -k * vz), pos, p.WORLD_FRAME, physicsClientId=c
-            )
-        # rotor drag torque about body z, plus rotational damping, in the world frame
-        kd = self.af.drag_angular
-        tx = rot[2] * yaw_torque - kd * ang_vel[0]
-        ty = rot[5] * yaw_torque - kd * ang_vel[1]
-        tz = rot[8] * yaw_torque - kd * ang_vel[2]
-        p.applyExternalTorque(body, -1, (tx, ty, tz), p.WORLD_FRAME, physicsClientId=c)
+        r0, r1, r2, r3, r4, r5, r6, r7, r8 = rot
+        force = (r2 * thrust - k * vx, r5 * thrust - k * vy, r8 * thrust - k * vz)
+        kd = self._drag_ang
+        wx, wy, wz = ang_vel
+        torque = (
+            r0 * tbx + r1 * tby + r2 * tbz - kd * wx,
+            r3 * tbx + r4 * tby + r5 * tbz - kd * wy,
+            r6 * tbx + r7 * tby + r8 * tbz - kd * wz,
+        )
+        body, c = self.body, self.client
+        _apply_force(body, -1, force, pos, _WORLD, c)
+        _apply_torque(body, -1, torque, _WORLD, c)
         return cubes, drag_power

@@ -12,6 +12,7 @@ import numpy as np
 import pybullet as p
 
 from .battery import Battery
+from .clearance import Clearance
 from .controller import MulticopterController
 from .events import Event, EventKind
 from .layout import WorldLayout, generate_layout
@@ -21,7 +22,13 @@ from .quadrotor import Quadrotor
 from .state import AttitudeTarget, Setpoint, VehicleState
 from .survivor import HumanProfile, Survivor, load_profiles
 from .tomlconfig import ConfigError, missions_dir
-from .world import SURVIVOR_RADIUS_M, Scene, build_scene, move_survivor
+from .world import SURVIVOR_HEIGHT_M, SURVIVOR_RADIUS_M, Scene, build_scene, move_survivor
+
+_get_pose = p.getBasePositionAndOrientation
+_get_velocity = p.getBaseVelocity
+_to_matrix = p.getMatrixFromQuaternion
+_step_simulation = p.stepSimulation
+_get_contacts = p.getContactPoints
 
 GRAVITY = 9.81
 HARD_LANDING_MPS = 2.0  # vertical speed above which touching the ground is a crash
@@ -61,6 +68,9 @@ class Simulator:
         if self.client < 0:
             raise RuntimeError("could not connect to PyBullet")
         self.gui = gui
+        # skip PyBullet's contact query while nothing is within reach (uav_sar_sim/
+        # clearance.py); set False when bodies of your own are added to the client
+        self.contact_prefilter = True
         self._seeds = np.random.default_rng(seed)
         self.seed = seed
         self._configure(self.mission)
@@ -116,6 +126,14 @@ class Simulator:
             p.configureDebugVisualizer(p.COV_ENABLE_RENDERING, 0, physicsClientId=c)
         self.scene: Scene = build_scene(c, self.layout)
         self._obstacle_bodies = frozenset(self.scene.cylinders) | {self.scene.survivor}
+        self._clearance = Clearance(
+            self.layout.cylinders,
+            self.layout.cylinder_height_m,
+            SURVIVOR_RADIUS_M,
+            SURVIVOR_HEIGHT_M,
+            math.hypot(*self.airframe.collision_half_extents_m),
+        )
+        self._clearance.set_survivor(*self.layout.survivor)
         sx, sy = self.layout.start
         yaw = self.layout.start_yaw
         alt = self.mission.uav.altitude_m
@@ -183,54 +201,83 @@ class Simulator:
     # -- stepping -----------------------------------------------------------------------
     def _read_body(self) -> None:
         c, b = self.client, self.body
-        pos, orn = p.getBasePositionAndOrientation(b, physicsClientId=c)
-        vel, ang = p.getBaseVelocity(b, physicsClientId=c)
-        rot = p.getMatrixFromQuaternion(orn)
+        pos, orn = _get_pose(b, c)
+        vel, ang = _get_velocity(b, c)
+        rot = _to_matrix(orn)
         self.pos, self.orn, self.vel, self.ang_vel, self.rot = pos, orn, vel, ang, rot
-        self.yaw = math.atan2(rot[3], rot[0])
+
+    @property
+    def yaw(self) -> float:
+        """Heading (rad, ENU) of the body after the last physics step."""
+        rot = self.rot
+        return math.atan2(rot[3], rot[0])
 
     def step_physics(self) -> None:
         """Advance one physics step: control cascade, motors, forces, contacts, battery."""
+        self._advance(1)
+
+    def _advance(self, steps: int) -> None:
+        """Run ``steps`` physics steps; the hot loop, with its lookups hoisted out."""
         c = self.client
-        pos, vel, rot, ang = self.pos, self.vel, self.rot, self.ang_vel
         dt = self.physics_dt_s
-        if self.armed and not self.battery.empty:
-            rates = _body_rates(rot, ang)
-            outer = self.physics_step_count % self._outer_every == 0
-            sp = self.setpoint
-            if type(sp) is AttitudeTarget:
-                thrusts = self.controller.update_attitude(sp, rot, rates, dt)
+        controller, quad, battery = self.controller, self.quad, self.battery
+        update, update_attitude, apply = (
+            controller.update,
+            controller.update_attitude,
+            quad.apply,
+        )
+        drain, contacts, read_body = battery.drain, self._contacts, self._read_body
+        step_simulation = _step_simulation
+        kf, lo, hi = self._kf, self._w_min, self._w_max
+        outer_every, lidar_every, substeps = self._outer_every, self._lidar_every, self.substeps
+        sqrt = math.sqrt
+        idle = (0.0, 0.0, 0.0, 0.0)
+        for _ in range(steps):
+            pos, vel, rot, ang = self.pos, self.vel, self.rot, self.ang_vel
+            armed = self.armed
+            if armed and battery.soc > 0.0:
+                wx, wy, wz = ang
+                rates = (
+                    rot[0] * wx + rot[3] * wy + rot[6] * wz,
+                    rot[1] * wx + rot[4] * wy + rot[7] * wz,
+                    rot[2] * wx + rot[5] * wy + rot[8] * wz,
+                )
+                sp = self.setpoint
+                if type(sp) is AttitudeTarget:
+                    f0, f1, f2, f3 = update_attitude(sp, rot, rates, dt)
+                else:
+                    outer = self.physics_step_count % outer_every == 0
+                    f0, f1, f2, f3 = update(sp, pos, vel, rot, rates, dt, outer)
+                w0, w1, w2, w3 = sqrt(f0 / kf), sqrt(f1 / kf), sqrt(f2 / kf), sqrt(f3 / kf)
+                cmds = (
+                    lo if w0 < lo else hi if w0 > hi else w0,
+                    lo if w1 < lo else hi if w1 > hi else w1,
+                    lo if w2 < lo else hi if w2 > hi else w2,
+                    lo if w3 < lo else hi if w3 > hi else w3,
+                )
             else:
-                thrusts = self.controller.update(sp, pos, vel, rot, rates, self.yaw, dt, outer)
-            kf, lo, hi = self._kf, self._w_min, self._w_max
-            sqrt = math.sqrt
-            f0, f1, f2, f3 = thrusts
-            w0, w1, w2, w3 = sqrt(f0 / kf), sqrt(f1 / kf), sqrt(f2 / kf), sqrt(f3 / kf)
-            cmds = (
-                lo if w0 < lo else hi if w0 > hi else w0,
-                lo if w1 < lo else hi if w1 > hi else w1,
-                lo if w2 < lo else hi if w2 > hi else w2,
-                lo if w3 < lo else hi if w3 > hi else w3,
-            )
-        else:
-            cmds = (0.0, 0.0, 0.0, 0.0)
-        cubes, drag_power = self.quad.apply(cmds, rot, pos, vel, ang)  # type: ignore[arg-type]
-        p.stepSimulation(physicsClientId=c)
-        self.battery.drain(cubes, drag_power, dt, self.armed)
-        self.physics_step_count += 1
-        self.time_s = self.physics_step_count * dt
-        self._contacts(vel)
-        self._read_body()
-        if self.physics_step_count % self._lidar_every == 0:
-            self.scan = self.lidar.scan(*self.pos, self.yaw, self.time_s)
-        self._substep += 1
-        if self._substep >= self.substeps:
-            self._substep = 0
-            self.control_step += 1
-            self._control_tick()
+                cmds = idle
+            cubes, drag_power = apply(cmds, rot, pos, vel, ang)
+            step_simulation(c)
+            drain(cubes, drag_power, dt, armed)
+            count = self.physics_step_count + 1
+            self.physics_step_count = count
+            self.time_s = count * dt
+            read_body()
+            contacts(vel)
+            if count % lidar_every == 0:
+                self.scan = self.lidar.scan(*self.pos, self.yaw, self.time_s)
+            self._substep += 1
+            if self._substep >= substeps:
+                self._substep = 0
+                self.control_step += 1
+                self._control_tick()
 
     def _contacts(self, vel_before: tuple[float, float, float]) -> None:
-        contacts = p.getContactPoints(bodyA=self.body, physicsClientId=self.client)
+        """Contact events of the step just taken; ``vel_before`` is the velocity before it."""
+        if not self._in_contact and self.contact_prefilter and self._clearance.free(*self.pos):
+            return
+        contacts = _get_contacts(self.body, -1, -1, -1, self.client)
         touching = {cp[2] for cp in contacts}
         ground = self.scene.ground
         for other in touching - self._in_contact:
@@ -261,6 +308,7 @@ class Simulator:
         sx, sy = self.survivor.position
         if self.survivor.enabled and self.survivor.speed > 0.0:
             move_survivor(self.client, self.scene, sx, sy)
+            self._clearance.set_survivor(sx, sy)
         dist = math.hypot(x - sx, y - sy)
         ep = self.mission.episode
         if (
@@ -285,8 +333,7 @@ class Simulator:
 
     def step(self) -> VehicleState:
         """Advance one control period; the returned state carries that period's events."""
-        for _ in range(self.substeps - self._substep):
-            self.step_physics()
+        self._advance(self.substeps - self._substep)
         self._step_events = tuple(self._events)
         self._events.clear()
         self._state = None
