@@ -218,21 +218,22 @@ def test_arriving_pays_better_than_crashing_from_any_start() -> None:
             assert -CFG.collision_penalty < hover < arrive, (distance, weights)
 
 
-def test_bad_reward_file_names_the_field(tmp_path: Path) -> None:
+@pytest.mark.parametrize(
+    "good,bad_text,match",
+    [
+        ("energy_ref_w = 160.0", "energy_ref_w = -1", "energy_ref_w"),
+        ("arrival_bonus = 50.0", "arival_bonus = 50.0", "arival_bonus"),
+        ("gamma = 0.99", "gamma = 1.5", "gamma"),
+        ("mission_speed_mps = 5.0", "mission_speed_mps = 0.0", "mission_speed_mps"),
+        ("[terminal]", "[finish]", r"\[terminal\]"),
+    ],
+)
+def test_bad_reward_file_names_the_field(
+    tmp_path: Path, good: str, bad_text: str, match: str
+) -> None:
     src = (Path(__file__).resolve().parents[1] / "missions" / "reward.toml").read_text()
+    assert good in src
     bad = tmp_path / "reward.toml"
-    bad.write_text(src.replace("energy_ref_w = 160.0", "energy_ref_w = -1"))
-    with pytest.raises(ConfigError, match="energy_ref_w"):
-        load_reward_config(bad)
-    bad.write_text(src.replace("arrival_bonus = 50.0", "arival_bonus = 50.0"))
-    with pytest.raises(ConfigError, match="arival_bonus"):
-        load_reward_config(bad)
-    bad.write_text(src.replace("gamma = 0.99", "gamma = 1.5"))
-    with pytest.raises(ConfigError, match="gamma"):
-        load_reward_config(bad)
-    bad.write_text(src.replace("mission_speed_mps = 5.0", "mission_speed_mps = 0.0"))
-    with pytest.raises(ConfigError, match="mission_speed_mps"):
-        load_reward_config(bad)
-    bad.write_text(src.replace("[terminal]", "[finish]"))
-    with pytest.raises(ConfigError, match=r"\[terminal\]"):
+    bad.write_text(src.replace(good, bad_text))
+    with pytest.raises(ConfigError, match=match):
         load_reward_config(bad)
