@@ -194,35 +194,29 @@ class CommandHandler:
         return Reply(*ap.set_mode(mode))
 
     def _reposition(self, cmd: Command) -> Reply:
-        v = self.v
-        frame = cmd.frame
-        if cmd.is_int and frame not in _GLOBAL_AMSL | _GLOBAL_RELATIVE:
-            return Reply(UNSUPPORTED_FRAME, f"frame {frame} not supported for reposition")
-        lat, lon, alt = cmd.p5, cmd.p6, cmd.p7
-        n = e = d = math.nan
-        if math.isfinite(lat) and math.isfinite(lon):
-            if not (-90 <= lat <= 90 and -180 <= lon <= 180):
-                return Reply(DENIED, "latitude or longitude out of range")
-            n, e, _ = v.geo.to_local(lat, lon, v.geo.alt_m)
-        if math.isfinite(alt):
-            relative = cmd.is_int and frame in _GLOBAL_RELATIVE
-            d = v.autopilot.home_ned[2] - alt if relative else v.geo.alt_m - alt
+        point = self._local_point(cmd, int32_unset=False)
+        if isinstance(point, Reply):
+            return point
+        ap = self.v.autopilot
         if cmd.p1 > 0 and math.isfinite(cmd.p1):
-            v.autopilot.s["cruise_speed_m_s"] = cmd.p1
+            ap.s["cruise_speed_m_s"] = cmd.p1
         yaw = math.radians(cmd.p4) if math.isfinite(cmd.p4) else math.nan
-        return Reply(*v.autopilot.reposition(n, e, d, yaw))
+        return Reply(*ap.reposition(*point, yaw))
 
-    def _local_point(self, cmd: Command, amsl: bool = False) -> tuple[float, float, float] | Reply:
+    def _local_point(
+        self, cmd: Command, amsl: bool = False, int32_unset: bool = True
+    ) -> tuple[float, float, float] | Reply:
         """p5/p6/p7 (lat, lon, alt in the command's frame) as local NED; NaN where not given.
 
-        COMMAND_INT's INT32_MAX for x/y means "not given", as NaN does in COMMAND_LONG.
+        ``int32_unset``: COMMAND_INT's INT32_MAX for x/y means "not given", as NaN
+        does in COMMAND_LONG (else it is a coordinate, out of range).
         ``amsl``: the altitude is AMSL whatever the global frame says."""
         v = self.v
         frame = cmd.frame
         if cmd.is_int and frame not in _GLOBAL_AMSL | _GLOBAL_RELATIVE:
             return Reply(UNSUPPORTED_FRAME, f"frame {frame} not supported")
         lat, lon, alt = cmd.p5, cmd.p6, cmd.p7
-        if cmd.is_int and (lat == _INT32_MAX_DEG or lon == _INT32_MAX_DEG):
+        if int32_unset and cmd.is_int and (lat == _INT32_MAX_DEG or lon == _INT32_MAX_DEG):
             lat = lon = math.nan
         n = e = d = math.nan
         if math.isfinite(lat) and math.isfinite(lon):
