@@ -14,8 +14,9 @@ from typing import TYPE_CHECKING
 from pymavlink.dialects.v20 import common as mavlink
 
 from ..state import AttitudeTarget, Setpoint, VehicleState
-from .autopilot_actions import GuidedActions
+from .autopilot_actions import CRITICAL, GuidedActions, Result
 from .battery_levels import BATTERY_CRITICAL, TEXTS, battery_band
+from .commands import ACCEPTED, DENIED
 from .config import Limits
 from .flavour import Behaviour, Flavour, FlightMode
 from .manual_control import StickFlight
@@ -24,20 +25,13 @@ from .navigation import Navigator, RtlPhase
 if TYPE_CHECKING:
     from ..sim import Simulator
 
-ACCEPTED = mavlink.MAV_RESULT_ACCEPTED
-DENIED = mavlink.MAV_RESULT_DENIED
-
 ON_GROUND = mavlink.MAV_LANDED_STATE_ON_GROUND
 IN_AIR = mavlink.MAV_LANDED_STATE_IN_AIR
 TAKEOFF = mavlink.MAV_LANDED_STATE_TAKEOFF
 LANDING = mavlink.MAV_LANDED_STATE_LANDING
 
-CRITICAL = mavlink.MAV_SEVERITY_CRITICAL
 WARNING = mavlink.MAV_SEVERITY_WARNING
 INFO = mavlink.MAV_SEVERITY_INFO
-
-
-Result = tuple[int, str]
 
 
 class Autopilot(GuidedActions):

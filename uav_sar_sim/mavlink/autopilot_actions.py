@@ -18,6 +18,7 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from ..frames import yaw_enu_to_ned, yaw_ned_to_enu
 from ..state import Setpoint, VehicleState
+from .commands import ACCEPTED, DENIED, UNSUPPORTED
 from .flavour import Behaviour, FlightMode
 from .manual_control import Sticks
 from .orbit import (
@@ -33,9 +34,6 @@ from .orbit import (
 if TYPE_CHECKING:
     from .autopilot import Autopilot
 
-ACCEPTED = mavlink.MAV_RESULT_ACCEPTED
-DENIED = mavlink.MAV_RESULT_DENIED
-UNSUPPORTED = mavlink.MAV_RESULT_UNSUPPORTED
 CRITICAL = mavlink.MAV_SEVERITY_CRITICAL
 
 ROI_MIN_DISTANCE_M = 1.0
