@@ -16,6 +16,7 @@ import json
 import sys
 from pathlib import Path
 
+from reproduction.plotting import save_figure
 from reproduction.store import check_out
 from uav_sar_sim.approach_probe import response_curve
 from uav_sar_sim.survivor import DESIGN_NAMES, SURVEY_SPEEDS_MPS, load_profiles
@@ -76,10 +77,7 @@ def plot(curves: dict[str, dict[str, list[float]]], path: Path, seeds: int) -> N
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=8, loc="upper left")
     fig.suptitle("Survivor response to approach speed, by drone design (model, after Fig. 6)")
-    fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save_figure(fig, path, 110)
 
 
 def main(argv: list[str] | None = None) -> int:

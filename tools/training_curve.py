@@ -20,6 +20,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from reproduction.plotting import save_figure
 from sar_common.cli_help import HelpFormatter
 
 FAILURES = ("collision", "human_failure", "out_of_area", "battery_empty")
@@ -119,10 +120,7 @@ def plot(curves: list[dict[str, Any]], path: Path) -> None:
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     ax.set_title("Success while training")
-    fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    save_figure(fig, path, 120)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -9,6 +9,7 @@ from typing import Any
 
 import numpy as np
 
+from .plotting import save_figure
 from .speed import read_episodes
 from .stats import moving_average
 from .store import NAMES, algo_order, display_path, run_dir
@@ -64,10 +65,7 @@ def fig7_curves(
         ax.grid(alpha=0.3)
         ax.legend(loc="lower right", fontsize=8)
     fig.suptitle("Training curves: mean over seeds, band min-max")
-    fig.tight_layout()
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=120)
-    plt.close(fig)
+    save_figure(fig, out, 120)
     return summary
 
 
@@ -156,10 +154,7 @@ def fig8_paths(
         f"{mission.upper()} world seed {world_seed}: seed-{policy_seed} policies (dashed: survivor)"
     )
     ax.legend(loc="upper left", fontsize=8, framealpha=0.85)
-    fig.tight_layout()
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=110)
-    plt.close(fig)
+    save_figure(fig, out, 110)
     return {
         "mission": mission,
         "world_seed": world_seed,
