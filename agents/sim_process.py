@@ -12,9 +12,47 @@ import os
 import signal
 import subprocess
 import sys
+from collections.abc import Sequence
 from pathlib import Path
+from typing import IO, Any
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
+
+
+def simulator_command(
+    port: int,
+    *args: str,
+    log_level: str | None = "WARNING",
+    local_port: int = 0,
+    gcs: Sequence[str] = (),
+) -> list[str]:
+    """``python -m uav_sar_sim`` sending to ``127.0.0.1:port``, then ``args``.
+
+    It takes commands on ``local_port`` (0: any free port), opens one more link
+    (``--gcs``) to each endpoint of ``gcs``, and logs at ``log_level`` (None: the
+    simulator's own default).
+    """
+    return [
+        sys.executable,
+        "-m",
+        "uav_sar_sim",
+        "--mavlink",
+        f"udpout:127.0.0.1:{port}",
+        "--local-port",
+        str(local_port),
+        *(["--log-level", log_level] if log_level is not None else []),
+        *(word for endpoint in gcs for word in ("--gcs", endpoint)),
+        *args,
+    ]
+
+
+def start_simulator(
+    command: list[str], out: int | IO[Any], cwd: str | os.PathLike[str] | None = None
+) -> subprocess.Popen:
+    """Run ``command`` with this repository first on PYTHONPATH, stdout and stderr to ``out``."""
+    env = dict(os.environ)
+    env["PYTHONPATH"] = os.pathsep.join(p for p in (str(REPO_ROOT), env.get("PYTHONPATH", "")) if p)
+    return subprocess.Popen(command, env=env, cwd=cwd, stdout=out, stderr=subprocess.STDOUT)
 
 
 class SimProcess:
@@ -37,26 +75,18 @@ class SimProcess:
         extra_args: tuple[str, ...] = (),
     ) -> None:
         self.port = port
-        self.args = [
-            sys.executable,
-            "-m",
-            "uav_sar_sim",
+        self.args = simulator_command(
+            port,
             "--mission",
             mission,
             "--seed",
             str(seed),
             "--lockstep" if lockstep else "--realtime",
-            "--mavlink",
-            f"udpout:127.0.0.1:{port}",
-            "--local-port",
-            "0",
             "--autopilot",
             autopilot,
-            "--log-level",
-            "WARNING",
             *(["--airborne"] if airborne else []),
             *extra_args,
-        ]
+        )
         self.log_path = Path(log_path) if log_path is not None else None
         self.proc: subprocess.Popen | None = None
 
@@ -66,17 +96,13 @@ class SimProcess:
         return f"udpin:127.0.0.1:{self.port}"
 
     def start(self) -> SimProcess:
-        env = dict(os.environ)
-        env["PYTHONPATH"] = os.pathsep.join(
-            p for p in (str(REPO_ROOT), env.get("PYTHONPATH", "")) if p
-        )
         if self.log_path is not None:
             self.log_path.parent.mkdir(parents=True, exist_ok=True)
             out = open(self.log_path, "wb")
         else:
             out = subprocess.DEVNULL
         try:
-            self.proc = subprocess.Popen(self.args, env=env, stdout=out, stderr=subprocess.STDOUT)
+            self.proc = start_simulator(self.args, out)
         finally:
             if out is not subprocess.DEVNULL:
                 out.close()

@@ -11,19 +11,18 @@ from __future__ import annotations
 import collections
 import contextlib
 import math
-import os
 import select
 import socket
 import struct
-import subprocess
-import sys
 import tempfile
 import time
+from collections.abc import Sequence
 from pathlib import Path
 
 from conftest import stop_process
 from pymavlink.dialects.v20 import common as mavlink
 
+from agents.sim_process import simulator_command, start_simulator
 from uav_sar_sim.mavlink import start_in_process
 from uav_sar_sim.mavlink.flavour import px4_custom_mode
 
@@ -305,28 +304,17 @@ def free_udp_port() -> int:
 
 
 @contextlib.contextmanager
-def vehicle_process(*args: str, log_level: str = "WARNING"):
-    """``python -m uav_sar_sim`` sending to a fresh client port; yields (Gcs, Popen)."""
+def vehicle_process(*args: str, log_level: str = "WARNING", gcs: Sequence[str] = ()):
+    """``python -m uav_sar_sim`` sending to a fresh client port (and to each ``gcs``
+    endpoint on a link of its own); yields (Gcs, Popen)."""
     transport = UdpTransport()
     log = tempfile.TemporaryFile(mode="w+")
-    env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
-    cmd = [
-        sys.executable,
-        "-m",
-        "uav_sar_sim",
-        "--mavlink",
-        f"udpout:127.0.0.1:{transport.port}",
-        "--local-port",
-        "0",
-        "--log-level",
-        log_level,
-        *args,
-    ]
-    proc = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, env=env, cwd=ROOT)
-    gcs = Gcs(transport)
+    command = simulator_command(transport.port, *args, log_level=log_level, gcs=gcs)
+    proc = start_simulator(command, log, cwd=ROOT)
+    client = Gcs(transport)
     try:
-        gcs.proc_log = log
-        yield gcs, proc
+        client.proc_log = log
+        yield client, proc
     finally:
         stop_process(proc)
         transport.close()

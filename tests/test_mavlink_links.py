@@ -9,15 +9,10 @@ a busy machine does not change them.
 from __future__ import annotations
 
 import contextlib
-import os
-import subprocess
-import sys
-import tempfile
 import time
 
 import pytest
-from conftest import stop_process
-from gcs_harness import RESET, ROOT, WORLD, Gcs, UdpTransport
+from gcs_harness import RESET, WORLD, Gcs, UdpTransport, process_output, vehicle_process
 from pymavlink.dialects.v20 import common as mavlink
 
 pytestmark = [pytest.mark.slow, pytest.mark.timeout(60)]
@@ -26,36 +21,17 @@ pytestmark = [pytest.mark.slow, pytest.mark.timeout(60)]
 @contextlib.contextmanager
 def two_link_vehicle(*args: str):
     """A real-time vehicle sending to two ground stations; yields (offboard Gcs, second Gcs)."""
-    a, b = UdpTransport(), UdpTransport()
-    log = tempfile.TemporaryFile(mode="w+")
-    env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
-    cmd = [
-        sys.executable,
-        "-m",
-        "uav_sar_sim",
-        "--realtime",
-        "--mavlink",
-        f"udpout:127.0.0.1:{a.port}",
-        "--local-port",
-        "0",
-        "--gcs",
-        f"udpout:127.0.0.1:{b.port}",
-        "--log-level",
-        "WARNING",
-        *args,
-    ]
-    proc = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, env=env, cwd=ROOT)
+    second = UdpTransport()
+    link = f"udpout:127.0.0.1:{second.port}"
     try:
-        yield Gcs(a), Gcs(b)
-    except BaseException:
-        log.seek(0)
-        print(log.read()[-3000:])
-        raise
+        with vehicle_process("--realtime", *args, gcs=[link]) as (offboard, _):
+            try:
+                yield offboard, Gcs(second)
+            except BaseException:
+                print(process_output(offboard)[-3000:])
+                raise
     finally:
-        stop_process(proc)
-        a.close()
-        b.close()
-        log.close()
+        second.close()
 
 
 def _rates(msgs: list) -> dict[str, float]:

@@ -26,7 +26,7 @@ import threading
 import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parent.parent
+from agents.sim_process import REPO_ROOT, simulator_command, start_simulator
 
 ACK_REFUSED = r"COMMAND_ACK: \w+: (?!ACCEPTED)"
 MODE_BAD = r"Unknown mode|ERROR in command|" + ACK_REFUSED
@@ -255,29 +255,18 @@ def main(argv: list[str] | None = None) -> int:
         .splitlines()
     )
     tmp = Path(tempfile.mkdtemp(prefix="check_mavproxy_"))
-    env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
-    vehicle_cmd = [
-        sys.executable,
-        "-m",
-        "uav_sar_sim.mavlink.cli",
+    vehicle_cmd = simulator_command(
+        a.port - 10,
         "--autopilot",
         a.autopilot,
-        "--mavlink",
-        f"udpout:127.0.0.1:{a.port - 10}",
-        "--local-port",
-        str(a.port + 30),
-        "--gcs",
-        f"udpout:127.0.0.1:{a.port}",
         "--no-world-control",
-    ]
-    mavproxy_cmd = [mavproxy, f"--master=udpin:127.0.0.1:{a.port}", f"--state-basedir={tmp}"]
-    vehicle = subprocess.Popen(
-        vehicle_cmd,
-        cwd=str(ROOT),
-        env=env,
-        stdout=subprocess.DEVNULL,
-        stderr=open(a.log + ".vehicle" if a.log else os.devnull, "w"),
+        log_level=None,
+        local_port=a.port + 30,
+        gcs=[f"udpout:127.0.0.1:{a.port}"],
     )
+    mavproxy_cmd = [mavproxy, f"--master=udpin:127.0.0.1:{a.port}", f"--state-basedir={tmp}"]
+    with open(a.log + ".vehicle" if a.log else os.devnull, "w") as vehicle_log:
+        vehicle = start_simulator(vehicle_cmd, vehicle_log, cwd=REPO_ROOT)
     console = Console(mavproxy_cmd, cwd=str(tmp))
     results: dict[str, object] = {
         "autopilot": a.autopilot,
