@@ -1,22 +1,17 @@
 """MAVSDK (the native ``mavsdk`` 4.x binding) flies the vehicle as it would fly PX4 SITL.
 
 The vehicle runs in real time in its own process and sends to a UDP port on
-which MAVSDK listens (``udpin://0.0.0.0:PORT``), as PX4 SITL does to 14540.
+which MAVSDK listens (``udpin://0.0.0.0:PORT``), as PX4 SITL does to 14540
+(``mavsdk_harness``).
 """
 
 from __future__ import annotations
 
-import contextlib
 import math
-import os
-import subprocess
-import sys
-import tempfile
 import time
 
 import pytest
-from conftest import stop_process
-from gcs_harness import ROOT, free_udp_port
+from gcs_harness import free_udp_port
 
 from uav_sar_sim.mission import load_mission
 
@@ -32,61 +27,11 @@ from mavsdk.plugins.offboard import (  # noqa: E402
     VelocityNedYaw,
 )
 from mavsdk.plugins.telemetry import FlightMode, LandedState, Telemetry  # noqa: E402
+from mavsdk_harness import mavsdk_vehicle, wait_for  # noqa: E402
 
 pytestmark = [pytest.mark.slow, pytest.mark.timeout(150)]
 
 EARTH_RADIUS_M = 6378137.0
-
-
-@contextlib.contextmanager
-def mavsdk_vehicle(*args: str):
-    """A real-time vehicle process and a MAVSDK instance listening for it; yields the system."""
-    port = free_udp_port()
-    log = tempfile.TemporaryFile(mode="w+")
-    env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
-    proc = subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "uav_sar_sim",
-            "--realtime",
-            "--mavlink",
-            f"udpout:127.0.0.1:{port}",
-            "--local-port",
-            "0",
-            "--log-level",
-            "INFO",
-            *args,
-        ],
-        stdout=log,
-        stderr=subprocess.STDOUT,
-        env=env,
-        cwd=ROOT,
-    )
-    sdk = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
-    try:
-        sdk.add_any_connection(f"udpin://0.0.0.0:{port}")
-        system = sdk.first_autopilot(30.0)
-        assert system is not None, "MAVSDK found no autopilot"
-        yield system
-    except BaseException:
-        log.seek(0)
-        print(log.read()[-4000:])
-        raise
-    finally:
-        sdk.destroy()
-        stop_process(proc)
-        log.close()
-
-
-def wait_for(condition, timeout: float, what: str):
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        value = condition()
-        if value:
-            return value
-        time.sleep(0.1)
-    raise AssertionError(f"{what}: not within {timeout} s")
 
 
 def test_mavsdk_connects_arms_takes_off_and_flies_offboard():

@@ -1,6 +1,6 @@
 """MAVSDK's mission and geofence plugins against the vehicle, as against PX4 SITL.
 
-The vehicle runs in real time in its own process (see test_mavsdk.py); MAVSDK
+The vehicle runs in real time in its own process (``mavsdk_harness``); MAVSDK
 uploads, downloads and starts a survey pattern and uploads a geofence.
 """
 
@@ -10,7 +10,6 @@ import math
 import time
 
 import pytest
-from test_mavsdk import mavsdk_vehicle, wait_for
 
 from uav_sar_sim.mavlink.geo import GeoOrigin
 
@@ -29,6 +28,7 @@ from mavsdk.plugins.mission_raw import MissionItem as RawItem  # noqa: E402
 from mavsdk.plugins.mission_raw import MissionRaw  # noqa: E402
 from mavsdk.plugins.offboard import Offboard, VelocityNedYaw  # noqa: E402
 from mavsdk.plugins.telemetry import FlightMode, Telemetry  # noqa: E402
+from mavsdk_harness import mavsdk_vehicle, wait_for  # noqa: E402
 
 pytestmark = [pytest.mark.slow, pytest.mark.timeout(90)]
 
