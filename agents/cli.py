@@ -66,6 +66,7 @@ def _evaluate(args: argparse.Namespace) -> int:
         args.endpoint,
         progress=not args.no_progress,
         threads=args.threads,
+        per_episode=args.per_episode,
     )
     print(format_table(results))
     meta = {
@@ -173,6 +174,12 @@ def build_parser() -> argparse.ArgumentParser:
         "are the same for every N and machine)",
     )
     e.add_argument("--json", default=None, help="write all numbers to this JSON file")
+    e.add_argument(
+        "--per-episode",
+        action="store_true",
+        help="keep each episode's seed, steps, return and outcome in --json "
+        "(tools/episode_changes.py compares two such files)",
+    )
     e.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
     e.set_defaults(func=_evaluate)
 

@@ -42,6 +42,7 @@ def episode_row(ep: Episode) -> dict[str, Any]:
     info = ep.info
     return {
         "seed": ep.reset_seed,
+        "steps": ep.length,
         "reward": ep.ret,
         "outcome": info["outcome"].value,
         **flags(info["outcome"]),
@@ -121,8 +122,12 @@ def evaluate(
     endpoint: str | None = None,
     progress: bool = False,
     threads: int = EVAL_THREADS,
+    per_episode: bool = False,
 ) -> dict[str, dict[str, Any]]:
     """Metrics per mission; ``progress`` shows a bar per mission on stderr.
+
+    ``per_episode`` keeps every episode's row (seed, steps, return, outcome, ...) under
+    ``"episodes"``, so two evaluations can be compared episode by episode.
 
     The policy runs on one torch thread whatever ``threads`` says (recorded only): a
     matrix-vector product rounds differently when torch splits it over more threads
@@ -146,7 +151,10 @@ def evaluate(
                     )
             finally:
                 env.close()
-            results[mission] = summarise([episode_row(ep) for ep in ended])
+            rows = [episode_row(ep) for ep in ended]
+            results[mission] = summarise(rows)
+            if per_episode:
+                results[mission]["episodes"] = rows
     return results
 
 
