@@ -15,10 +15,13 @@ PyBullet's step, ``controller`` the cascade, ``forces`` motors and the body wren
 ``lidar`` the scan, ``survivor`` the human model, ``battery`` the pack, ``events``
 the rest of the control tick (arrival, area, battery events) and ``loop`` what no
 stage holds (the physics loop itself). Every call into PyBullet inside them is timed
-too (``pybullet_us_per_control_step``): their sum is the part no Python change can
-remove, and ``pybullet_only_control_steps_per_s`` the rate if everything else took
-no time. The timers cost something of their own: ``instrumented_overhead_pct`` says
-how much.
+too (``pybullet_us_per_control_step``, by PyBullet's function names, whether the
+code calls ``p.name`` or a module-level alias): their sum is the part no Python
+change can remove, ``pybullet_only_control_steps_per_s`` the rate if everything else
+took no time, and ``python_us_per_physics_step`` the rest of a control step spread
+over its physics steps. Run from another checkout (``PYTHONPATH=OLD python
+tools/bench_sim.py``), the same file measures older code the same way. The timers
+cost something of their own: ``instrumented_overhead_pct`` says how much.
 """
 
 from __future__ import annotations
@@ -70,16 +73,22 @@ def run_once(sim: Simulator, seed: int, steps: int) -> float:
     return steps / fly(sim, steps)
 
 
-PYBULLET_CALLS = (
-    (sim_module, "_step_simulation"),
-    (sim_module, "_get_pose"),
-    (sim_module, "_get_velocity"),
-    (sim_module, "_to_matrix"),
-    (sim_module, "_get_contacts"),
-    (quad_module, "_apply_force"),
-    (quad_module, "_apply_torque"),
-    (lidar_module, "_ray_test_batch"),
-)
+SIM_MODULES = (sim_module, quad_module, lidar_module)
+"""The modules whose calls into PyBullet are timed: through ``p.`` and module aliases."""
+
+
+class _TimedPyBullet:
+    """Stands in for the ``pybullet`` module: each function comes back timed."""
+
+    def __init__(self, timed: Callable[[Callable[..., Any]], Callable[..., Any]]) -> None:
+        self._timed = timed
+
+    def __getattr__(self, name: str) -> Any:
+        value = getattr(p, name)
+        if callable(value):
+            value = self._timed(value)
+        setattr(self, name, value)  # found once, then a plain attribute
+        return value
 
 
 def _stage_methods(sim: Simulator) -> tuple[tuple[type, str, str], ...]:
@@ -107,10 +116,12 @@ def staged_run(
     a timed wrapper, and each PyBullet function in the module that calls it; all are
     put back afterwards."""
     totals = dict.fromkeys(STAGES, 0.0)
-    calls = {name.lstrip("_"): 0.0 for _, name in PYBULLET_CALLS}
+    calls: dict[str, float] = {}
     clock = time.perf_counter
 
     def timed(table: dict[str, float], key: str, fn: Callable[..., Any]) -> Callable[..., Any]:
+        table.setdefault(key, 0.0)
+
         def run(*args: Any, **kwargs: Any) -> Any:
             t0 = clock()
             out = fn(*args, **kwargs)
@@ -119,25 +130,35 @@ def staged_run(
 
         return run
 
+    def timed_call(fn: Callable[..., Any]) -> Callable[..., Any]:
+        return timed(calls, fn.__name__, fn)
+
     methods = [(cls, name, stage, vars(cls)[name]) for cls, name, stage in _stage_methods(sim)]
-    functions = [(module, name, getattr(module, name)) for module, name in PYBULLET_CALLS]
+    # every module-level name bound to pybullet or to one of its functions
+    bound = [
+        (module, name, value)
+        for module in SIM_MODULES
+        for name, value in vars(module).items()
+        if value is p
+        or (callable(value) and getattr(p, getattr(value, "__name__", ""), None) is value)
+    ]
     sim.reset(seed=seed)
     for cls, name, stage, fn in methods:
         setattr(cls, name, timed(totals, stage, fn))
-    for module, name, fn in functions:
-        setattr(module, name, timed(calls, name.lstrip("_"), fn))
+    for module, name, value in bound:
+        setattr(module, name, _TimedPyBullet(timed_call) if value is p else timed_call(value))
     try:
         wall = fly(sim, steps)
     finally:
         for cls, name, _, fn in methods:
             setattr(cls, name, fn)
-        for module, name, fn in functions:
-            setattr(module, name, fn)
-    totals["physics"] = calls["step_simulation"]
+        for module, name, value in bound:
+            setattr(module, name, value)
+    totals["physics"] = calls.get("stepSimulation", 0.0)
     totals["events"] -= totals["survivor"]  # the control tick holds the survivor's update
     stages = {k: v / steps * 1e6 for k, v in totals.items()}
     stages["loop"] = wall / steps * 1e6 - sum(stages.values())
-    return wall, stages, {k: v / steps * 1e6 for k, v in calls.items()}
+    return wall, stages, {k: v / steps * 1e6 for k, v in sorted(calls.items())}
 
 
 def bare_physics(sim: Simulator, steps: int) -> float:
@@ -173,8 +194,12 @@ def main(argv: list[str] | None = None) -> int:
     med = statistics.median(rates)
     staged_med = statistics.median(staged_rates)
     stages = {k: round(statistics.median(s[k] for s in staged), 1) for k in staged[0]}
-    calls = {k: round(statistics.median(c[k] for c in pybullet), 1) for k in pybullet[0]}
+    names = sorted({k for c in pybullet for k in c})
+    calls = {k: round(statistics.median(c.get(k, 0.0) for c in pybullet), 1) for k in names}
     in_pybullet = statistics.median(sum(c.values()) for c in pybullet)
+    python_us = statistics.median(
+        1e6 / r - sum(c.values()) for r, c in zip(staged_rates, pybullet, strict=True)
+    )
     out = {
         "mission": args.mission,
         "physics_hz": sim.physics_hz,
@@ -191,6 +216,7 @@ def main(argv: list[str] | None = None) -> int:
         "stages_us_per_control_step": stages,
         "pybullet_us_per_control_step": calls,
         "pybullet_share_pct": round(100.0 * in_pybullet * staged_med / 1e6, 1),
+        "python_us_per_physics_step": round(python_us / sim.substeps, 2),
         "pybullet_only_control_steps_per_s": round(1e6 / in_pybullet, 1),
         "instrumented_control_steps_per_s": round(staged_med, 1),
         "instrumented_overhead_pct": round(100.0 * (med / staged_med - 1.0), 1),
