@@ -32,7 +32,7 @@ class LockstepFrames:
         """
         d = self._require()
         read = self._transport.read
-        parse = self._mav.parse_buffer
+        parse = self._parse
         dispatch = self._dispatch
         deadline = 0.0
         while self._marker_count <= after or self._owed:

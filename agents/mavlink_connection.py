@@ -18,6 +18,7 @@ from pymavlink.dialects.v20 import common as mavlink
 from .mavlink_errors import HeartbeatTimeout, MavlinkError
 from .mavlink_modes import MAV_AUTOPILOT_INVALID, Autopilot
 from .mavlink_transport import ByteEndpoint, MemoryTransport, open_transport
+from .mavlink_wire import ChunkParser, pack
 from .setpoint import TYPE_MASK_VELOCITY_YAW
 from .telemetry import MSG_HEARTBEAT, MSG_LOCAL_POSITION_NED, Telemetry, TelemetryDecoder
 
@@ -64,6 +65,7 @@ class MavlinkConnection:
         self._in_memory = isinstance(self._transport, MemoryTransport)
         self._mav = mavlink.MAVLink(None, srcSystem=system_id, srcComponent=component_id)
         self._mav.robust_parsing = True
+        self._parse = ChunkParser(self._mav).parse
         self._send_lock = threading.Lock()
         self.autopilot_component = autopilot_component
         self.survivor_component = survivor_component
@@ -139,7 +141,7 @@ class MavlinkConnection:
             self._heartbeat_if_due()
             if not data:
                 continue
-            msgs = self._mav.parse_buffer(data)
+            msgs = self._parse(data)
             if not msgs:
                 continue
             found = None
@@ -193,10 +195,12 @@ class MavlinkConnection:
     # -- sending ----------------------------------------------------------------------
 
     def send(self, msg) -> None:
-        """Pack and send one pymavlink message with this client's ids."""
+        """Pack and send one pymavlink message with this client's ids (the bytes of
+        ``msg.pack``, through ``mavlink_wire.pack``)."""
         with self._send_lock:
-            buf = msg.pack(self._mav)
-            self._mav.seq = (self._mav.seq + 1) & 0xFF
+            mav = self._mav
+            buf = pack(msg, mav)
+            mav.seq = (mav.seq + 1) & 0xFF
             self._transport.write(buf)
 
     def _send_heartbeat(self) -> None:
@@ -269,7 +273,7 @@ class MavlinkConnection:
             data = read(timeout_s if i == 0 else 0.0)
             if not data:
                 break
-            msgs = self._mav.parse_buffer(data)
+            msgs = self._parse(data)
             if msgs:
                 for msg in msgs:
                     self._dispatch(msg)

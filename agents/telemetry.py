@@ -8,7 +8,8 @@ from __future__ import annotations
 
 import copy
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
+from operator import attrgetter
 
 from pymavlink.dialects.v20 import common as mavlink
 
@@ -163,8 +164,13 @@ class Telemetry:
         return best
 
     def copy(self) -> Telemetry:
-        """A snapshot that later messages do not change."""
+        """A snapshot that later messages do not change (a shallow copy)."""
+        if type(self) is Telemetry:
+            return Telemetry(*_field_values(self))
         return copy.copy(self)
+
+
+_field_values = attrgetter(*(f.name for f in fields(Telemetry)))
 
 
 EARTH_RADIUS_M = 6378137.0

@@ -12,13 +12,13 @@ from __future__ import annotations
 
 from pymavlink.dialects.v20 import common as mavlink
 
+from . import wire
 from .link import Link
 
 STX_V2 = 0xFD
 STX_V1 = 0xFE
 _SIGNED = 0x01
 _SIGNATURE_LEN = 13
-_CRC = mavlink.x25crc
 _MAP = mavlink.mavlink_map
 
 
@@ -90,13 +90,15 @@ class FrameDecoder:
             self.unknown_ids += 1
             self.last_unknown_id = msgid
             return None, 0
-        crc = _CRC(data[j + 1 : j + body])
-        crc.accumulate(bytes((cls.crc_extra,)))
-        if crc.crc != data[j + body] | data[j + body + 1] << 8:
+        crc = data[j + body] | data[j + body + 1] << 8
+        if wire.checksum(memoryview(data)[j + 1 : j + body], cls.crc_extra) != crc:
             self.bad_crc += 1
             return None, 0
         try:
-            msg = self._mav.decode(bytearray(data[j : j + size]))
+            if size == body + 2 and data[j] == STX_V2:
+                msg = wire.decode(data[j : j + size], msgid, crc)
+            else:
+                msg = self._mav.decode(bytearray(data[j : j + size]))
         except Exception:
             self.bad_crc += 1
             return None, 0
@@ -130,9 +132,10 @@ class Outbox:
         return p
 
     def send(self, msg: mavlink.MAVLink_message, component: int = 1) -> None:
-        """Pack ``msg`` as coming from ``component`` and queue it."""
+        """Pack ``msg`` as coming from ``component`` and queue it (the bytes of
+        ``msg.pack(packer)``, through ``wire.pack``)."""
         p = self._packers.get(component) or self.packer(component)
-        buf = msg.pack(p)
+        buf = wire.pack(msg, p)
         p.seq = (p.seq + 1) & 0xFF
         if self._size + len(buf) > self.max_datagram:
             self.flush()

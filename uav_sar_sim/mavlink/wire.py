@@ -1,0 +1,175 @@
+"""MAVLink 2 packets packed and decoded exactly as pymavlink does, at a fraction of its cost.
+
+``pack`` gives the bytes of ``msg.pack(mav)`` (unsigned MAVLink 2: trailing zero
+bytes of the payload cut, header, CRC with the message's CRC_EXTRA) from the
+message class's own ``struct`` layout, without pymavlink's per-call header
+object and byte-by-byte trimming. ``decode`` builds the same message object as
+``MAVLink.decode`` from a packet whose length and CRC were already checked.
+Each message class's field layout is worked out once and cached.
+"""
+
+from __future__ import annotations
+
+import struct
+from collections.abc import Callable
+from operator import attrgetter
+
+from pymavlink.dialects.v20 import common as mavlink
+
+_HEADER = struct.Struct("<BBBBBBHB")
+"""A MAVLink 2 header after its start byte: length, flags, seq, system, component, id."""
+_CRC16 = struct.Struct("<H")
+_header_pack = _HEADER.pack
+_crc_pack = _CRC16.pack
+
+if mavlink.mcrf4xx is not None:
+    _mcrf4xx = mavlink.mcrf4xx
+else:  # pymavlink without fastcrc: its own pure-Python CRC
+
+    def _mcrf4xx(data: bytes, crc: int = 0xFFFF) -> int:
+        x = mavlink.x25crc()
+        x.crc = crc
+        x.accumulate(data)
+        return x.crc
+
+
+def _payload_packer(cls: type) -> Callable[[mavlink.MAVLink_message], bytes]:
+    """The struct packing of ``cls.pack``: fields in wire order, arrays spread, raw chars."""
+    lengths = dict(zip(cls.ordered_fieldnames, cls.array_lengths, strict=True))
+    types = dict(zip(cls.fieldnames, cls.fieldtypes, strict=True))
+    names = []
+    spread = []
+    for i, name in enumerate(cls.ordered_fieldnames):
+        if types[name] == "char":
+            names.append(f"_{name}_raw")
+        else:
+            names.append(name)
+            if lengths[name]:
+                spread.append((i, lengths[name]))
+    pack = cls.unpacker.pack
+    get = attrgetter(*names)
+    if len(names) == 1:
+        return lambda msg: pack(get(msg))
+    if not spread:
+        return lambda msg: pack(*get(msg))
+    runs = []
+    start = 0
+    for i, n in spread:
+        if i > start:
+            runs.append((start, i, 0))
+        runs.append((i, i + 1, n))
+        start = i + 1
+    if start < len(names):
+        runs.append((start, len(names), 0))
+
+    def pack_spread(msg: mavlink.MAVLink_message) -> bytes:
+        v = get(msg)
+        values: list = []
+        add = values.extend
+        for a, b, n in runs:
+            add(v[a][:n] if n else v[a:b])
+        return pack(*values)
+
+    return pack_spread
+
+
+class _Layout:
+    """What packing and decoding one message class needs, worked out once."""
+
+    __slots__ = ("payload", "crc_extra", "id_lo", "id_hi", "size", "unpack", "fields")
+
+    def __init__(self, cls: type) -> None:
+        self.payload = _payload_packer(cls)
+        self.crc_extra = bytes((cls.crc_extra,))
+        self.id_lo = cls.id & 0xFFFF
+        self.id_hi = cls.id >> 16
+        self.size = cls.unpacker.size
+        self.unpack = cls.unpacker.unpack
+        self.fields = _field_builder(cls)
+
+
+def _field_builder(cls: type) -> Callable[[tuple], list]:
+    """``MAVLink.decode``'s unpacked-tuple-to-constructor-arguments step for ``cls``."""
+    orders, lengths = cls.orders, cls.lengths
+    chars = [i for i, t in enumerate(cls.fieldtypes) if t == "char"]
+    if sum(lengths) == len(lengths):
+        picks = [(o, 0) for o in orders]
+    else:
+        picks = [(sum(lengths[:o]), lengths[o] if lengths[o] > 1 else 0) for o in orders]
+    if not chars and not any(n for _, n in picks):
+        idx = [tip for tip, _ in picks]
+        if idx == list(range(len(idx))):
+            return list
+        return lambda t: [t[i] for i in idx]
+
+    def fields(t: tuple) -> list:
+        out = [list(t[tip : tip + n]) if n else t[tip] for tip, n in picks]
+        for i in chars:
+            out[i] = out[i].rstrip(b"\x00")
+        return out
+
+    return fields
+
+
+_LAYOUTS: dict[type, _Layout | None] = {}
+
+
+def layout(cls: type) -> _Layout | None:
+    """The cached layout of a message class of the dialect (None for any other class)."""
+    if cls not in _LAYOUTS:
+        ours = mavlink.mavlink_map.get(getattr(cls, "id", None)) is cls
+        _LAYOUTS[cls] = _Layout(cls) if ours else None
+    return _LAYOUTS[cls]
+
+
+_EXTRA = [bytes((i,)) for i in range(256)]
+
+
+def checksum(data: bytes | bytearray | memoryview, crc_extra: int) -> int:
+    """The MAVLink CRC of a packet's bytes after the start byte up to the checksum."""
+    return _mcrf4xx(_EXTRA[crc_extra], _mcrf4xx(data, 0xFFFF))
+
+
+def pack(msg: mavlink.MAVLink_message, mav: mavlink.MAVLink) -> bytes:
+    """The bytes ``msg.pack(mav)`` gives (``mav``'s ``seq`` is not advanced).
+
+    An unsigned MAVLink 2 packet of a dialect message is packed here and the
+    message object is left as it was (no ``_header``, ``_msgbuf`` or ``_crc``
+    set); a message of another class, or a signing ``mav``, goes to
+    ``msg.pack``. Raises what the payload's ``struct`` raises for a field it
+    cannot hold.
+    """
+    cls = type(msg)
+    lay = _LAYOUTS[cls] if cls in _LAYOUTS else layout(cls)
+    if lay is None or mav.signing.sign_outgoing:
+        return msg.pack(mav)
+    payload = lay.payload(msg)
+    trimmed = payload.rstrip(b"\x00") or payload[:1]
+    body = _header_pack(
+        len(trimmed), 0, 0, mav.seq, mav.srcSystem, mav.srcComponent, lay.id_lo, lay.id_hi
+    )
+    body += trimmed
+    return b"\xfd" + body + _crc_pack(_mcrf4xx(lay.crc_extra, _mcrf4xx(body, 0xFFFF)))
+
+
+def decode(packet: bytes | bytearray, msg_id: int, crc: int) -> mavlink.MAVLink_message:
+    """The message ``MAVLink.decode`` makes of one whole, unsigned, CRC-checked MAVLink 2
+    packet of a known ``msg_id`` (``crc``: its checksum as on the wire)."""
+    cls = mavlink.mavlink_map[msg_id]
+    lay = _LAYOUTS.get(cls) or layout(cls)
+    assert lay is not None
+    buf = bytearray(packet)
+    mlen = buf[1]
+    payload = bytes(buf[10 : 10 + mlen])
+    size = lay.size
+    if mlen < size:
+        payload += bytes(size - mlen)
+    elif mlen > size:
+        payload = payload[:size]
+    msg = cls(*lay.fields(lay.unpack(payload)))
+    msg._signed = False
+    msg._msgbuf = buf
+    msg._payload = buf[6:-2]
+    msg._crc = crc
+    msg._header = mavlink.MAVLink_header(msg_id, buf[2], buf[3], mlen, buf[4], buf[5], buf[6])
+    return msg
