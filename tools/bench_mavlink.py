@@ -13,7 +13,13 @@ for the same number of control steps in the same run of this tool:
 
 Also the round-trip latency of one lockstep step over UDP (setpoint sent to
 its telemetry frame parsed, one simulator step included), p50 and p99, and the
-in-process step time for comparison. Prints the medians over ``--runs`` as JSON.
+in-process step time for comparison. ``*_mavlink_us_per_step`` is what a step
+costs over that link beyond ``Simulator.step()`` (from the step rates);
+``memory_stages_us`` splits a step over the in-memory link into ``STAGES``
+(a second, timed run after the untimed one; "mavlink" there is the step less
+``sim_step`` and ``vehicle_step``). ``*_target_met``: the rate is at least
+``MEMORY_TARGET`` / ``UDP_TARGET`` of in-process. Prints the medians over
+``--runs`` as JSON.
 """
 
 from __future__ import annotations
@@ -30,6 +36,9 @@ from agents.sim_world import SimWorldControl
 from sar_common.cli_help import HelpFormatter
 
 WARMUP = 20
+MEMORY_TARGET = 0.85
+UDP_TARGET = 0.8
+"""Steps per second over the in-memory link and over UDP, as fractions of in-process."""
 
 
 def bench_in_process(mission: str, seed: int, steps: int) -> dict:
@@ -80,10 +89,124 @@ def bench_memory(mission: str, seed: int, steps: int) -> dict:
     try:
         client.connect(timeout_s=10.0)
         rate, per = _client_steps(client, steps)
+        stages = _stage_costs(vehicle, client, mission, steps)
     finally:
         client.close()
         vehicle.close()
-    return {"steps_per_s": rate, "step_p50_us": _pct(per, 50) * 1e6}
+    return {"steps_per_s": rate, "step_p50_us": _pct(per, 50) * 1e6, "stages_us": stages}
+
+
+STAGES = {
+    "agent_encode": "the client packs its SET_POSITION_TARGET_LOCAL_NED (and a GCS HEARTBEAT a "
+    "second of vehicle time)",
+    "agent_send": "the rest of the client's send: its lock, the link's write and hand-over",
+    "vehicle_parse": "the vehicle finds, checks and decodes the packets of the chunk",
+    "vehicle_dispatch": "the vehicle's handlers: the setpoint checked, converted, given to "
+    "the autopilot",
+    "sim_step": "Simulator.step() (the physics, not MAVLink)",
+    "vehicle_step": "the autopilot, world-control events, mission and geofence around the step",
+    "telemetry_build": "the due streams filled from the simulator's state",
+    "telemetry_encode": "the frame's messages packed (Outbox.send)",
+    "frame_send": "the frame written to the link (Outbox.flush)",
+    "agent_receive": "the client reads the frame off the link",
+    "agent_parse": "the client checks and decodes the frame's packets",
+    "agent_dispatch": "the client folds each message into its telemetry",
+    "agent_snapshot": "the telemetry snapshot step() returns (Telemetry.copy)",
+    "agent_other": "the rest of MavlinkClient.step: polling, counting frames owed",
+    "observation_build": "the policy's observation from the snapshot (not part of step())",
+}
+"""Where a lockstep control step over the in-memory link spends its time (JSON "stages_us")."""
+
+
+def _stage_costs(vehicle, client: MavlinkClient, mission: str, steps: int) -> dict:
+    """Mean microseconds per control step of each of ``STAGES`` over ``steps`` more steps.
+
+    Each stage is timed by wrapping the function that does it, so this run is a
+    little slower than the untimed one before it (about a microsecond per
+    wrapped call); "wrapped_total" and "step" let a reader see how much.
+    """
+    import agents.mavlink_connection as connection
+    from agents.mission_info import load_mission_info
+    from agents.observation import lidar_ranges, observe
+    from agents.telemetry import Telemetry
+
+    clock = time.perf_counter
+    acc: dict[str, float] = {}
+    undo: list = []
+
+    def wrap(owner, name: str, key: str, on_class: bool = False) -> None:
+        inner = getattr(owner, name)
+
+        def timed(*args, **kwargs):
+            t0 = clock()
+            try:
+                return inner(*args, **kwargs)
+            finally:
+                acc[key] = acc.get(key, 0.0) + clock() - t0
+
+        if on_class:
+            undo.append((owner, name, inner))
+        setattr(owner, name, timed)
+
+    wrap(connection, "pack", "encode", on_class=True)
+    wrap(client._transport, "write", "write")
+    wrap(vehicle, "receive", "receive")
+    vehicle.link.set_receiver(vehicle.receive)
+    wrap(vehicle.decoder, "decode", "vehicle_parse")
+    wrap(vehicle, "advance", "advance")
+    wrap(vehicle.sim, "step", "sim_step")
+    wrap(vehicle.telemetry, "emit", "emit")
+    for box in vehicle.outboxes:
+        wrap(box, "send", "telemetry_encode")
+    wrap(vehicle, "flush", "flush")
+    wrap(client._transport, "read", "agent_receive")
+    wrap(client, "_parse", "agent_parse")
+    wrap(client, "_dispatch", "agent_dispatch")
+    wrap(Telemetry, "copy", "agent_snapshot", on_class=True)
+    info = load_mission_info(mission)
+    t = client.telemetry
+    sp = VelocitySetpoint(0.0, 0.0, 0.0, t.yaw)
+    step = client.step
+    observe_s = 0.0
+    try:
+        for _ in range(WARMUP):
+            step(sp)
+        acc.clear()
+        t_start = clock()
+        for _ in range(steps):
+            tel = step(sp)
+            t0 = clock()
+            observe(tel, info, lidar_ranges(tel, info))
+            observe_s += clock() - t0
+        total = clock() - t_start - observe_s
+    finally:
+        for owner, name, inner in undo:
+            setattr(owner, name, inner)
+    g = acc.get
+    out = {
+        "agent_encode": g("encode", 0.0),
+        "agent_send": g("write", 0.0) - g("receive", 0.0),
+        "vehicle_parse": g("vehicle_parse", 0.0),
+        "vehicle_dispatch": g("receive", 0.0)
+        - g("vehicle_parse", 0.0)
+        - g("advance", 0.0)
+        - g("flush", 0.0),
+        "sim_step": g("sim_step", 0.0),
+        "vehicle_step": g("advance", 0.0) - g("sim_step", 0.0) - g("emit", 0.0),
+        "telemetry_build": g("emit", 0.0) - g("telemetry_encode", 0.0),
+        "telemetry_encode": g("telemetry_encode", 0.0),
+        "frame_send": g("flush", 0.0),
+        "agent_receive": g("agent_receive", 0.0),
+        "agent_parse": g("agent_parse", 0.0),
+        "agent_dispatch": g("agent_dispatch", 0.0),
+        "agent_snapshot": g("agent_snapshot", 0.0),
+    }
+    out["agent_other"] = total - sum(out.values())
+    stages = {k: round(v / steps * 1e6, 1) for k, v in out.items()}
+    stages["observation_build"] = round(observe_s / steps * 1e6, 1)
+    stages["step"] = round(total / steps * 1e6, 1)
+    stages["mavlink"] = round((total - out["sim_step"] - out["vehicle_step"]) / steps * 1e6, 1)
+    return stages
 
 
 def bench_udp(mission: str, seed: int, steps: int) -> dict:
@@ -138,11 +261,19 @@ def main(argv: list[str] | None = None) -> int:
         "udp_steps_per_s": udp,
         "memory_over_in_process": round(mem / ip, 3),
         "udp_over_in_process": round(udp / ip, 3),
-        "udp_target_met": udp >= 0.5 * ip,
+        "targets": {"memory_over_in_process": MEMORY_TARGET, "udp_over_in_process": UDP_TARGET},
+        "memory_target_met": mem >= MEMORY_TARGET * ip,
+        "udp_target_met": udp >= UDP_TARGET * ip,
+        "memory_mavlink_us_per_step": round(1e6 / mem - 1e6 / ip, 1),
+        "udp_mavlink_us_per_step": round(1e6 / udp - 1e6 / ip, 1),
         "in_process_step_p50_us": _median(runs["in_process"], "step_p50_us"),
         "memory_step_p50_us": _median(runs["memory"], "step_p50_us"),
         "udp_rtt_p50_us": _median(runs["udp"], "rtt_p50_us"),
         "udp_rtt_p99_us": _median(runs["udp"], "rtt_p99_us"),
+        "memory_stages_us": {
+            k: round(statistics.median(r["stages_us"][k] for r in runs["memory"]), 1)
+            for k in runs["memory"][0]["stages_us"]
+        },
         "all_runs": runs,
     }
     print(json.dumps(result))
