@@ -16,6 +16,9 @@ from operator import attrgetter
 
 from pymavlink.dialects.v20 import common as mavlink
 
+_MAP = mavlink.mavlink_map
+_Header = mavlink.MAVLink_header
+_new = object.__new__
 _HEADER = struct.Struct("<BBBBBBHB")
 """A MAVLink 2 header after its start byte: length, flags, seq, system, component, id."""
 _CRC16 = struct.Struct("<H")
@@ -76,7 +79,18 @@ def _payload_packer(cls: type) -> Callable[[mavlink.MAVLink_message], bytes]:
 class _Layout:
     """What packing and decoding one message class needs, worked out once."""
 
-    __slots__ = ("payload", "crc_extra", "id_lo", "id_hi", "size", "unpack", "fields")
+    __slots__ = (
+        "payload",
+        "crc_extra",
+        "id_lo",
+        "id_hi",
+        "size",
+        "unpack",
+        "unpack_from",
+        "fields",
+        "names",
+        "base",
+    )
 
     def __init__(self, cls: type) -> None:
         self.payload = _payload_packer(cls)
@@ -85,7 +99,27 @@ class _Layout:
         self.id_hi = cls.id >> 16
         self.size = cls.unpacker.size
         self.unpack = cls.unpacker.unpack
+        self.unpack_from = cls.unpacker.unpack_from
         self.fields = _field_builder(cls)
+        self.names = tuple(cls.fieldnames)
+        self.base = _constant_attributes(cls, self)
+
+
+_PER_PACKET = frozenset({"_header", "_payload", "_msgbuf", "_crc", "_signed"})
+
+
+def _constant_attributes(cls: type, lay: _Layout) -> dict | None:
+    """The attributes ``cls.__init__`` sets besides the fields and the packet's own, when
+    they are constants (None for a class with char fields, whose ``__init__`` derives
+    attributes from them); with them a message is built without calling ``__init__``."""
+    if "char" in cls.fieldtypes:
+        return None
+    attrs = vars(cls(*lay.fields(lay.unpack(bytes(lay.size)))))
+    names = set(lay.names)
+    extra = set(attrs) - names - _PER_PACKET
+    if not names <= set(attrs) or not all(k.startswith("_") for k in extra):
+        return None
+    return {k: attrs[k] for k in extra}
 
 
 def _field_builder(cls: type) -> Callable[[tuple], list]:
@@ -152,24 +186,47 @@ def pack(msg: mavlink.MAVLink_message, mav: mavlink.MAVLink) -> bytes:
     return b"\xfd" + body + _crc_pack(_mcrf4xx(lay.crc_extra, _mcrf4xx(body, 0xFFFF)))
 
 
-def decode(packet: bytes | bytearray, msg_id: int, crc: int) -> mavlink.MAVLink_message:
+def decode(
+    packet: bytes | bytearray | memoryview, msg_id: int, crc: int
+) -> mavlink.MAVLink_message:
     """The message ``MAVLink.decode`` makes of one whole, unsigned, CRC-checked MAVLink 2
     packet of a known ``msg_id`` (``crc``: its checksum as on the wire)."""
-    cls = mavlink.mavlink_map[msg_id]
+    cls = _MAP[msg_id]
     lay = _LAYOUTS.get(cls) or layout(cls)
     assert lay is not None
     buf = bytearray(packet)
     mlen = buf[1]
-    payload = bytes(buf[10 : 10 + mlen])
     size = lay.size
-    if mlen < size:
-        payload += bytes(size - mlen)
-    elif mlen > size:
-        payload = payload[:size]
-    msg = cls(*lay.fields(lay.unpack(payload)))
-    msg._signed = False
-    msg._msgbuf = buf
-    msg._payload = buf[6:-2]
-    msg._crc = crc
-    msg._header = mavlink.MAVLink_header(msg_id, buf[2], buf[3], mlen, buf[4], buf[5], buf[6])
+    if mlen >= size:
+        values = lay.fields(lay.unpack_from(buf, 10))
+    else:
+        values = lay.fields(lay.unpack(bytes(buf[10 : 10 + mlen]) + bytes(size - mlen)))
+    header = _new(_Header)
+    header.__dict__ = {
+        "mlen": mlen,
+        "seq": buf[4],
+        "srcSystem": buf[5],
+        "srcComponent": buf[6],
+        "msgId": msg_id,
+        "incompat_flags": buf[2],
+        "compat_flags": buf[3],
+    }
+    base = lay.base
+    if base is None:
+        msg = cls(*values)
+        msg._signed = False
+        msg._msgbuf = buf
+        msg._payload = buf[6:-2]
+        msg._crc = crc
+        msg._header = header
+        return msg
+    msg = _new(cls)
+    attrs = dict(base)
+    attrs.update(zip(lay.names, values, strict=True))
+    attrs["_header"] = header
+    attrs["_msgbuf"] = buf
+    attrs["_payload"] = buf[6:-2]
+    attrs["_crc"] = crc
+    attrs["_signed"] = False
+    msg.__dict__ = attrs
     return msg
