@@ -15,6 +15,7 @@ sleep until data is there). Every ``write`` carries whole packets.
 
 from __future__ import annotations
 
+import select
 import socket
 import time
 from typing import Protocol, runtime_checkable
@@ -72,7 +73,9 @@ class UdpTransport:
             self._follow = False
         else:
             raise ValueError(f"endpoint {spec!r}: not a UDP endpoint")
-        self._timeout: float | None = -1.0
+        self._sock.setblocking(False)
+        self._poll = select.poll()
+        self._poll.register(self._sock, select.POLLIN)
 
     @property
     def local_address(self) -> tuple[str, int]:
@@ -88,14 +91,16 @@ class UdpTransport:
                 pass
 
     def read(self, timeout: float) -> bytes:
-        """One datagram, or ``b""`` when none arrives within ``timeout`` seconds."""
-        t = timeout if timeout > 0.0 else 0.0
-        if t != self._timeout:
-            self._sock.settimeout(t)
-            self._timeout = t
+        """One datagram, or ``b""`` when none arrives within ``timeout`` seconds.
+
+        The socket stays non-blocking; a wait is a ``poll`` on it (no switching
+        of the socket's own timeout, which costs system calls every step).
+        """
+        if timeout > 0.0 and not self._poll.poll(timeout * 1000.0):
+            return b""
         try:
             data, addr = self._sock.recvfrom(65535)
-        except (TimeoutError, BlockingIOError, InterruptedError):
+        except (BlockingIOError, InterruptedError):
             return b""
         except ConnectionRefusedError:
             return b""

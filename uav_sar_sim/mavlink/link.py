@@ -160,6 +160,8 @@ class UdpLink:
             sock.close()
             raise
         self._sock = sock
+        self._poll = select.poll()
+        self._poll.register(sock, select.POLLIN)
         self.sent_datagrams = 0
         self.dropped_datagrams = 0
         self.received_datagrams = 0
@@ -200,10 +202,10 @@ class UdpLink:
     def wait(self, timeout: float) -> bool:
         """Block up to ``timeout`` seconds until a datagram is waiting."""
         try:
-            readable, _, _ = select.select([self._sock], [], [], max(0.0, timeout))
+            events = self._poll.poll(max(0.0, timeout) * 1000.0)
         except (OSError, ValueError):
             return False
-        return bool(readable)
+        return bool(events) and not events[0][1] & select.POLLNVAL
 
     def close(self) -> None:
         self._sock.close()
