@@ -16,8 +16,8 @@ Each message class's field layout is worked out once and cached.
 from __future__ import annotations
 
 import struct
-from collections.abc import Callable
-from operator import attrgetter
+from collections.abc import Callable, Sequence
+from operator import attrgetter, itemgetter
 
 from pymavlink.dialects.v20 import common as mavlink
 
@@ -110,6 +110,10 @@ class _Layout:
         self.base = _constant_attributes(cls, self)
 
 
+def _arguments(lay: _Layout, unpacked: tuple) -> Sequence:
+    return unpacked if lay.fields is None else lay.fields(unpacked)
+
+
 _PER_PACKET = frozenset({"_header", "_payload", "_msgbuf", "_crc", "_signed"})
 
 
@@ -119,7 +123,7 @@ def _constant_attributes(cls: type, lay: _Layout) -> dict | None:
     attributes from them); with them a message is built without calling ``__init__``."""
     if "char" in cls.fieldtypes:
         return None
-    attrs = vars(cls(*lay.fields(lay.unpack(bytes(lay.size)))))
+    attrs = vars(cls(*_arguments(lay, lay.unpack(bytes(lay.size)))))
     names = set(lay.names)
     extra = set(attrs) - names - _PER_PACKET
     if not names <= set(attrs) or not all(k.startswith("_") for k in extra):
@@ -127,8 +131,9 @@ def _constant_attributes(cls: type, lay: _Layout) -> dict | None:
     return {k: attrs[k] for k in extra}
 
 
-def _field_builder(cls: type) -> Callable[[tuple], list]:
-    """``MAVLink.decode``'s unpacked-tuple-to-constructor-arguments step for ``cls``."""
+def _field_builder(cls: type) -> Callable[[tuple], Sequence] | None:
+    """``MAVLink.decode``'s unpacked-tuple-to-constructor-arguments step for ``cls`` (None:
+    the unpacked tuple is the arguments already)."""
     orders, lengths = cls.orders, cls.lengths
     chars = [i for i, t in enumerate(cls.fieldtypes) if t == "char"]
     if sum(lengths) == len(lengths):
@@ -138,8 +143,8 @@ def _field_builder(cls: type) -> Callable[[tuple], list]:
     if not chars and not any(n for _, n in picks):
         idx = [tip for tip, _ in picks]
         if idx == list(range(len(idx))):
-            return list
-        return lambda t: [t[i] for i in idx]
+            return None
+        return itemgetter(*idx)
 
     def fields(t: tuple) -> list:
         out = [list(t[tip : tip + n]) if n else t[tip] for tip, n in picks]
@@ -203,9 +208,11 @@ def decode(
     mlen = buf[1]
     size = lay.size
     if mlen >= size:
-        values = lay.fields(lay.unpack_from(buf, 10))
+        values = lay.unpack_from(buf, 10)
     else:
-        values = lay.fields(lay.unpack(bytes(buf[10 : 10 + mlen]) + bytes(size - mlen)))
+        values = lay.unpack(bytes(buf[10 : 10 + mlen]) + bytes(size - mlen))
+    if lay.fields is not None:
+        values = lay.fields(values)
     header = _new(_Header)
     header.__dict__ = {
         "mlen": mlen,
@@ -226,7 +233,7 @@ def decode(
         msg._header = header
         return msg
     msg = _new(cls)
-    attrs = dict(base)
+    attrs = base.copy()
     attrs.update(zip(lay.names, values, strict=True))
     attrs["_header"] = header
     attrs["_msgbuf"] = buf
