@@ -208,7 +208,7 @@ def obstacle_ranges(
         n -= 1
     none_seen = max_distance_cm + 1
     return tuple(
-        INF if d == none_seen else (NAN if d == UINT16_MAX else d * 0.01) for d in distances[:n]
+        [INF if d == none_seen else (NAN if d == UINT16_MAX else d * 0.01) for d in distances[:n]]
     )
 
 

@@ -312,15 +312,12 @@ class TelemetryMessages:
         r_max = self._obstacle_range_m
         none_seen = m.max_distance + 1
         lo = m.min_distance
-        out = m.distances
-        for i, r in enumerate(ranges):
-            if r != r:
-                out[i] = UINT16_MAX
-            elif r >= r_max:
-                out[i] = none_seen
-            else:
-                cm = int(r * 100.0 + 0.5)
-                out[i] = cm if cm > lo else lo
+        m.distances[: len(ranges)] = [
+            UINT16_MAX
+            if r != r
+            else (none_seen if r >= r_max else (cm if (cm := int(r * 100.0 + 0.5)) > lo else lo))
+            for r in ranges
+        ]
         m.time_usec = _int(scan.time_s * 1e6, 0, 2**63)
         self.v.send(m)
 
