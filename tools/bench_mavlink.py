@@ -113,7 +113,9 @@ STAGES = {
     "agent_dispatch": "the client folds each message into its telemetry",
     "agent_snapshot": "the telemetry snapshot step() returns (Telemetry.copy)",
     "agent_other": "the rest of MavlinkClient.step: polling, counting frames owed",
-    "observation_build": "the policy's observation from the snapshot (not part of step())",
+    "observation_build": "the policy's observation from the snapshot (not part of step(); "
+    "timed over the run's snapshots afterwards, as numpy's AVX-512 kernels between two "
+    "steps slow the second one down)",
 }
 """Where a lockstep control step over the in-memory link spends its time (JSON "stages_us")."""
 
@@ -167,21 +169,20 @@ def _stage_costs(vehicle, client: MavlinkClient, mission: str, steps: int) -> di
     t = client.telemetry
     sp = VelocitySetpoint(0.0, 0.0, 0.0, t.yaw)
     step = client.step
-    observe_s = 0.0
     try:
         for _ in range(WARMUP):
             step(sp)
         acc.clear()
         t_start = clock()
-        for _ in range(steps):
-            tel = step(sp)
-            t0 = clock()
-            observe(tel, info, lidar_ranges(tel, info))
-            observe_s += clock() - t0
-        total = clock() - t_start - observe_s
+        snapshots = [step(sp) for _ in range(steps)]
+        total = clock() - t_start
     finally:
         for owner, name, inner in undo:
             setattr(owner, name, inner)
+    t_start = clock()
+    for tel in snapshots:
+        observe(tel, info, lidar_ranges(tel, info))
+    observe_s = clock() - t_start
     g = acc.get
     out = {
         "agent_encode": g("encode", 0.0),
