@@ -292,7 +292,10 @@ def _whole_packets(data: bytes) -> list[mavlink.MAVLink_message] | None:
     n = len(data)
     if n < 12:
         return None
+    if not isinstance(data, (bytes, bytearray)):
+        data = bytes(data)
     view = memoryview(data)
+    reversed_bits = memoryview(data.translate(_REV8))
     out = []
     i = 0
     while i < n:
@@ -306,7 +309,8 @@ def _whole_packets(data: bytes) -> list[mavlink.MAVLink_message] | None:
         if cls is None:
             return None
         crc = data[end - 2] | data[end - 1] << 8
-        if checksum(view[i + 1 : end - 2], cls.crc_extra) != crc:
+        r = _crc_hqx(_EXTRA[cls.crc_extra], _crc_hqx(reversed_bits[i + 1 : end - 2], 0xFFFF))
+        if _REV8[r & 0xFF] << 8 | _REV8[r >> 8] != crc:
             return None
         try:
             out.append(decode(view[i:end], msg_id, crc))
