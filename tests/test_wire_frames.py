@@ -6,7 +6,8 @@ pymavlink and by the vehicle's ``wire`` module (and the client's copy of it,
 ``agents.mavlink_wire``) and decoded by both; the client's chunk parser gives
 what pymavlink's stream parser gives for clean chunks and bad ones; a
 telemetry frame of a fixed vehicle state is compared message by message with
-``MAVLink_*_message(...).pack(mav)`` at the same sequence numbers.
+``MAVLink_*_message(...).pack(mav)`` at the same sequence numbers, and so is
+every packet both ends write in a short lockstep episode.
 """
 
 from __future__ import annotations
@@ -244,3 +245,57 @@ def test_messages_of_other_classes_are_packed_by_their_own_pack() -> None:
     mav = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
     assert wire.pack(msg, mav) == msg.pack(mav)
     assert client_wire.pack(msg, mav) == msg.pack(mav)
+
+
+def test_an_episodes_packets_are_what_pymavlink_packs_for_their_fields(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """Every packet both ends write in a short lockstep episode is, byte for byte, what
+    pymavlink packs for the fields it carries at its sequence number (no physics value
+    is pinned: the expected bytes come from each packet's own fields)."""
+    from agents.mavlink_client import MavlinkClient, VelocitySetpoint
+    from agents.sim_world import SimWorldControl
+    from uav_sar_sim.mavlink import start_in_process
+    from uav_sar_sim.mavlink.link import MemoryEndpoint
+
+    written: list[bytes] = []
+
+    class Recording(MemoryEndpoint):
+        def write(self, data: bytes) -> None:
+            written.append(bytes(data))
+            super().write(data)
+
+    vehicle, end = start_in_process("e2", 3, lockstep=True, client_type=Recording)
+    vehicle_write = vehicle.link.write
+
+    def record_vehicle(data: bytes) -> None:
+        written.append(bytes(data))
+        vehicle_write(data)
+
+    monkeypatch.setattr(vehicle.link, "write", record_vehicle)
+    client = MavlinkClient(end, lockstep=True)
+    try:
+        client.connect(timeout_s=10.0)
+        t = SimWorldControl(client).reset(airborne=True, offboard=True)
+        for k in range(30):
+            t = client.step(VelocitySetpoint(0.5 * (k % 3), -0.2, 0.1, t.yaw))
+    finally:
+        client.close()
+        vehicle.close()
+    ref = mavlink.MAVLink(None)
+    seen = set()
+    for chunk in written:
+        for msg in ref.parse_buffer(chunk) or []:
+            assert not isinstance(msg, mavlink.MAVLink_bad_data)
+            hdr = msg._header
+            cls = type(msg)
+            args = [
+                getattr(msg, f"_{f}_raw") if t == "char" else getattr(msg, f)
+                for f, t in zip(cls.fieldnames, cls.fieldtypes, strict=True)
+            ]
+            mav = mavlink.MAVLink(None, srcSystem=hdr.srcSystem, srcComponent=hdr.srcComponent)
+            mav.seq = hdr.seq
+            assert cls(*args).pack(mav) == bytes(msg.get_msgbuf()), msg.get_type()
+            seen.add(msg.get_type())
+    assert {"HEARTBEAT", "LOCAL_POSITION_NED", "OBSTACLE_DISTANCE", "FOLLOW_TARGET"} <= seen
+    assert {"SET_POSITION_TARGET_LOCAL_NED", "COMMAND_LONG", "COMMAND_ACK"} <= seen
