@@ -8,7 +8,8 @@ from __future__ import annotations
 
 import copy
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
+from operator import attrgetter
 
 from pymavlink.dialects.v20 import common as mavlink
 
@@ -163,8 +164,13 @@ class Telemetry:
         return best
 
     def copy(self) -> Telemetry:
-        """A snapshot that later messages do not change."""
+        """A snapshot that later messages do not change (a shallow copy)."""
+        if type(self) is Telemetry:
+            return Telemetry(*_field_values(self))
         return copy.copy(self)
+
+
+_field_values = attrgetter(*(f.name for f in fields(Telemetry)))
 
 
 EARTH_RADIUS_M = 6378137.0
@@ -202,7 +208,7 @@ def obstacle_ranges(
         n -= 1
     none_seen = max_distance_cm + 1
     return tuple(
-        INF if d == none_seen else (NAN if d == UINT16_MAX else d * 0.01) for d in distances[:n]
+        [INF if d == none_seen else (NAN if d == UINT16_MAX else d * 0.01) for d in distances[:n]]
     )
 
 
