@@ -15,10 +15,11 @@ from collections.abc import Callable
 
 from pymavlink.dialects.v20 import common as mavlink
 
+from sar_common.mavlink_wire import ChunkParser, pack
+
 from .mavlink_errors import HeartbeatTimeout, MavlinkError
 from .mavlink_modes import MAV_AUTOPILOT_INVALID, Autopilot
 from .mavlink_transport import ByteEndpoint, MemoryTransport, open_transport
-from .mavlink_wire import ChunkParser, pack
 from .setpoint import TYPE_MASK_VELOCITY_YAW
 from .telemetry import MSG_HEARTBEAT, MSG_LOCAL_POSITION_NED, Telemetry, TelemetryDecoder
 

@@ -2,8 +2,8 @@
 
 Every message of the common dialect, with random field values (and mostly-zero
 ones, so that MAVLink 2's trailing-zero trimming is exercised), is packed by
-pymavlink and by the vehicle's ``wire`` module (and the client's copy of it,
-``agents.mavlink_wire``) and decoded by both; the client's chunk parser gives
+pymavlink and by ``sar_common.mavlink_wire`` (which the vehicle and the client
+share) and decoded by both; the client's chunk parser gives
 what pymavlink's stream parser gives for clean chunks and bad ones; a
 telemetry frame of a fixed vehicle state is compared message by message with
 ``MAVLink_*_message(...).pack(mav)`` at the same sequence numbers, and so is
@@ -18,9 +18,8 @@ import struct
 import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
-from agents import mavlink_wire as client_wire
-from agents.mavlink_wire import ChunkParser
-from uav_sar_sim.mavlink import wire
+from sar_common import mavlink_wire as wire
+from sar_common.mavlink_wire import ChunkParser
 from uav_sar_sim.mavlink.codec import FrameDecoder, Outbox
 from uav_sar_sim.mavlink.telemetry_requested import ProtocolVersionMessage
 
@@ -231,20 +230,10 @@ def test_clean_chunks_take_the_fast_path() -> None:
     assert (parser.fast_chunks, parser.slow_chunks) == (3, 1)
 
 
-def test_the_client_packs_what_pymavlink_packs() -> None:
-    rng = random.Random(3)
-    for cls in CLASSES:
-        msg = random_message(cls, rng, zeros=False)
-        mav = mavlink.MAVLink(None, srcSystem=255, srcComponent=190)
-        mav.seq = cls.id & 0xFF
-        assert client_wire.pack(msg, mav) == msg.pack(mav)
-
-
 def test_messages_of_other_classes_are_packed_by_their_own_pack() -> None:
     msg = ProtocolVersionMessage(200, 100, 200)
     mav = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
     assert wire.pack(msg, mav) == msg.pack(mav)
-    assert client_wire.pack(msg, mav) == msg.pack(mav)
 
 
 def test_an_episodes_packets_are_what_pymavlink_packs_for_their_fields(

@@ -12,7 +12,8 @@ from __future__ import annotations
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from . import wire
+from sar_common import mavlink_wire as wire
+
 from .link import Link
 
 STX_V2 = 0xFD

@@ -1,9 +1,9 @@
-"""The client's MAVLink 2 packing and parsing: pymavlink's bytes and messages, faster.
+"""MAVLink 2 packing and parsing with pymavlink's bytes and messages, at a fraction of its cost.
 
-The same functions as the simulator's ``uav_sar_sim.mavlink.wire`` (the agent
-side imports nothing of the simulator), plus ``ChunkParser``: a chunk of whole,
-valid, unsigned MAVLink 2 packets is decoded here; anything else goes through
-pymavlink's own stream parser untouched.
+Both sides use it: the vehicle (``uav_sar_sim.mavlink.codec``) and the agent's client
+(``agents.mavlink_connection``), which imports nothing of the simulator. With it
+comes ``ChunkParser``: a chunk of whole, valid, unsigned MAVLink 2 packets is
+decoded here; anything else goes through pymavlink's own stream parser untouched.
 
 ``pack`` gives the bytes of ``msg.pack(mav)`` (unsigned MAVLink 2: trailing zero
 bytes of the payload cut, header, CRC with the message's CRC_EXTRA) from the
