@@ -98,29 +98,29 @@ def _flight(seed: int, mission, prefilter: bool, fly) -> tuple[list, int]:
     return out, queries
 
 
+def _until_collision(
+    sim: Simulator, target: tuple[float, float], speed: float, z: float, steps: int
+):
+    """Fly straight at ``target`` at ``speed`` and altitude ``z`` until something is hit."""
+    tx, ty = target
+    for _ in range(steps):
+        x, y, _ = sim.pos
+        a = math.atan2(ty - y, tx - x)
+        sim.set_setpoint(Setpoint.velocity(speed * math.cos(a), speed * math.sin(a), z, a))
+        st = sim.step()
+        yield st
+        if any(e.kind is EventKind.COLLISION for e in st.events):
+            return
+
+
 def _into_nearest_cylinder(sim: Simulator):
     x, y, _ = sim.pos
     cx, cy, _ = min(sim.layout.cylinders, key=lambda c: math.hypot(c[0] - x, c[1] - y) - c[2])
-    for _ in range(400):
-        x, y, _ = sim.pos
-        a = math.atan2(cy - y, cx - x)
-        sim.set_setpoint(Setpoint.velocity(8 * math.cos(a), 8 * math.sin(a), 10.0, a))
-        st = sim.step()
-        yield st
-        if any(e.kind is EventKind.COLLISION for e in st.events):
-            return
+    yield from _until_collision(sim, (cx, cy), 8.0, 10.0, 400)
 
 
 def _into_the_survivor(sim: Simulator):
-    sx, sy = sim.layout.survivor
-    for _ in range(600):
-        x, y, z = sim.pos
-        a = math.atan2(sy - y, sx - x)
-        sim.set_setpoint(Setpoint.velocity(3 * math.cos(a), 3 * math.sin(a), 1.0, a))
-        st = sim.step()
-        yield st
-        if any(e.kind is EventKind.COLLISION for e in st.events):
-            return
+    yield from _until_collision(sim, sim.layout.survivor, 3.0, 1.0, 600)
 
 
 def _take_off_and_land(sim: Simulator):

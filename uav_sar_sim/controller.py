@@ -333,27 +333,8 @@ class MulticopterController:
                 d = hi - fmax
                 f0, f1, f2, f3 = f0 - d, f1 - d, f2 - d, f3 - d
         y0, y1, y2, y3 = a03 * tz, a13 * tz, a23 * tz, a33 * tz
-        scale = 1.0
-        if y0 > 0.0:
-            if f0 + y0 > fmax:
-                scale = min(scale, (fmax - f0) / y0)
-        elif y0 < 0.0 and f0 + y0 < 0.0:
-            scale = min(scale, -f0 / y0)
-        if y1 > 0.0:
-            if f1 + y1 > fmax:
-                scale = min(scale, (fmax - f1) / y1)
-        elif y1 < 0.0 and f1 + y1 < 0.0:
-            scale = min(scale, -f1 / y1)
-        if y2 > 0.0:
-            if f2 + y2 > fmax:
-                scale = min(scale, (fmax - f2) / y2)
-        elif y2 < 0.0 and f2 + y2 < 0.0:
-            scale = min(scale, -f2 / y2)
-        if y3 > 0.0:
-            if f3 + y3 > fmax:
-                scale = min(scale, (fmax - f3) / y3)
-        elif y3 < 0.0 and f3 + y3 < 0.0:
-            scale = min(scale, -f3 / y3)
+        scale = _yaw_share(_yaw_share(1.0, f0, y0, fmax), f1, y1, fmax)
+        scale = _yaw_share(_yaw_share(scale, f2, y2, fmax), f3, y3, fmax)
         if scale < 1.0:
             clipped = True
             scale = max(scale, 0.0)
@@ -372,6 +353,17 @@ class MulticopterController:
             (f2 if f2 > 0.0 else 0.0) if f2 < fmax else fmax,
             (f3 if f3 > 0.0 else 0.0) if f3 < fmax else fmax,
         )
+
+
+def _yaw_share(scale: float, f: float, y: float, fmax: float) -> float:
+    """``scale``, lowered if that share of yaw thrust ``y`` would take rotor thrust ``f``
+    outside [0, fmax]."""
+    if y > 0.0:
+        if f + y > fmax:
+            return min(scale, (fmax - f) / y)
+    elif y < 0.0 and f + y < 0.0:
+        return min(scale, -f / y)
+    return scale
 
 
 def _with_acceleration(sp: Setpoint, ax: float, ay: float, az: float) -> tuple[float, ...]:
