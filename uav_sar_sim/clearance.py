@@ -29,7 +29,6 @@ class Clearance:
     ) -> None:
         """``cylinders`` as (x, y, radius); ``vehicle_radius_m`` bounds the vehicle's shape."""
         self._cylinders = tuple((x, y, r, cylinder_height_m) for x, y, r in cylinders)
-        self._survivor_shape = (survivor_radius_m, survivor_height_m)
         self._reach = vehicle_radius_m + CONTACT_MARGIN_M
         self._survivor = (math.inf, math.inf, survivor_radius_m, survivor_height_m)
         self._ref = (0.0, 0.0, 0.0)
@@ -37,7 +36,7 @@ class Clearance:
 
     def set_survivor(self, x: float, y: float) -> None:
         """The survivor's body stands at (x, y) from now on."""
-        r, h = self._survivor_shape
+        _, _, r, h = self._survivor
         self._survivor = (x, y, r, h)
         self._free_r2 = -1.0
 

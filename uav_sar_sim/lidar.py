@@ -2,8 +2,7 @@
 
 Beam 0 points along the vehicle's heading and beams go clockwise seen from above,
 the order of MAVLink's OBSTACLE_DISTANCE. Rays start just outside the airframe so
-the vehicle never sees itself. The rays' ends are built in two reused arrays, which
-PyBullet reads faster than lists of tuples.
+the vehicle never sees itself. The rays' ends are built in two reused arrays.
 """
 
 from __future__ import annotations

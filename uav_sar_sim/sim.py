@@ -236,12 +236,7 @@ class Simulator:
             pos, vel, rot, ang = self.pos, self.vel, self.rot, self.ang_vel
             armed = self.armed
             if armed and battery.soc > 0.0:
-                wx, wy, wz = ang
-                rates = (
-                    rot[0] * wx + rot[3] * wy + rot[6] * wz,
-                    rot[1] * wx + rot[4] * wy + rot[7] * wz,
-                    rot[2] * wx + rot[5] * wy + rot[8] * wz,
-                )
+                rates = _body_rates(rot, ang)
                 sp = self.setpoint
                 if type(sp) is AttitudeTarget:
                     f0, f1, f2, f3 = update_attitude(sp, rot, rates, dt)
