@@ -79,6 +79,7 @@ def _evaluate(args: argparse.Namespace) -> int:
             threads=args.threads,
             per_episode=args.per_episode,
             faults=faults,
+            workers=args.workers,
         )
 
     if args.faults is None:
@@ -217,6 +218,12 @@ def build_parser() -> argparse.ArgumentParser:
         "motor_partial, gps_off, gps_stuck, gps_drift, battery_drop, lidar_off, lidar_stuck, "
         "link_loss; KIND:INSTANCE@SECONDS fixes the motor and the time (default: drawn from "
         "the episode seed in 1..8 s), A+B injects both in one episode (docs/FAULTS.md)",
+    )
+    e.add_argument(
+        "--workers",
+        type=int,
+        default=1,
+        help="processes flying the missions at once (the same episodes for every N)",
     )
     e.add_argument("--json", default=None, help="write all numbers to this JSON file")
     e.add_argument(

@@ -94,7 +94,7 @@ def profiles() -> dict[str, HumanProfile]:
 SLOW_RULE = re.compile(
     r"SimProcess|vehicle_process|start_simulator|simulator_command|subprocess|Popen"
     r"|multiprocessing|\btrain\(|train_config\(|reproduce\(|mavsdk|Mavsdk|\bray\b|Ray"
-    r"|run_grid|lockstep=False|check_mavproxy|demo_main|run_demo"
+    r"|run_grid|lockstep=False|check_mavproxy|demo_main|run_demo|workers=[2-9]"
     r'|\.learn\(|\[\s*"train"|Pendulum|EpisodeRecorder|video_episodes'
 )
 _HELPER_DEPTH = 3

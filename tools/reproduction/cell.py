@@ -42,6 +42,7 @@ class CellSpec:
     plateau_window_steps: int = 0
     plateau_min_gain: float = 0.02
     plateau_min_steps: int = 0
+    eval_workers: int = 1
 
     @property
     def stop_rule(self) -> dict[str, Any]:
@@ -137,7 +138,13 @@ def _run(spec: CellSpec, node: str) -> dict[str, Any]:
     agent, card = load_policy(folder / "policy.pt")
     t0 = time.perf_counter()
     results = evaluate(
-        agent, list(MISSIONS), spec.episodes, EVAL_SEED_BASE, progress=False, threads=spec.threads
+        agent,
+        list(MISSIONS),
+        spec.episodes,
+        EVAL_SEED_BASE,
+        progress=False,
+        threads=spec.threads,
+        workers=spec.eval_workers,
     )
     eval_wall = time.perf_counter() - t0
     print(f"{now()} done", flush=True)
@@ -154,6 +161,7 @@ def _run(spec: CellSpec, node: str) -> dict[str, Any]:
         "git": git_info(),
         "machine": machine_info(),
         "threads": spec.threads,
+        "eval_workers": spec.eval_workers,
         "node": node,
         "train_wall_s": trained["card"].get("wall_s"),
         "train_session_wall_s": round(trained["session_wall_s"], 2),

@@ -106,7 +106,8 @@ def cmd_run(args: argparse.Namespace) -> int:
             refuse_losses(path, [f"cell {name} as written"], args.force)
         todo.append(CellSpec(
             algo, seed, args.steps, args.episodes, str(runs), args.checkpoint_every,
-            args.eval_every, args.eval_episodes, args.threads, **rule,
+            args.eval_every, args.eval_episodes, args.threads,
+            eval_workers=args.eval_workers, **rule,
         ))  # fmt: skip
     if not todo:
         return 0
