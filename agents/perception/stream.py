@@ -3,9 +3,11 @@
 ``discover_camera`` asks the camera component (MAV_COMP_ID_CAMERA) for CAMERA_INFORMATION
 and VIDEO_STREAM_INFORMATION with MAV_CMD_REQUEST_MESSAGE, as MAVLink's camera protocol
 does; the stream's URI says where the frames come: ``udp-jpeg://HOST:PORT`` (JPEG frames
-in datagrams, ``sar_common.video_wire``: bind that port) or ``mem://...`` (the in-memory
-MAVLink link of a simulator in this process hands the same datagrams over). The reader
-decodes each complete frame with OpenCV.
+in datagrams, ``sar_common.video_wire``: bind that port), ``udp://HOST:PORT`` (RTP/JPEG,
+RFC 2435, ``sar_common.rtp_jpeg``: bind that port; the capture time is the 90 kHz RTP
+timestamp, which this project's vehicle takes from its own clock) or ``mem://...`` (the
+in-memory MAVLink link of a simulator in this process hands the same datagrams over). The
+reader decodes each complete frame with OpenCV.
 """
 
 from __future__ import annotations
@@ -19,7 +21,8 @@ import cv2
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
-from sar_common.video_wire import FrameAssembler
+from sar_common.rtp_jpeg import CLOCK_HZ, RtpJpegDepacketiser
+from sar_common.video_wire import EncodedFrame, FrameAssembler
 
 from ..mavlink_errors import MavlinkError
 
@@ -93,17 +96,46 @@ def discover_camera(client, component: int = CAMERA_COMPONENT, timeout_s: float 
     return CameraStream(got[wanted[0]], got[wanted[1]])
 
 
-class VideoReader:
-    """Frames from a stream URI; ``link`` is the in-memory MAVLink link for ``mem://``."""
+class RtpFrames:
+    """RTP/JPEG packets in, frames out, numbered as they complete; the capture time is the
+    RTP timestamp unwrapped past its 32 bits."""
 
-    def __init__(self, uri: str, link=None) -> None:
+    def __init__(self) -> None:
+        self._depacketiser = RtpJpegDepacketiser()
+        self._count = 0
+        self._last: int | None = None
+        self._wraps = 0
+
+    def feed(self, packet: bytes) -> EncodedFrame | None:
+        """One packet; the frame it completes, if any."""
+        got = self._depacketiser.feed(packet)
+        if got is None:
+            return None
+        if self._last is not None and got.timestamp < self._last - (1 << 31):
+            self._wraps += 1
+        self._last = got.timestamp
+        ticks = got.timestamp + (self._wraps << 32)
+        self._count += 1
+        return EncodedFrame(self._count - 1, ticks * 1_000_000 // CLOCK_HZ, got.jpeg)
+
+
+class VideoReader:
+    """Frames from a stream URI; ``link`` is the in-memory MAVLink link for ``mem://``.
+    ``grey`` decodes RTP/JPEG frames (always colour on the wire) to one channel, as a
+    thermal camera's frames are."""
+
+    def __init__(self, uri: str, link=None, grey: bool = False) -> None:
         parts = urlsplit(uri)
         self.uri = uri
-        self._assembler = FrameAssembler()
+        self._assembler: FrameAssembler | RtpFrames = FrameAssembler()
+        self._imread = cv2.IMREAD_UNCHANGED
         self._sock: socket.socket | None = None
         self._link = None
         self.decode_errors = 0
-        if parts.scheme == "udp-jpeg":
+        if parts.scheme == "udp":
+            self._assembler = RtpFrames()
+            self._imread = cv2.IMREAD_GRAYSCALE if grey else cv2.IMREAD_COLOR
+        if parts.scheme in ("udp-jpeg", "udp"):
             if parts.port is None:
                 raise ValueError(f"video stream {uri!r}: no port")
             sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
@@ -125,7 +157,8 @@ class VideoReader:
             self._link = link
         else:
             raise ValueError(
-                f"video stream {uri!r}: this reader takes udp-jpeg://HOST:PORT or mem:// URIs"
+                f"video stream {uri!r}: this reader takes udp-jpeg://HOST:PORT, "
+                "udp://HOST:PORT (RTP/JPEG) or mem:// URIs"
             )
 
     def _datagrams(self) -> list[bytes]:
@@ -145,7 +178,7 @@ class VideoReader:
             enc = self._assembler.feed(d)
             if enc is None:
                 continue
-            img = cv2.imdecode(np.frombuffer(enc.jpeg, np.uint8), cv2.IMREAD_UNCHANGED)
+            img = cv2.imdecode(np.frombuffer(enc.jpeg, np.uint8), self._imread)
             if img is None:
                 self.decode_errors += 1
                 continue

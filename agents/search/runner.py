@@ -73,7 +73,7 @@ class SearchRunner:
             if self.world is not None:
                 self.world.select(self.info.path.stem, self.info.name, self.info.human_profile)
             self.camera = discover_camera(self.client)
-            self.reader = VideoReader(self.camera.uri, self.port)
+            self.reader = VideoReader(self.camera.uri, self.port, grey=self.camera.thermal)
         except BaseException:
             self.close()
             raise

@@ -6,8 +6,8 @@ MAV_CMD_REQUEST_MESSAGE for CAMERA_INFORMATION (resolution, focal length and sen
 size, so the intrinsics follow; HAS_VIDEO_STREAM) and VIDEO_STREAM_INFORMATION (frame
 rate, resolution, field of view, THERMAL flag, and the stream's URI). Frames do not
 travel on MAVLink: they leave at the camera's rate as JPEG datagrams
-(``sar_common.video_wire``) on a video sink, UDP to the ground or, in one process, a
-queue the in-memory link hands over. The mission's ``[camera]`` decides whether there is
+(``sar_common.video_wire``) or RTP/JPEG (``video_framing``) on a video sink, UDP to the
+ground or, in one process, a queue the in-memory link hands over. The mission's ``[camera]`` decides whether there is
 a camera at all; a mission without one sends nothing here.
 """
 
@@ -21,9 +21,10 @@ from typing import TYPE_CHECKING, Protocol
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from sar_common.video_wire import DEFAULT_DATAGRAM, pack_frame
+from sar_common.video_wire import DEFAULT_DATAGRAM
 
 from .commands import Command, Reply
+from .video_framing import RtpJpegFraming, SarvFraming
 
 if TYPE_CHECKING:
     from .vehicle import Vehicle
@@ -35,9 +36,11 @@ STREAM_ID = 1
 
 
 class VideoSink(Protocol):
-    """Where the camera's datagrams go; ``uri`` is what VIDEO_STREAM_INFORMATION says."""
+    """Where the camera's datagrams go; ``uri`` is what VIDEO_STREAM_INFORMATION says,
+    ``framing`` how a frame becomes datagrams (``video_framing``)."""
 
     uri: str
+    framing: SarvFraming | RtpJpegFraming
 
     def send(self, datagrams: list[bytes]) -> None: ...
 
@@ -45,13 +48,17 @@ class VideoSink(Protocol):
 
 
 class UdpVideoSink:
-    """Datagrams to ``host:port``; the receiver binds that port (``udp-jpeg://0.0.0.0:PORT``)."""
+    """Datagrams to ``host:port``; the receiver binds that port (``udp-jpeg://0.0.0.0:PORT``,
+    or ``udp://0.0.0.0:PORT`` for RTP)."""
 
-    def __init__(self, host: str, port: int) -> None:
+    def __init__(
+        self, host: str, port: int, framing: SarvFraming | RtpJpegFraming | None = None
+    ) -> None:
         if not 1 <= port <= 65535:
             raise ValueError(f"video port {port} outside 1..65535")
         self.address = (host, port)
-        self.uri = f"udp-jpeg://0.0.0.0:{port}"
+        self.framing = framing or SarvFraming()
+        self.uri = f"{self.framing.scheme}://0.0.0.0:{port}"
         self._sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.errors = 0
 
@@ -72,7 +79,10 @@ class MemoryVideoSink:
 
     uri = f"mem://uav-sar-sim/{STREAM_ID}"
 
-    def __init__(self, limit: int = 4096) -> None:
+    def __init__(
+        self, limit: int = 4096, framing: SarvFraming | RtpJpegFraming | None = None
+    ) -> None:
+        self.framing = framing or SarvFraming()
         self._queue: deque[bytes] = deque(maxlen=limit)
         self._lock = threading.Lock()
 
@@ -141,9 +151,10 @@ class CameraComponent:
         self._next_frame_s += 1.0 / cam.cfg.rate_hz
         if self._next_frame_s <= now:
             self._next_frame_s = now + 1.0 / cam.cfg.rate_hz
-        jpeg = cam.encode(sim.render_camera())
         max_datagram = self.v.cfg.max_datagram_bytes or DEFAULT_DATAGRAM
-        self.sink.send(pack_frame(jpeg, self.frames, round(now * 1e6), max_datagram))
+        self.sink.send(
+            self.sink.framing.pack(cam, sim.render_camera(), self.frames, now, max_datagram)
+        )
         self.frames += 1
 
     # -- commands ------------------------------------------------------------------------

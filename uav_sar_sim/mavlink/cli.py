@@ -8,7 +8,9 @@ import errno
 import logging
 import signal
 import sys
+import tempfile
 import threading
+from pathlib import Path
 
 from sar_common.cli_help import HelpFormatter
 
@@ -21,6 +23,7 @@ from .flavour import FLAVOURS
 from .link import UdpLink, parse_endpoint
 from .runner import run
 from .vehicle import Vehicle
+from .video_framing import FRAMINGS, framing_for, write_sdp
 
 logger = logging.getLogger("uav_sar_sim.mavlink")
 
@@ -110,6 +113,21 @@ def build_parser() -> argparse.ArgumentParser:
         help="UDP port the camera's JPEG frames go to, on the MAVLink peer's host (a mission "
         "with a [camera]; announced in VIDEO_STREAM_INFORMATION); 0 = no video link",
     )
+    p.add_argument(
+        "--video",
+        choices=FRAMINGS,
+        default="sarv",
+        help="the video link's format: sarv = this project's JPEG datagrams (udp-jpeg://), "
+        "rtp = RTP/JPEG (RFC 2435, udp://) that ffplay, GStreamer and OpenCV open from the "
+        "SDP file",
+    )
+    p.add_argument(
+        "--video-sdp",
+        default=None,
+        metavar="PATH",
+        help="with --video rtp: write the stream's SDP file here (default: "
+        "uav-sar-sim-PORT.sdp in the temporary folder)",
+    )
     p.add_argument("--config", default=None, help="vehicle TOML (default: missions/vehicle.toml)")
     p.add_argument("--gui", action="store_true", help="open the PyBullet GUI")
     p.add_argument(
@@ -171,6 +189,8 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if args.record_video < 0:
         parser.error("--record-video must be 0 or more")
+    if args.video_sdp is not None and args.video != "rtp":
+        parser.error("--video-sdp goes with --video rtp")
     logging.basicConfig(
         level=getattr(logging, args.log_level),
         format="%(asctime)s %(levelname)s %(name)s: %(message)s",
@@ -214,10 +234,15 @@ def main(argv: list[str] | None = None) -> int:
             return 2
     recorder = None
     video = None
+    sdp_path = None
     try:
         if args.video_port:
             kind, host, _ = parse_endpoint(endpoint)
-            video = UdpVideoSink(host if kind == "udpout" else "127.0.0.1", args.video_port)
+            to = host if kind == "udpout" else "127.0.0.1"
+            video = UdpVideoSink(to, args.video_port, framing_for(args.video))
+            if args.video == "rtp":
+                default = Path(tempfile.gettempdir()) / f"uav-sar-sim-{args.video_port}.sdp"
+                sdp_path = write_sdp(args.video_sdp or default, args.video_port, to)
         if args.record is not None:
             recorder = EpisodeRecorder(
                 args.record,
@@ -277,6 +302,11 @@ def main(argv: list[str] | None = None) -> int:
         print(f"uav-sar-sim: {opened.describe()}", flush=True)
     if recorder is not None:
         print(f"uav-sar-sim: recording episodes to {recorder.out_dir}", flush=True)
+    if sdp_path is not None:
+        print(
+            f"uav-sar-sim: RTP/JPEG video to {video.address[0]}:{video.address[1]}, SDP {sdp_path}",
+            flush=True,
+        )
     try:
         run(vehicle, stop)
     finally:
