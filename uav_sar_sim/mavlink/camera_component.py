@@ -7,8 +7,9 @@ size, so the intrinsics follow; HAS_VIDEO_STREAM) and VIDEO_STREAM_INFORMATION (
 rate, resolution, field of view, THERMAL flag, and the stream's URI). Frames do not
 travel on MAVLink: they leave at the camera's rate as JPEG datagrams
 (``sar_common.video_wire``) or RTP/JPEG (``video_framing``) on a video sink, UDP to the
-ground or, in one process, a queue the in-memory link hands over. The mission's ``[camera]`` decides whether there is
-a camera at all; a mission without one sends nothing here.
+ground or, in one process, a queue the in-memory link hands over. The mission's
+``[camera]`` decides whether there is a camera at all; a mission without one sends
+nothing here.
 """
 
 from __future__ import annotations
