@@ -172,37 +172,3 @@ def test_the_simulator_refuses_an_sdp_it_cannot_write_or_one_without_rtp(tmp_pat
         proc = subprocess.run([*base, *extra], env=env, capture_output=True, text=True, timeout=120)
         assert proc.returncode == 2, proc.stdout + proc.stderr
         assert words in proc.stderr and "Traceback" not in proc.stderr, proc.stderr
-
-
-@pytest.mark.slow
-def test_a_simulator_process_streams_rtp_and_writes_its_sdp(tmp_path):
-    from agents.sim_process import SimProcess
-
-    port, video = free_udp_port(), free_udp_port()
-    sdp_path = tmp_path / "stream.sdp"
-    sim = SimProcess(
-        port,
-        mission="s2",
-        airborne=True,
-        log_path=tmp_path / "sim.log",
-        extra_args=("--video-port", str(video), "--video", "rtp", "--video-sdp", str(sdp_path)),
-    ).start()
-    try:
-        with MavlinkClient(sim.client_endpoint, lockstep=True) as c:
-            c.connect(60.0)
-            cam = discover_camera(c)
-            assert cam.uri == f"udp://0.0.0.0:{video}"
-            assert cam.stream.type == mavlink.VIDEO_STREAM_TYPE_RTPUDP
-            reader = VideoReader(cam.uri, grey=True)
-            frames = []
-            for _ in range(30):
-                c.step(VelocitySetpoint(0.0, 0.0, 0.0, 0.0))
-                frames += reader.read()
-            reader.close()
-    finally:
-        sim.stop()
-    text = sdp_path.read_text()
-    assert f"m=video {video} RTP/AVP 26" in text and "a=rtpmap:26 JPEG/90000" in text
-    assert len(frames) >= 5 and all(f.image.shape == (256, 320) for f in frames)
-    steps = np.diff([f.time_s for f in frames])
-    assert np.allclose(steps[1:], 0.5, atol=1e-4)

@@ -136,26 +136,32 @@ def test_an_empty_world_gives_no_detection_over_a_full_survey():
 
 
 @pytest.mark.slow
-def test_the_camera_stream_over_udp_from_a_simulator_process(tmp_path):
+@pytest.mark.parametrize(("framing", "scheme"), [("sarv", "udp-jpeg"), ("rtp", "udp")])
+def test_the_camera_stream_over_udp_from_a_simulator_process(tmp_path, framing, scheme):
+    from pymavlink.dialects.v20 import common as mavlink
+
     from agents.demo import free_udp_port
     from agents.mavlink_client import MavlinkClient, VelocitySetpoint
     from agents.perception.stream import VideoReader, discover_camera
     from agents.sim_process import SimProcess
 
     port, video = free_udp_port(), free_udp_port()
+    sdp_path = tmp_path / "stream.sdp"
     sim = SimProcess(
         port,
         mission="s2",
         airborne=True,
         log_path=tmp_path / "sim.log",
-        extra_args=("--video-port", str(video)),
+        extra_args=("--video-port", str(video), "--video", framing)
+        + (("--video-sdp", str(sdp_path)) if framing == "rtp" else ()),
     ).start()
     try:
         with MavlinkClient(sim.client_endpoint, lockstep=True) as c:
             c.connect(60.0)
             cam = discover_camera(c)
-            assert cam.uri == f"udp-jpeg://0.0.0.0:{video}"
-            reader = VideoReader(cam.uri)
+            assert cam.uri == f"{scheme}://0.0.0.0:{video}"
+            assert cam.stream.type == mavlink.VIDEO_STREAM_TYPE_RTPUDP
+            reader = VideoReader(cam.uri, grey=cam.thermal)
             frames = []
             for _ in range(30):
                 c.step(VelocitySetpoint(0.0, 0.0, 0.0, 0.0))
@@ -163,6 +169,10 @@ def test_the_camera_stream_over_udp_from_a_simulator_process(tmp_path):
             reader.close()
         assert len(frames) >= 5 and all(f.image.shape == (256, 320) for f in frames)
         assert [f.number for f in frames] == list(range(frames[0].number, frames[-1].number + 1))
+        assert np.allclose(np.diff([f.time_s for f in frames])[1:], 0.5, atol=1e-4)
+        if framing == "rtp":
+            text = sdp_path.read_text()
+            assert f"m=video {video} RTP/AVP 26" in text and "a=rtpmap:26 JPEG/90000" in text
     finally:
         sim.stop()
 
