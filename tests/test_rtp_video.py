@@ -9,6 +9,7 @@ import subprocess
 import sys
 import threading
 import time
+from pathlib import Path
 
 import cv2
 import numpy as np
@@ -157,17 +158,23 @@ def test_opencv_ffmpeg_reads_the_vehicles_rtp_stream_from_its_sdp(tmp_path, monk
 
 
 @pytest.mark.slow
-def test_the_simulator_refuses_an_sdp_it_cannot_write_or_one_without_rtp(tmp_path):
-    env = {**os.environ, "PYTHONPATH": str(os.getcwd())}
+def test_the_simulator_refuses_video_options_it_cannot_honour(tmp_path):
+    env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[1])}
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
         s.bind(("127.0.0.1", 0))
         mav = s.getsockname()[1]
     bad = tmp_path / "missing" / "stream.sdp"
+    odd = _mission(tmp_path, rate_hz=2.0, noise=0.02)
+    odd.write_text(odd.read_text().replace("width = 320", "width = 324"))
     base = [sys.executable, "-m", "uav_sar_sim", "--mavlink", f"udpout:127.0.0.1:{mav}"]
     for extra, words in (
         (["--video", "rtp", "--video-sdp", str(bad)], f"cannot write the video SDP file {bad}"),
         (["--video-sdp", str(bad)], "--video-sdp goes with --video rtp"),
         (["--video", "h264"], "invalid choice: 'h264'"),
+        (
+            ["--video", "rtp", "--video-sdp", str(tmp_path / "s.sdp"), "--mission", str(odd)],
+            "[camera] width 324: RTP/JPEG carries",
+        ),
     ):
         proc = subprocess.run([*base, *extra], env=env, capture_output=True, text=True, timeout=120)
         assert proc.returncode == 2, proc.stdout + proc.stderr

@@ -250,6 +250,12 @@ def main(argv: list[str] | None = None) -> int:
                 arrival_video=args.record_arrival_video,
             )
         sim = Simulator(start_mission(args.mission, args.home), seed=args.seed, gui=args.gui)
+        if video is not None and sim.camera is not None:
+            try:
+                video.framing.check(sim.camera.cfg)
+            except ValueError:
+                sim.close()
+                raise
     except (ValueError, RuntimeError, OSError) as exc:
         for opened in (link, *extra):
             opened.close()

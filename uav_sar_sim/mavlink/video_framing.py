@@ -14,10 +14,10 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from sar_common.rtp_jpeg import RtpJpegPacketiser, sdp, timestamp_90k
+from sar_common.rtp_jpeg import MAX_DIMENSION, RtpJpegPacketiser, sdp, timestamp_90k
 from sar_common.video_wire import pack_frame
 
-from ..camera import Camera
+from ..camera import Camera, CameraConfig
 
 FRAMINGS = ("sarv", "rtp")
 
@@ -26,6 +26,9 @@ class SarvFraming:
     """One JPEG file in datagrams behind a 24-byte header (``sar_common.video_wire``)."""
 
     scheme = "udp-jpeg"
+
+    def check(self, cfg: CameraConfig) -> None:
+        """Any camera's frames fit."""
 
     def pack(
         self, camera: Camera, image: np.ndarray, frame: int, time_s: float, max_datagram: int
@@ -42,6 +45,16 @@ class RtpJpegFraming:
 
     def __init__(self, packetiser: RtpJpegPacketiser | None = None) -> None:
         self.packetiser = packetiser or RtpJpegPacketiser()
+
+    def check(self, cfg: CameraConfig) -> None:
+        """ValueError unless RTP/JPEG can carry this camera's frames (sides in 8-pixel
+        blocks, at most 2040), said before the first frame instead of at it."""
+        for name, size in (("width", cfg.width), ("height", cfg.height)):
+            if size % 8 or size > MAX_DIMENSION:
+                raise ValueError(
+                    f"[camera] {name} {size}: RTP/JPEG carries multiples of 8 up to "
+                    f"{MAX_DIMENSION}; use --video sarv or another size"
+                )
 
     def pack(
         self, camera: Camera, image: np.ndarray, frame: int, time_s: float, max_datagram: int
