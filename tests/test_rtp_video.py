@@ -24,6 +24,7 @@ from uav_sar_sim.mavlink.camera_component import UdpVideoSink
 from uav_sar_sim.mavlink.inprocess import InProcessLink, start_in_process
 from uav_sar_sim.mavlink.video_framing import RtpJpegFraming, write_sdp
 from uav_sar_sim.mission import load_mission
+from uav_sar_sim.sim import Simulator
 
 CAPTURE_OPTIONS = "protocol_whitelist;file,rtp,udp"
 
@@ -155,6 +156,22 @@ def test_opencv_ffmpeg_reads_the_vehicles_rtp_stream_from_its_sdp(tmp_path, monk
     for pos_ms, ts in matched[1:]:
         assert pos_ms - first_ms == pytest.approx((ts - first_ts) * 1000 / CLOCK_HZ, abs=1.0)
     assert [ts for _, ts in matched] == sorted({ts for _, ts in matched})
+
+
+def test_frames_rtp_cannot_carry_are_not_sent_and_said_once(tmp_path, caplog):
+    odd = _mission(tmp_path, rate_hz=2.0, noise=0.02)
+    odd.write_text(odd.read_text().replace("width = 320", "width = 324"))
+    sim = Simulator(str(odd), seed=0)
+    try:
+        framing = RtpJpegFraming()
+        image = sim.render_camera()
+        with caplog.at_level("ERROR", logger="uav_sar_sim.mavlink"):
+            sent = [framing.pack(sim.camera, image, k, 0.1 * k, 1400) for k in range(3)]
+    finally:
+        sim.close()
+    assert sent == [[], [], []]
+    errors = [r.getMessage() for r in caplog.records if r.levelname == "ERROR"]
+    assert len(errors) == 1 and "[camera] width 324" in errors[0], errors
 
 
 @pytest.mark.slow

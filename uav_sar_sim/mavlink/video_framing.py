@@ -9,6 +9,7 @@ pixels after decoding, at the cost of the chroma planes (a quarter of the luma e
 
 from __future__ import annotations
 
+import logging
 from pathlib import Path
 
 import cv2
@@ -20,6 +21,7 @@ from sar_common.video_wire import pack_frame
 from ..camera import Camera, CameraConfig
 
 FRAMINGS = ("sarv", "rtp")
+logger = logging.getLogger("uav_sar_sim.mavlink")
 
 
 class SarvFraming:
@@ -45,6 +47,7 @@ class RtpJpegFraming:
 
     def __init__(self, packetiser: RtpJpegPacketiser | None = None) -> None:
         self.packetiser = packetiser or RtpJpegPacketiser()
+        self._refused: CameraConfig | None = None
 
     def check(self, cfg: CameraConfig) -> None:
         """ValueError unless RTP/JPEG can carry this camera's frames (sides in 8-pixel
@@ -59,7 +62,16 @@ class RtpJpegFraming:
     def pack(
         self, camera: Camera, image: np.ndarray, frame: int, time_s: float, max_datagram: int
     ) -> list[bytes]:
-        """The RTP packets of one frame captured at ``time_s`` on the vehicle's clock."""
+        """The RTP packets of one frame captured at ``time_s`` on the vehicle's clock; none,
+        said once in the log, for a camera RTP/JPEG cannot carry (a mission switched to
+        through world control: ``uav-sar-sim`` checks the first mission's at start)."""
+        try:
+            self.check(camera.cfg)
+        except ValueError as exc:
+            if camera.cfg != self._refused:
+                logger.error("video: %s; this camera's frames are not sent", exc)
+                self._refused = camera.cfg
+            return []
         if image.ndim == 2:
             image = cv2.cvtColor(image, cv2.COLOR_GRAY2BGR)
         return self.packetiser.packetise(
