@@ -148,10 +148,21 @@ def rule_says_slow(item: pytest.Item) -> bool:
     return False
 
 
+#: Test files whose runs train several cells at once on every core (Ray or local worker
+#: processes): under pytest-xdist they share one worker, so two of them never run side by
+#: side and starve each other past the timeout. Every other file is a group of its own, so
+#: a file's tests (and its module fixtures) stay on one worker.
+ALL_CORES_GROUP = frozenset({"test_cluster", "test_reproduce", "test_learning"})
+
+
+@pytest.hookimpl(tryfirst=True)
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
     for item in items:
         if rule_says_slow(item):
             item.add_marker(pytest.mark.slow)
+        module = item.path.stem
+        group = "all_cores" if module in ALL_CORES_GROUP else module
+        item.add_marker(pytest.mark.xdist_group(group))
 
 
 @pytest.fixture(autouse=True)
