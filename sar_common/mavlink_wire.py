@@ -1,9 +1,11 @@
 """MAVLink 2 packing and parsing with pymavlink's bytes and messages, at a fraction of its cost.
 
-Both sides use it: the vehicle (``uav_sar_sim.mavlink.codec``) and the agent's client
-(``agents.mavlink_connection``), which imports nothing of the simulator. With it
-comes ``ChunkParser``: a chunk of whole, valid, unsigned MAVLink 2 packets is
-decoded here; anything else goes through pymavlink's own stream parser untouched.
+Both sides use it: the vehicle (``uav_sar_sim.mavlink.codec``, ``vehicle``) and the agent's
+client (``agents.mavlink_connection``), which imports nothing of the simulator. One packet
+scanner (``_frame_at``: start byte, length, flags, known id, CRC) serves two policies:
+``PacketScanner`` (the vehicle's input) skips a byte after a bad candidate and retries;
+``ChunkParser`` (the client's) decodes a chunk of whole, valid, unsigned MAVLink 2 packets
+all at once and hands anything else to pymavlink's own stream parser untouched.
 
 ``pack`` gives the bytes of ``msg.pack(mav)`` (unsigned MAVLink 2: trailing zero
 bytes of the payload cut, header, CRC with the message's CRC_EXTRA) from the
@@ -287,34 +289,146 @@ class ChunkParser:
         return msgs
 
 
-def _whole_packets(data: bytes) -> list[mavlink.MAVLink_message] | None:
-    """The messages of a chunk of whole, clean MAVLink 2 packets; None for anything else."""
-    n = len(data)
-    if n < 12:
-        return None
+STX_V2 = 0xFD
+_SIGNED = 0x01
+_SIGNATURE_LEN = 13
+_V2_MIN = 12
+"""Bytes of the shortest MAVLink 2 packet: start byte, 9 header bytes, checksum, no payload
+(pymavlink's ``MAVLink.decode`` wants at least one payload byte: a packet that short fails
+there, not here)."""
+_V1_MIN = 8
+TRUNCATED, BAD_FLAGS, UNKNOWN_ID, BAD_CRC = -1, -2, -3, -4
+"""Why ``_frame_at`` found no packet at a start byte (its negative ``size``)."""
+
+
+def _frame_at(data: bytes, rev: memoryview, i: int, n: int) -> tuple[int, int, int]:
+    """(size, msg_id, crc) of the MAVLink 1 or 2 packet starting at ``data[i]``, a start
+    byte; ``size`` is one of the negative reasons when there is none. ``rev`` is
+    ``data`` with its bits reversed, for the CRC. A signed MAVLink 2 packet is taken
+    (its signature is not checked); any other incompatibility flag is not."""
+    if data[i] == STX_V2:
+        if n - i < _V2_MIN:
+            return TRUNCATED, 0, 0
+        flags = data[i + 2]
+        if flags & ~_SIGNED:
+            return BAD_FLAGS, 0, 0
+        body = 10 + data[i + 1]
+        size = body + 2 + (_SIGNATURE_LEN if flags & _SIGNED else 0)
+        msg_id = data[i + 7] | data[i + 8] << 8 | data[i + 9] << 16
+    else:
+        if n - i < _V1_MIN:
+            return TRUNCATED, 0, 0
+        body = 6 + data[i + 1]
+        size = body + 2
+        msg_id = data[i + 5]
+    if i + size > n:
+        return TRUNCATED, msg_id, 0
+    cls = _MAP.get(msg_id)
+    if cls is None:
+        return UNKNOWN_ID, msg_id, 0
+    crc = data[i + body] | data[i + body + 1] << 8
+    r = _crc_hqx(_EXTRA[cls.crc_extra], _crc_hqx(rev[i + 1 : i + body], 0xFFFF))
+    if _REV8[r & 0xFF] << 8 | _REV8[r >> 8] != crc:
+        return BAD_CRC, msg_id, crc
+    return size, msg_id, crc
+
+
+def _chunk(data: bytes | bytearray | memoryview) -> tuple[bytes | bytearray, memoryview]:
+    """The chunk as bytes and its bit-reversed view (computed once per chunk)."""
     if not isinstance(data, (bytes, bytearray)):
         data = bytes(data)
+    return data, memoryview(data.translate(_REV8))
+
+
+def _whole_packets(data: bytes) -> list[mavlink.MAVLink_message] | None:
+    """All or nothing: the messages of a chunk of whole, clean MAVLink 2 packets (unsigned,
+    no flags, known ids, good CRCs, nothing between or after them); None for anything else."""
+    n = len(data)
+    if n < _V2_MIN:
+        return None
+    data, rev = _chunk(data)
     view = memoryview(data)
-    reversed_bits = memoryview(data.translate(_REV8))
     out = []
     i = 0
     while i < n:
-        if data[i] != 0xFD or n - i < 12 or data[i + 2] or data[i + 3]:
+        if data[i] != STX_V2 or n - i < _V2_MIN or data[i + 2] or data[i + 3]:
             return None
-        end = i + 12 + data[i + 1]
-        if end > n:
-            return None
-        msg_id = data[i + 7] | data[i + 8] << 8 | data[i + 9] << 16
-        cls = _MAP.get(msg_id)
-        if cls is None:
-            return None
-        crc = data[end - 2] | data[end - 1] << 8
-        r = _crc_hqx(_EXTRA[cls.crc_extra], _crc_hqx(reversed_bits[i + 1 : end - 2], 0xFFFF))
-        if _REV8[r & 0xFF] << 8 | _REV8[r >> 8] != crc:
+        size, msg_id, crc = _frame_at(data, rev, i, n)
+        if size < 0:
             return None
         try:
-            out.append(decode(view[i:end], msg_id, crc))
+            out.append(decode(view[i : i + size], msg_id, crc))
         except Exception:
             return None
-        i = end
+        i += size
     return out
+
+
+class PacketScanner:
+    """Skip a byte and retry: every valid MAVLink 1 and 2 packet of a chunk, counting the rest.
+
+    pymavlink's own stream parser drops a whole packet's length of bytes when a CRC
+    fails, which can swallow good packets that follow garbage. This scanner finds a
+    start byte, checks length, flags and CRC (with the message's CRC_EXTRA) and only
+    then decodes; a failed candidate costs one byte and the scan goes on. Each chunk
+    is scanned on its own (a datagram is whole), so an unfinished packet at its end is
+    dropped. Unsigned MAVLink 2 packets are decoded by ``decode``, others by pymavlink.
+    """
+
+    def __init__(self) -> None:
+        self._mav = mavlink.MAVLink(None)
+        self.packets = 0
+        self.bad_crc = 0
+        self.unknown_ids = 0
+        self.garbage_bytes = 0
+        self.truncated = 0
+        self.last_unknown_id = -1
+
+    def decode(self, data: bytes) -> list[mavlink.MAVLink_message]:
+        """Every valid packet in ``data``, in order."""
+        out: list[mavlink.MAVLink_message] = []
+        n = len(data)
+        if n == 0:
+            return out
+        data, rev = _chunk(data)
+        i = 0
+        find = data.find
+        while i < n:
+            a = find(b"\xfd", i)
+            b = find(b"\xfe", i)
+            j = b if a < 0 else a if b < 0 else min(a, b)
+            if j < 0:
+                self.garbage_bytes += n - i
+                break
+            self.garbage_bytes += j - i
+            msg, size = self._candidate(data, rev, j, n)
+            if msg is None:
+                i = j + 1
+                continue
+            out.append(msg)
+            i = j + size
+        return out
+
+    def _candidate(
+        self, data: bytes, rev: memoryview, j: int, n: int
+    ) -> tuple[mavlink.MAVLink_message | None, int]:
+        size, msg_id, crc = _frame_at(data, rev, j, n)
+        if size < 0:
+            if size == TRUNCATED:
+                self.truncated += 1
+            elif size == UNKNOWN_ID:
+                self.unknown_ids += 1
+                self.last_unknown_id = msg_id
+            elif size == BAD_CRC:
+                self.bad_crc += 1
+            return None, 0
+        try:
+            if data[j] == STX_V2 and not data[j + 2] & _SIGNED:
+                msg = decode(data[j : j + size], msg_id, crc)
+            else:
+                msg = self._mav.decode(bytearray(data[j : j + size]))
+        except Exception:
+            self.bad_crc += 1
+            return None, 0
+        self.packets += 1
+        return msg, size

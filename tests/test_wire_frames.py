@@ -19,8 +19,8 @@ import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
 from sar_common import mavlink_wire as wire
-from sar_common.mavlink_wire import ChunkParser
-from uav_sar_sim.mavlink.codec import FrameDecoder, Outbox
+from sar_common.mavlink_wire import ChunkParser, PacketScanner
+from uav_sar_sim.mavlink.codec import Outbox
 from uav_sar_sim.mavlink.telemetry_requested import ProtocolVersionMessage
 
 _INT_RANGES = {
@@ -163,7 +163,7 @@ def test_a_telemetry_frame_is_pymavlinks_bytes_in_order() -> None:
         box.flush()
     assert b"".join(sink.chunks) == want
     assert all(len(c) <= box.max_datagram for c in sink.chunks)
-    decoded = FrameDecoder().decode(want)
+    decoded = PacketScanner().decode(want)
     ref = mavlink.MAVLink(None)
     assert len(decoded) == 3 * len(_fixed_frame())
     for got, expect in zip(decoded, ref.parse_buffer(want), strict=True):

@@ -17,11 +17,13 @@ from typing import TYPE_CHECKING
 
 from pymavlink.dialects.v20 import common as mavlink
 
+from sar_common.mavlink_wire import PacketScanner
+
 from ..events import EventKind
 from ..frames import LocalFrame, enu_to_ned
 from .autopilot import Autopilot
 from .camera_component import CameraComponent, VideoSink
-from .codec import FrameDecoder, Outbox
+from .codec import Outbox
 from .commands import CommandHandler, Reply
 from .config import EVERY_STEP, VehicleConfig, load_vehicle_config
 from .dispatch import AUTOPILOT_COMPONENT, MessageDispatch
@@ -109,7 +111,7 @@ class Vehicle(MessageDispatch):
         self.outbox = self.outboxes[0]
         self.input_channel = 0
         self._only: int | None = None
-        self.decoder = FrameDecoder()
+        self.decoder = PacketScanner()
         self._decoder_errors = 0
         mission = sim.mission
         self.world_geo = GeoOrigin(mission.home.lat_deg, mission.home.lon_deg, mission.home.alt_m)
