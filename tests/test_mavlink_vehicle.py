@@ -30,9 +30,9 @@ from gcs_harness import (
 )
 from pymavlink.dialects.v20 import common as mavlink
 
+from sar_common.mavlink_wire import PacketScanner
 from uav_sar_sim.frames import enu_to_ned, euler_enu_to_ned, ned_to_enu
 from uav_sar_sim.mavlink import memory_link_pair, start_in_process
-from uav_sar_sim.mavlink.codec import FrameDecoder
 from uav_sar_sim.mavlink.config import load_vehicle_config
 from uav_sar_sim.mavlink.flavour import ARDUPILOT, PX4
 from uav_sar_sim.mavlink.geo import GeoOrigin
@@ -78,7 +78,7 @@ def test_decoder_finds_packets_among_garbage_and_bad_crcs():
     v1 = mavlink.MAVLink_heartbeat_message(6, 8, 0, 0, 4, 3).pack(mav, force_mavlink1=True)
     fake_header = bytes([0xFD, 200, 0, 0, 0, 1, 1, 0, 0, 0])  # claims 200 bytes
     data = b"\x00\xfd\xfe junk" + bytes(bad) + fake_header + hb + v1 + hb[:7]
-    dec = FrameDecoder()
+    dec = PacketScanner()
     msgs = dec.decode(data)
     assert [m.get_type() for m in msgs] == ["HEARTBEAT", "HEARTBEAT"]
     assert dec.bad_crc >= 1 and dec.garbage_bytes > 0 and dec.truncated >= 1
