@@ -2,17 +2,31 @@
 
 position -> velocity -> acceleration -> attitude and thrust -> body rates -> torques
 -> rotor mixing with saturation. World frame ENU, body frame FLU. It knows nothing of
-PyBullet: it maps a measured state and a setpoint to rotor speed commands.
+PyBullet: it maps a measured state and a setpoint to the four rotor thrusts (N); the
+simulator turns those into rotor speed commands (``w = sqrt(f / k_f)``).
 """
 
 from __future__ import annotations
 
 import math
+from math import isnan
 
 from .airframe import Airframe
 from .state import AttitudeTarget, Setpoint
 
 G = 9.81
+ROTOR_COUNT = 4
+"""Rotors of the airframe (the mixer is 4x4): the collective thrust is at most this
+many times one rotor's."""
+VELOCITY_DERIVATIVE_FILTER = 0.2
+"""Gain of the first-order low-pass filter on the differentiated velocity (the velocity
+loop's D term), per outer step."""
+MIN_THRUST_FRACTION_OF_WEIGHT = 0.1
+"""The vertical force the velocity loop asks for is at least this fraction of the weight
+(the vehicle never commands a free fall)."""
+THRUST_HEADROOM = 0.9
+"""The vertical force is at most this fraction of the collective maximum, leaving the
+rest for attitude control."""
 
 
 def _clamp(v: float, lo: float, hi: float) -> float:
@@ -51,7 +65,7 @@ class MulticopterController:
         self._mix_k = tuple(inv[i][j] for i in range(4) for j in range(4))
         # the inner loops' gains and limits as plain floats, unpacked once per step
         mr = af.max_body_rates
-        self._attitude_k = (*af.attitude_p, mr[0], mr[1], self.r_max, 4.0 * self.f_max)
+        self._attitude_k = (*af.attitude_p, mr[0], mr[1], self.r_max, ROTOR_COUNT * self.f_max)
         self._rate_k = (
             *af.rate_p,
             *af.rate_i,
@@ -110,14 +124,14 @@ class MulticopterController:
         af = self.af
         # --- position -> velocity setpoint
         kp = af.position_p
-        vx_sp = sp.vx if sp.vx == sp.vx else 0.0
-        vy_sp = sp.vy if sp.vy == sp.vy else 0.0
-        vz_sp = sp.vz if sp.vz == sp.vz else 0.0
-        if sp.x == sp.x:
+        vx_sp = 0.0 if isnan(sp.vx) else sp.vx
+        vy_sp = 0.0 if isnan(sp.vy) else sp.vy
+        vz_sp = 0.0 if isnan(sp.vz) else sp.vz
+        if not isnan(sp.x):
             vx_sp += kp[0] * (sp.x - pos[0])
-        if sp.y == sp.y:
+        if not isnan(sp.y):
             vy_sp += kp[1] * (sp.y - pos[1])
-        if sp.z == sp.z:
+        if not isnan(sp.z):
             vz_sp += kp[2] * (sp.z - pos[2])
         vh = math.hypot(vx_sp, vy_sp)
         if vh > self.max_speed:
@@ -130,7 +144,7 @@ class MulticopterController:
         # --- velocity PID -> acceleration setpoint (derivative on measurement)
         if self.prev_vel is None:
             self.prev_vel = vel
-        a = 0.2  # first-order filter on the differentiated velocity
+        a = VELOCITY_DERIVATIVE_FILTER
         acc = self.accel_f
         pv = self.prev_vel
         acc[0] += a * ((vel[0] - pv[0]) / dt - acc[0])
@@ -146,7 +160,7 @@ class MulticopterController:
         ax = kvp[0] * ex + vi[0] - kvd[0] * acc[0] + ffx
         ay = kvp[1] * ey + vi[1] - kvd[1] * acc[1] + ffy
         az = kvp[2] * ez + vi[2] - kvd[2] * acc[2]
-        if sp.ax == sp.ax or sp.ay == sp.ay or sp.az == sp.az:
+        if not isnan(sp.ax) or not isnan(sp.ay) or not isnan(sp.az):
             ax, ay, az = _with_acceleration(sp, ax, ay, az)
         amax = af.max_horizontal_accel
         ah = math.hypot(ax, ay)
@@ -158,8 +172,8 @@ class MulticopterController:
 
         # --- acceleration -> thrust vector with vertical priority and tilt limit
         fz = self.mass * (az + G)
-        fz_min = 0.1 * self.mass * G
-        fz_max = 4.0 * self.f_max * 0.9
+        fz_min = MIN_THRUST_FRACTION_OF_WEIGHT * self.mass * G
+        fz_max = ROTOR_COUNT * self.f_max * THRUST_HEADROOM
         sat_z = fz < fz_min or fz > fz_max
         fz = _clamp(fz, fz_min, fz_max)
         fx, fy = self.mass * ax, self.mass * ay
@@ -184,11 +198,11 @@ class MulticopterController:
         # --- thrust vector + heading -> desired attitude (columns xd, yd, zd)
         fn = math.sqrt(fx * fx + fy * fy + fz * fz)
         zx, zy, zz = fx / fn, fy / fn, fz / fn
-        if sp.yaw == sp.yaw:
+        if not isnan(sp.yaw):
             yaw_sp = sp.yaw
             self.yaw_hold = yaw_sp
         else:
-            if sp.yaw_rate == sp.yaw_rate:
+            if not isnan(sp.yaw_rate):
                 rate = _clamp(sp.yaw_rate, -af.max_yaw_rate, af.max_yaw_rate)
                 self.yaw_hold += rate * dt
             yaw_sp = self.yaw_hold
@@ -236,7 +250,7 @@ class MulticopterController:
         q_sp = -mr1 if q_sp < -mr1 else mr1 if q_sp > mr1 else q_sp
         r_sp = -kap2 * ez_r
         yaw_rate = sp.yaw_rate
-        if yaw_rate == yaw_rate and sp.yaw != sp.yaw:
+        if not isnan(yaw_rate) and isnan(sp.yaw):
             r_sp += yaw_rate
         r_sp = -rmax if r_sp < -rmax else rmax if r_sp > rmax else r_sp
         return self.update_rates(thrust, p_sp, q_sp, r_sp, rates, dt)
@@ -249,8 +263,8 @@ class MulticopterController:
         dt: float,
     ) -> tuple[float, float, float, float]:
         """An attitude or body-rate target: the attitude and rate loops, no outer loops."""
-        thrust = _clamp(target.thrust, 0.0, 1.0) * 4.0 * self.f_max
-        p_sp, q_sp, r_sp = (0.0 if v != v else v for v in target.rates)
+        thrust = _clamp(target.thrust, 0.0, 1.0) * ROTOR_COUNT * self.f_max
+        p_sp, q_sp, r_sp = (0.0 if isnan(v) else v for v in target.rates)
         R = target.rotation
         if R is None:
             mr = self.af.max_body_rates
@@ -375,9 +389,9 @@ def _with_acceleration(sp: Setpoint, ax: float, ay: float, az: float) -> tuple[f
         (ay, sp.ay, sp.y, sp.vy),
         (az, sp.az, sp.z, sp.vz),
     ):
-        if a_sp != a_sp:
+        if isnan(a_sp):
             out.append(a_pid)
-        elif pos != pos and vel != vel:
+        elif isnan(pos) and isnan(vel):
             out.append(a_sp)
         else:
             out.append(a_pid + a_sp)

@@ -18,6 +18,17 @@ _apply_force = p.applyExternalForce
 _apply_torque = p.applyExternalTorque
 _WORLD = p.WORLD_FRAME
 
+# the body's look (visual only) and its contact with the ground and obstacles
+ARM_HALF_WIDTH_M = 0.02
+ARM_HALF_HEIGHT_M = 0.015
+PROP_DISC_RADIUS_M = 0.12
+PROP_DISC_THICKNESS_M = 0.01
+PROP_DISC_HEIGHT_M = 0.03
+ARM_RGBA = [0.8, 0.1, 0.1, 1]
+PROP_RGBA = [0.2, 0.2, 0.2, 0.8]
+LATERAL_FRICTION = 0.6
+RESTITUTION = 0.1
+
 
 class Quadrotor:
     """A quadrotor body in a PyBullet client, with four first-order motors."""
@@ -48,12 +59,16 @@ class Quadrotor:
         col = p.createCollisionShape(p.GEOM_BOX, halfExtents=[hx, hy, hz], physicsClientId=c)
         vis = p.createVisualShapeArray(
             shapeTypes=[p.GEOM_BOX, p.GEOM_BOX] + [p.GEOM_CYLINDER] * 4,
-            halfExtents=[[hx, 0.02, 0.015], [0.02, hy, 0.015]] + [[0, 0, 0]] * 4,
-            radii=[0, 0] + [0.12] * 4,
-            lengths=[0, 0] + [0.01] * 4,
-            rgbaColors=[[0.8, 0.1, 0.1, 1], [0.8, 0.1, 0.1, 1]] + [[0.2, 0.2, 0.2, 0.8]] * 4,
+            halfExtents=[
+                [hx, ARM_HALF_WIDTH_M, ARM_HALF_HEIGHT_M],
+                [ARM_HALF_WIDTH_M, hy, ARM_HALF_HEIGHT_M],
+            ]
+            + [[0, 0, 0]] * 4,
+            radii=[0, 0] + [PROP_DISC_RADIUS_M] * 4,
+            lengths=[0, 0] + [PROP_DISC_THICKNESS_M] * 4,
+            rgbaColors=[ARM_RGBA, ARM_RGBA] + [PROP_RGBA] * 4,
             visualFramePositions=[[0, 0, 0], [0, 0, 0]]
-            + [[x, y, 0.03] for x, y, _ in self.positions],
+            + [[x, y, PROP_DISC_HEIGHT_M] for x, y, _ in self.positions],
             physicsClientId=c,
         )
         orn = p.getQuaternionFromEuler([0.0, 0.0, yaw])
@@ -71,8 +86,8 @@ class Quadrotor:
             localInertiaDiagonal=list(af.inertia_kgm2),
             linearDamping=0.0,
             angularDamping=0.0,
-            lateralFriction=0.6,
-            restitution=0.1,
+            lateralFriction=LATERAL_FRICTION,
+            restitution=RESTITUTION,
             physicsClientId=c,
         )
         self.speeds = [0.0, 0.0, 0.0, 0.0]

@@ -230,7 +230,7 @@ class Simulator:
         An ``AttitudeTarget`` flies the attitude and rate loops only."""
         if type(sp) is AttitudeTarget:
             values = (*(sp.rotation or ()), *sp.rates, sp.thrust)
-            if any(math.isinf(v) for v in values) or sp.thrust != sp.thrust:
+            if any(math.isinf(v) for v in values) or math.isnan(sp.thrust):
                 raise ValueError("attitude target must be finite (rates may be NaN)")
             self.setpoint = sp
             return

@@ -115,7 +115,7 @@ def decode_attitude_target(
         else:
             rates_frd.append(value)
     r_yaw = rates_frd[2]
-    if r_yaw == r_yaw:
+    if not math.isnan(r_yaw):
         rates_frd[2] = max(-max_yaw_rate, min(max_yaw_rate, r_yaw))
     rates = flu_to_frd(*rates_frd)
     rotation = None

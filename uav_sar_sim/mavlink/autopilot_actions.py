@@ -1,6 +1,6 @@
 """Reposition, home, orbit, region of interest, flight termination: the commander's actions.
 
-``GuidedActions`` is the part of ``autopilot.Autopilot`` that repositions the
+``GuidedActions`` is the part of ``commander.Commander`` that repositions the
 vehicle (DO_REPOSITION), sets home (DO_SET_HOME), starts an orbit
 (MAV_CMD_DO_ORBIT), points the vehicle at a region of interest
 (DO_SET_ROI_*) and terminates a flight (DO_FLIGHTTERMINATION). Positions come
@@ -33,7 +33,7 @@ from .orbit import (
 )
 
 if TYPE_CHECKING:
-    from .autopilot import Autopilot
+    from .commander import Commander
 
 CRITICAL = mavlink.MAV_SEVERITY_CRITICAL
 
@@ -54,13 +54,13 @@ _ACTION_WORDS = {
 
 
 class GuidedActions:
-    """Orbit, ROI and termination of an ``Autopilot`` (its base class)."""
+    """Orbit, ROI and termination of a ``Commander`` (its base class)."""
 
     terminated: bool
     failsafe_hook: Callable[[str, str], None] | None
 
     def orbit(
-        self: Autopilot,
+        self: Commander,
         radius: float,
         speed: float,
         yaw_behaviour: float,
@@ -111,7 +111,7 @@ class GuidedActions:
         self.notify(mavlink.MAV_SEVERITY_INFO, f"Orbit: radius {radius:.1f} m at {speed:.1f} m/s")
         return ACCEPTED, ""
 
-    def set_roi(self: Autopilot, north: float, east: float, down: float) -> Result:
+    def set_roi(self: Commander, north: float, east: float, down: float) -> Result:
         """DO_SET_ROI_LOCATION (NaN north/east: no ROI, as DO_SET_ROI_NONE)."""
         if not (math.isfinite(north) and math.isfinite(east)):
             self.nav.roi = None
@@ -121,7 +121,7 @@ class GuidedActions:
         self.nav.roi = self.nav.frame.enu(north, east, down if math.isfinite(down) else 0.0)
         return ACCEPTED, ""
 
-    def facing_roi(self: Autopilot, sp: Setpoint) -> Setpoint:
+    def facing_roi(self: Commander, sp: Setpoint) -> Setpoint:
         """``sp`` with its heading towards the region of interest, in the modes that do that."""
         roi = self.nav.roi
         if roi is None or self.mode.behaviour not in self.flavour.roi_behaviours:
@@ -132,7 +132,7 @@ class GuidedActions:
             return sp
         return replace(sp, yaw=math.atan2(dy, dx), yaw_rate=math.nan)
 
-    def terminate(self: Autopilot, param1: float) -> Result:
+    def terminate(self: Commander, param1: float) -> Result:
         """MAV_CMD_DO_FLIGHTTERMINATION: motors off at once; the vehicle falls."""
         if not param1 > 0.5:
             return DENIED, "param1 must be 1 to terminate"
@@ -148,7 +148,7 @@ class GuidedActions:
         self._enter(f.mode(f.termination_mode))
         return ACCEPTED, ""
 
-    def take_failsafe(self: Autopilot, action: str, cause: str) -> None:
+    def take_failsafe(self: Commander, action: str, cause: str) -> None:
         """A failsafe's action (``FailsafeResponse.actions``) for a detected failure."""
         if action == "none":
             return
@@ -170,7 +170,7 @@ class GuidedActions:
             self.failsafe_hook(action, cause)
 
     def reposition(
-        self: Autopilot, north: float, east: float, down: float, yaw_ned: float
+        self: Commander, north: float, east: float, down: float, yaw_ned: float
     ) -> Result:
         """MAV_CMD_DO_REPOSITION: fly to and hold a point (NaN keeps that coordinate)."""
         if not self.armed or self.sim.state.on_ground:
@@ -196,7 +196,7 @@ class GuidedActions:
         self.failsafe = False
         return ACCEPTED, ""
 
-    def set_home(self: Autopilot, north: float, east: float, down: float) -> Result:
+    def set_home(self: Commander, north: float, east: float, down: float) -> Result:
         """MAV_CMD_DO_SET_HOME (NaN: the current position)."""
         if not all(math.isfinite(v) for v in (north, east, down)):
             north, east, down = self.nav.frame.ned(*self.sim.state.position)
@@ -206,11 +206,11 @@ class GuidedActions:
         return ACCEPTED, ""
 
     # -- MANUAL_CONTROL --------------------------------------------------------------------
-    def manual_control(self: Autopilot, x: int, y: int, z: int, r: int) -> None:
+    def manual_control(self: Commander, x: int, y: int, z: int, r: int) -> None:
         """MANUAL_CONTROL: the sticks, flown in the flavour's velocity stick modes."""
         self.sticks.sticks = Sticks.from_message(x, y, z, r, self.sim.time_s)
 
-    def stick_refusal(self: Autopilot, mode: FlightMode) -> str:
+    def stick_refusal(self: Commander, mode: FlightMode) -> str:
         """Why the sticks cannot fly ``mode`` now ("" when they can)."""
         if mode.name not in dict(self.flavour.stick_modes):
             return f"no stick input for {mode.name} here, switch to an autonomous mode"
@@ -218,7 +218,7 @@ class GuidedActions:
             return "no manual control input (MANUAL_CONTROL)"
         return ""
 
-    def manual_refusal(self: Autopilot, mode: FlightMode, arming: bool = False) -> str:
+    def manual_refusal(self: Commander, mode: FlightMode, arming: bool = False) -> str:
         """Why ``mode`` (a stick mode) cannot be flown now ("" when it can): by the sticks
         (MANUAL_CONTROL), or by the simulated RC at rest on the ground (ArduCopter)."""
         if mode.name in dict(self.flavour.stick_modes):
@@ -230,7 +230,7 @@ class GuidedActions:
             return "RC throttle low in flight"
         return self.stick_refusal(mode)
 
-    def stick_setpoint(self: Autopilot) -> Setpoint | None:
+    def stick_setpoint(self: Commander) -> Setpoint | None:
         """What the sticks fly in a velocity stick mode (None in the other stick modes)."""
         lock = dict(self.flavour.stick_modes).get(self.mode.name)
         if lock is None:
@@ -238,7 +238,7 @@ class GuidedActions:
         s = self.s
         return self.sticks.setpoint(self.sim.state, s["max_climb_m_s"], s["max_descent_m_s"], lock)
 
-    def check_stick_loss(self: Autopilot, st: VehicleState) -> None:
+    def check_stick_loss(self: Commander, st: VehicleState) -> None:
         """Manual control lost in a stick mode: hold position (PX4 would return, NAV_RCL_ACT)."""
         if self.mode.name not in dict(self.flavour.stick_modes) or self.sticks.fresh(st.time_s):
             return  # ArduCopter's RC at rest flies no stick mode: nothing to lose

@@ -8,6 +8,7 @@ text)`` (sent as STATUSTEXT). What each mode flies is the ``Navigator``'s
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from typing import TYPE_CHECKING
 
@@ -35,7 +36,7 @@ INFO = mavlink.MAV_SEVERITY_INFO
 PX4_AUTOPILOT = mavlink.MAV_AUTOPILOT_PX4
 
 
-class Autopilot(GuidedActions):
+class Commander(GuidedActions):
     """PX4-like (or ArduCopter-like) mode logic driving one ``Simulator``.
 
     ``settings`` is the live dict of SI settings behind the parameters
@@ -252,7 +253,7 @@ class Autopilot(GuidedActions):
                 )
             if not self.sim.state.on_ground:
                 return self._refuse("Takeoff denied: already flying")
-        rel = rel_alt_m if rel_alt_m == rel_alt_m else self.s["takeoff_alt_m"]
+        rel = rel_alt_m if not math.isnan(rel_alt_m) else self.s["takeoff_alt_m"]
         if not 0.5 <= rel <= self.limits.max_altitude_m:
             self.notify(CRITICAL, f"Takeoff denied: {rel:.1f} m above home is out of range")
             return DENIED, "altitude out of range"

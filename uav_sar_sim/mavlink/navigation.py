@@ -4,7 +4,7 @@
 point, the last offboard setpoint, the takeoff target, the landing point,
 the RTL phase and altitude) and turns it into the ``Setpoint`` the simulator
 flies. Which mode is active, arming and failsafes are the commander's
-(``autopilot.Autopilot``); every clock here is the simulation clock.
+(``commander.Commander``); every clock here is the simulation clock.
 """
 
 from __future__ import annotations

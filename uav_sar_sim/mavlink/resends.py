@@ -23,6 +23,7 @@ that COMMAND_ACK again and does nothing else:
 
 from __future__ import annotations
 
+import math
 import time
 from collections import OrderedDict
 from collections.abc import Callable
@@ -48,7 +49,7 @@ def _content(cmd: Command) -> tuple:
 
 def _same(a: tuple, b: tuple) -> bool:
     """Equal field by field, NaN equal to NaN (a resend carries the same bits)."""
-    return all(x == y or (x != x and y != y) for x, y in zip(a, b, strict=True))
+    return all(x == y or (math.isnan(x) and math.isnan(y)) for x, y in zip(a, b, strict=True))
 
 
 class CommandResends:

@@ -93,17 +93,17 @@ def _finite(name: str, value: float) -> float:
 def _clamp_velocity(
     vn: float, ve: float, vd: float, limits: SetpointLimits
 ) -> tuple[float, float, float]:
-    h_n = 0.0 if vn != vn else vn
-    h_e = 0.0 if ve != ve else ve
+    h_n = 0.0 if math.isnan(vn) else vn
+    h_e = 0.0 if math.isnan(ve) else ve
     big = max(abs(h_n), abs(h_e))
     if big > 0.0:
         norm = math.hypot(h_n / big, h_e / big) * big
         vmax = limits.max_speed_m_s
         if norm > vmax:
             k = vmax / norm
-            vn = vn * k if vn == vn else vn
-            ve = ve * k if ve == ve else ve
-    if vd == vd:
+            vn = vn * k if not math.isnan(vn) else vn
+            ve = ve * k if not math.isnan(ve) else ve
+    if not math.isnan(vd):
         vd = min(max(vd, -limits.max_climb_m_s), limits.max_descent_m_s)
     return vn, ve, vd
 
@@ -124,16 +124,17 @@ def _finish(
 ) -> tuple[Setpoint, bool]:
     lim = limits
     an, ae, ad = accel
-    if (n == n and abs(n) > lim.max_position_m) or (e == e and abs(e) > lim.max_position_m):
+    max_pos = lim.max_position_m
+    if (not math.isnan(n) and abs(n) > max_pos) or (not math.isnan(e) and abs(e) > max_pos):
         raise SetpointError("position out of range")
-    if d == d and abs(d) > lim.max_altitude_m:
+    if not math.isnan(d) and abs(d) > lim.max_altitude_m:
         raise SetpointError("altitude out of range")
     vn, ve, vd = _clamp_velocity(vn, ve, vd, lim)
-    if n != n and vn != vn and an != an:
+    if math.isnan(n) and math.isnan(vn) and math.isnan(an):
         vn = 0.0
-    if e != e and ve != ve and ae != ae:
+    if math.isnan(e) and math.isnan(ve) and math.isnan(ae):
         ve = 0.0
-    if d != d and vd != vd and ad != ad:
+    if math.isnan(d) and math.isnan(vd) and math.isnan(ad):
         vd = 0.0
     if not mask & IGNORE_YAW:
         yaw_enu = yaw_ned_to_enu(_finite("yaw", yaw))
@@ -150,7 +151,7 @@ def _finish(
     sp = Setpoint(
         x=x, y=y, z=z, vx=vx, vy=vy, vz=vz, yaw=yaw_enu, yaw_rate=rate_enu, ax=ax, ay=ay, az=az
     )
-    return sp, n != n and e != e
+    return sp, math.isnan(n) and math.isnan(e)
 
 
 def decode_local_ned(
@@ -181,19 +182,19 @@ def decode_local_ned(
     an, ae, ad = _accel(msg, mask)
     if frame != mavlink.MAV_FRAME_LOCAL_NED:
         c, s = math.cos(yaw_ned), math.sin(yaw_ned)
-        if frame in _BODY_FRAMES and (an == an or ae == ae):
-            f, r = (0.0 if an != an else an), (0.0 if ae != ae else ae)
+        if frame in _BODY_FRAMES and (not math.isnan(an) or not math.isnan(ae)):
+            f, r = (0.0 if math.isnan(an) else an), (0.0 if math.isnan(ae) else ae)
             an, ae = f * c - r * s, f * s + r * c
-        if frame in _BODY_FRAMES and (vn == vn or ve == ve):
-            f, r = (0.0 if vn != vn else vn), (0.0 if ve != ve else ve)
+        if frame in _BODY_FRAMES and (not math.isnan(vn) or not math.isnan(ve)):
+            f, r = (0.0 if math.isnan(vn) else vn), (0.0 if math.isnan(ve) else ve)
             vn, ve = f * c - r * s, f * s + r * c
         if frame in _OFFSET_FRAMES:
-            if n == n or e == e:
-                f, r = (0.0 if n != n else n), (0.0 if e != e else e)
+            if not math.isnan(n) or not math.isnan(e):
+                f, r = (0.0 if math.isnan(n) else n), (0.0 if math.isnan(e) else e)
                 if frame in _BODY_FRAMES:
                     f, r = f * c - r * s, f * s + r * c
                 n, e = position_ned[0] + f, position_ned[1] + r
-            if d == d:
+            if not math.isnan(d):
                 d = position_ned[2] + d
     accel = (an, ae, ad)
     return _finish(mask, n, e, d, vn, ve, vd, msg.yaw, msg.yaw_rate, limits, local, accel)

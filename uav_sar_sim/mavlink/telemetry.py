@@ -66,7 +66,7 @@ class Schedule:
         self.by_id = {s.msg_id: s for s in streams}
 
 
-class Telemetry(TelemetryMessages, RequestedMessages):
+class TelemetryStreams(TelemetryMessages, RequestedMessages):
     """The vehicle's telemetry streams and single-message replies."""
 
     ORDER = (

@@ -1,6 +1,6 @@
 """Telemetry messages: each stream's message, built once and refilled from the simulator.
 
-``TelemetryMessages`` is the part of ``telemetry.Telemetry`` that fills and
+``TelemetryMessages`` is the part of ``telemetry.TelemetryStreams`` that fills and
 sends one message per stream (HEARTBEAT, SYS_STATUS, ..., LOCAL_POSITION_NED)
 from the vehicle's simulator, autopilot and geodetic origin. Times are the
 simulator clock.
@@ -61,7 +61,7 @@ SURVIVOR_FAILED = 4
 
 def _int(v: float, lo: int, hi: int, nan: int = 0) -> int:
     """Round into an integer field's range (NaN -> ``nan``)."""
-    if v != v:
+    if math.isnan(v):
         return nan
     if v <= lo:
         return lo
@@ -339,7 +339,7 @@ class TelemetryMessages:
         lo = m.min_distance
         m.distances[: len(ranges)] = [
             UINT16_MAX
-            if r != r
+            if math.isnan(r)
             else (none_seen if r >= r_max else (cm if (cm := int(r * 100.0 + 0.5)) > lo else lo))
             for r in ranges
         ]

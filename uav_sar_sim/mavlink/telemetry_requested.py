@@ -64,7 +64,7 @@ class ProtocolVersionMessage(mavlink.MAVLink_message):
 
 
 class RequestedMessages:
-    """Builders of the on-request and mode-dependent messages (a base of ``Telemetry``)."""
+    """Builders of the on-request and mode-dependent messages (a base of ``TelemetryStreams``)."""
 
     v: Vehicle
 

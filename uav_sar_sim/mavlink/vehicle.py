@@ -21,9 +21,9 @@ from sar_common.mavlink_wire import PacketScanner
 
 from ..events import EventKind
 from ..frames import LocalFrame, enu_to_ned
-from .autopilot import Autopilot
 from .camera_component import CameraComponent, VideoSink
 from .codec import Outbox
+from .commander import Commander
 from .commands import CommandHandler, Reply
 from .config import EVERY_STEP, VehicleConfig, load_vehicle_config
 from .dispatch import AUTOPILOT_COMPONENT, MessageDispatch
@@ -39,7 +39,7 @@ from .params import ParameterServer, ParameterTable
 from .ratelog import RateLimitedLog
 from .resends import CommandResends
 from .setpoints import SetpointLimits
-from .telemetry import Telemetry
+from .telemetry import TelemetryStreams
 from .world_control import WorldControl
 
 if TYPE_CHECKING:
@@ -127,17 +127,17 @@ class Vehicle(MessageDispatch):
                 "arming_checks": 1.0,
             },
         )
-        self.autopilot = Autopilot(
+        self.autopilot = Commander(
             sim, self.flavour, self.table.settings, cfg.limits, self._notify, mission.home.alt_m
         )
         if self.flavour.rc is None:
             absent_streams = absent_streams | {"RC_CHANNELS"}
-        self.telemetry = Telemetry(self, cfg.streams, mission.sim.control_hz, absent_streams)
+        self.telemetry = TelemetryStreams(self, cfg.streams, mission.sim.control_hz, absent_streams)
         for _ in links:
             self.telemetry.add_schedule()
         if lockstep:
             for sched in self.telemetry.schedules:
-                marker = sched.by_id[Telemetry.FRAME_MARKER]
+                marker = sched.by_id[TelemetryStreams.FRAME_MARKER]
                 marker.default_hz = EVERY_STEP
                 marker.set_rate(EVERY_STEP, mission.sim.control_hz)
         self.params = ParameterServer(self.table, self.send, self._notify)
