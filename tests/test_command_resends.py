@@ -11,7 +11,7 @@ from pymavlink.dialects.v20 import common as mavlink
 from agents.mavlink_client import MavlinkClient
 from agents.sim_world import SimWorldControl
 from uav_sar_sim.mavlink import start_in_process
-from uav_sar_sim.mavlink.commands import Command, Reply
+from uav_sar_sim.mavlink.command_reply import Command, Reply
 from uav_sar_sim.mavlink.resends import CommandResends
 
 WORLD = mavlink.MAV_COMP_ID_USER1

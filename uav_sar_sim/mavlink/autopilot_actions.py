@@ -19,7 +19,7 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from ..frames import yaw_enu_to_ned, yaw_ned_to_enu
 from ..state import Setpoint, VehicleState
-from .commands import ACCEPTED, DENIED, UNSUPPORTED
+from .command_reply import ACCEPTED, DENIED, UNSUPPORTED
 from .flavour import Behaviour, FlightMode
 from .manual_control import Sticks
 from .orbit import (

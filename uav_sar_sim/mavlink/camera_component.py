@@ -17,16 +17,15 @@ import math
 import socket
 import threading
 from collections import deque
-from typing import TYPE_CHECKING, Protocol
+from collections.abc import Callable
+from typing import Protocol
 
 from pymavlink.dialects.v20 import common as mavlink
 
 from sar_common.video_wire import DEFAULT_DATAGRAM, pack_frame
 
-from .commands import Command, Reply
-
-if TYPE_CHECKING:
-    from .vehicle import Vehicle
+from ..sim import Simulator
+from .command_reply import Command, Reply
 
 CAMERA_COMPONENT = mavlink.MAV_COMP_ID_CAMERA
 SENSOR_WIDTH_MM = 7.68  # a nominal sensor (640 x 12 um, a common thermal core); with the
@@ -100,8 +99,17 @@ def _name(text: str, size: int) -> list[int]:
 class CameraComponent:
     """Announces the simulator's camera and streams its frames (one per ``1/rate_hz`` s)."""
 
-    def __init__(self, vehicle: Vehicle, sink: VideoSink) -> None:
-        self.v = vehicle
+    def __init__(
+        self,
+        sim: Simulator,
+        send: Callable[[mavlink.MAVLink_message, int], None],
+        sink: VideoSink,
+        max_datagram_bytes: int,
+    ) -> None:
+        """``send(msg, component)`` queues a message on the vehicle's links."""
+        self.sim = sim
+        self.send = send
+        self.max_datagram_bytes = max_datagram_bytes
         self.sink = sink
         self.component = CAMERA_COMPONENT
         self.frames = 0
@@ -119,7 +127,7 @@ class CameraComponent:
     @property
     def active(self) -> bool:
         """The running mission has a camera."""
-        return self.v.sim.camera is not None
+        return self.sim.camera is not None
 
     def restart(self) -> None:
         """A new episode: the first frame and heartbeat are due now."""
@@ -128,21 +136,21 @@ class CameraComponent:
 
     def step(self) -> None:
         """After one control period: the heartbeat and a frame when due."""
-        sim = self.v.sim
+        sim = self.sim
         cam = sim.camera
         if cam is None:
             return
         now = sim.time_s
         if now + 1e-9 >= self._next_beat_s:
             self._next_beat_s = now + 1.0
-            self.v.send(self._heartbeat, self.component)
+            self.send(self._heartbeat, self.component)
         if now + 1e-9 < self._next_frame_s:
             return
         self._next_frame_s += 1.0 / cam.cfg.rate_hz
         if self._next_frame_s <= now:
             self._next_frame_s = now + 1.0 / cam.cfg.rate_hz
         jpeg = cam.encode(sim.render_camera())
-        max_datagram = self.v.cfg.max_datagram_bytes or DEFAULT_DATAGRAM
+        max_datagram = self.max_datagram_bytes or DEFAULT_DATAGRAM
         self.sink.send(pack_frame(jpeg, self.frames, round(now * 1e6), max_datagram))
         self.frames += 1
 
@@ -163,11 +171,11 @@ class CameraComponent:
         return Reply(mavlink.MAV_RESULT_DENIED, f"the camera has no message {cmd.p1:g}")
 
     def send_camera_information(self) -> None:
-        cfg = self.v.sim.camera.cfg
+        cfg = self.sim.camera.cfg
         sensor_h = SENSOR_WIDTH_MM
         focal = cfg.fx * sensor_h / cfg.width
         msg = mavlink.MAVLink_camera_information_message(
-            round(self.v.sim.time_s * 1000.0),
+            round(self.sim.time_s * 1000.0),
             _name("uav-sar-sim", 32),
             _name(f"{cfg.mode} {cfg.width}x{cfg.height}", 32),
             0,
@@ -181,10 +189,10 @@ class CameraComponent:
             0,
             b"",
         )
-        self.v.send(msg, self.component)
+        self.send(msg, self.component)
 
     def send_video_stream_information(self) -> None:
-        cfg = self.v.sim.camera.cfg
+        cfg = self.sim.camera.cfg
         flags = mavlink.VIDEO_STREAM_STATUS_FLAGS_RUNNING
         if cfg.mode == "thermal":
             flags |= mavlink.VIDEO_STREAM_STATUS_FLAGS_THERMAL
@@ -203,4 +211,4 @@ class CameraComponent:
             self.sink.uri.encode(),
             mavlink.VIDEO_STREAM_ENCODING_UNKNOWN,
         )
-        self.v.send(msg, self.component)
+        self.send(msg, self.component)

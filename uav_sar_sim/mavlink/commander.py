@@ -17,7 +17,7 @@ from pymavlink.dialects.v20 import common as mavlink
 from ..state import AttitudeTarget, Setpoint, VehicleState
 from .autopilot_actions import CRITICAL, GuidedActions, Result
 from .battery_levels import BATTERY_CRITICAL, TEXTS, battery_band
-from .commands import ACCEPTED, DENIED
+from .command_reply import ACCEPTED, DENIED
 from .config import Limits
 from .flavour import Behaviour, Flavour, FlightMode
 from .manual_control import StickFlight

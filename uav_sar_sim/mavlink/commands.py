@@ -11,113 +11,58 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass
-from typing import TYPE_CHECKING
 
 from pymavlink.dialects.v20 import common as mavlink
 
+from .command_reply import (
+    ACCEPTED,
+    DENIED,
+    GLOBAL_AMSL,
+    GLOBAL_RELATIVE,
+    UNSUPPORTED,
+    UNSUPPORTED_FRAME,
+    Command,
+    Reply,
+)
+from .commander import Commander
+from .failures import Failures
 from .flavour import MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, Behaviour
-
-if TYPE_CHECKING:
-    from .vehicle import Vehicle
-
-ACCEPTED = mavlink.MAV_RESULT_ACCEPTED
-DENIED = mavlink.MAV_RESULT_DENIED
-UNSUPPORTED = mavlink.MAV_RESULT_UNSUPPORTED
-TEMPORARILY_REJECTED = mavlink.MAV_RESULT_TEMPORARILY_REJECTED
-UNSUPPORTED_FRAME = 9  # MAV_RESULT_COMMAND_UNSUPPORTED_MAV_FRAME, newer than this pymavlink
+from .geo import GeoOrigin
+from .mission_flight import MissionFlight
+from .telemetry import TelemetryStreams
 
 FORCE_MAGIC = 21196
 """param2 of MAV_CMD_COMPONENT_ARM_DISARM that forces arming or disarming."""
 
-_GLOBAL_AMSL = {mavlink.MAV_FRAME_GLOBAL, mavlink.MAV_FRAME_GLOBAL_INT}
 _INT32_MAX_DEG = (2**31 - 1) * 1e-7
 """COMMAND_INT's "not given" x / y, as ``Command.from_int`` scales it."""
-_GLOBAL_RELATIVE = {
-    mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT,
-    mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
-}
-
-
-@dataclass
-class Command:
-    """One command, whichever message carried it.
-
-    For COMMAND_INT, ``p5``/``p6`` are its ``x``/``y`` (degE7 for global
-    frames, scaled to degrees here) and ``p7`` its ``z``. ``confirmation`` is
-    COMMAND_LONG's transmission count (0 the first); COMMAND_INT has none.
-    """
-
-    command: int
-    p1: float
-    p2: float
-    p3: float
-    p4: float
-    p5: float
-    p6: float
-    p7: float
-    frame: int
-    is_int: bool
-    src_system: int
-    src_component: int
-    target_component: int
-    confirmation: int = 0
-
-    @classmethod
-    def from_long(cls, msg) -> Command:
-        hdr = msg._header
-        return cls(
-            msg.command,
-            msg.param1,
-            msg.param2,
-            msg.param3,
-            msg.param4,
-            msg.param5,
-            msg.param6,
-            msg.param7,
-            mavlink.MAV_FRAME_GLOBAL,
-            False,
-            hdr.srcSystem,
-            hdr.srcComponent,
-            msg.target_component,
-            msg.confirmation,
-        )
-
-    @classmethod
-    def from_int(cls, msg) -> Command:
-        hdr = msg._header
-        scale = 1e-7 if msg.frame in _GLOBAL_AMSL | _GLOBAL_RELATIVE else 1.0
-        return cls(
-            msg.command,
-            msg.param1,
-            msg.param2,
-            msg.param3,
-            msg.param4,
-            msg.x * scale,
-            msg.y * scale,
-            msg.z,
-            msg.frame,
-            True,
-            hdr.srcSystem,
-            hdr.srcComponent,
-            msg.target_component,
-        )
-
-
-@dataclass
-class Reply:
-    """A command's result, the reason when refused, and what to send after the ACK."""
-
-    result: int
-    text: str = ""
-    after: Callable[[], None] | None = None
 
 
 class CommandHandler:
-    """Runs the autopilot's commands."""
+    """Runs the autopilot's commands: on the commander, the mission flight, the failures
+    and the telemetry streams (message intervals and requested messages).
 
-    def __init__(self, vehicle: Vehicle) -> None:
-        self.v = vehicle
+    ``geo`` gives the vehicle's current ``GeoOrigin``; ``send_autopilot_version`` sends
+    AUTOPILOT_VERSION; ``lockstep``: the frame marker's interval cannot be changed.
+    """
+
+    def __init__(
+        self,
+        commander: Commander,
+        mission_flight: MissionFlight,
+        failures: Failures,
+        telemetry: TelemetryStreams,
+        geo: Callable[[], GeoOrigin],
+        send_autopilot_version: Callable[[], None],
+        lockstep: bool,
+    ) -> None:
+        self.ap = commander
+        self.mission_flight = mission_flight
+        self.failures = failures
+        self.telemetry = telemetry
+        self.geo = geo
+        self.send_autopilot_version = send_autopilot_version
+        self.lockstep = lockstep
         c = mavlink
         self._handlers: dict[int, Callable[[Command], Reply]] = {
             c.MAV_CMD_COMPONENT_ARM_DISARM: self._arm_disarm,
@@ -154,7 +99,7 @@ class CommandHandler:
     # -- flight ------------------------------------------------------------------------
     def _arm_disarm(self, cmd: Command) -> Reply:
         force = math.isfinite(cmd.p2) and round(cmd.p2) == FORCE_MAGIC
-        ap = self.v.autopilot
+        ap = self.ap
         if cmd.p1 == 1.0:
             return Reply(*ap.arm(force))
         if cmd.p1 == 0.0:
@@ -162,12 +107,12 @@ class CommandHandler:
         return Reply(DENIED, f"param1 {cmd.p1!r} is neither 0 (disarm) nor 1 (arm)")
 
     def _takeoff(self, cmd: Command) -> Reply:
-        ap = self.v.autopilot
+        ap = self.ap
         alt = cmd.p7
         if cmd.is_int:
-            if cmd.frame in _GLOBAL_AMSL:
+            if cmd.frame in GLOBAL_AMSL:
                 amsl = True
-            elif cmd.frame in _GLOBAL_RELATIVE:
+            elif cmd.frame in GLOBAL_RELATIVE:
                 amsl = False
             else:
                 return Reply(UNSUPPORTED_FRAME, f"frame {cmd.frame} not supported for takeoff")
@@ -183,13 +128,13 @@ class CommandHandler:
         return Reply(*ap.takeoff(rel))
 
     def _land(self, cmd: Command) -> Reply:
-        return Reply(*self.v.autopilot.land())
+        return Reply(*self.ap.land())
 
     def _rtl(self, cmd: Command) -> Reply:
-        return Reply(*self.v.autopilot.return_to_launch())
+        return Reply(*self.ap.return_to_launch())
 
     def _set_mode(self, cmd: Command) -> Reply:
-        ap = self.v.autopilot
+        ap = self.ap
         if not math.isfinite(cmd.p1) or not int(cmd.p1) & MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
             return Reply(DENIED, "only custom modes (base mode flag 1) are supported")
         mode = ap.flavour.mode_from_command(cmd.p2, cmd.p3)
@@ -201,7 +146,7 @@ class CommandHandler:
         point = self._local_point(cmd, int32_unset=False)
         if isinstance(point, Reply):
             return point
-        ap = self.v.autopilot
+        ap = self.ap
         if cmd.p1 > 0 and math.isfinite(cmd.p1):
             ap.s["cruise_speed_m_s"] = cmd.p1
         yaw = math.radians(cmd.p4) if math.isfinite(cmd.p4) else math.nan
@@ -215,9 +160,9 @@ class CommandHandler:
         ``int32_unset``: COMMAND_INT's INT32_MAX for x/y means "not given", as NaN
         does in COMMAND_LONG (else it is a coordinate, out of range).
         ``amsl``: the altitude is AMSL whatever the global frame says."""
-        v = self.v
+        geo = self.geo()
         frame = cmd.frame
-        if cmd.is_int and frame not in _GLOBAL_AMSL | _GLOBAL_RELATIVE:
+        if cmd.is_int and frame not in GLOBAL_AMSL | GLOBAL_RELATIVE:
             return Reply(UNSUPPORTED_FRAME, f"frame {frame} not supported")
         lat, lon, alt = cmd.p5, cmd.p6, cmd.p7
         if int32_unset and cmd.is_int and (lat == _INT32_MAX_DEG or lon == _INT32_MAX_DEG):
@@ -226,10 +171,10 @@ class CommandHandler:
         if math.isfinite(lat) and math.isfinite(lon):
             if not (-90 <= lat <= 90 and -180 <= lon <= 180):
                 return Reply(DENIED, "latitude or longitude out of range")
-            n, e, _ = v.geo.to_local(lat, lon, v.geo.alt_m)
+            n, e, _ = geo.to_local(lat, lon, geo.alt_m)
         if math.isfinite(alt):
-            relative = cmd.is_int and frame in _GLOBAL_RELATIVE and not amsl
-            d = v.autopilot.home_ned[2] - alt if relative else v.geo.alt_m - alt
+            relative = cmd.is_int and frame in GLOBAL_RELATIVE and not amsl
+            d = self.ap.home_ned[2] - alt if relative else geo.alt_m - alt
         return n, e, d
 
     def _orbit(self, cmd: Command) -> Reply:
@@ -238,7 +183,7 @@ class CommandHandler:
         point = self._local_point(cmd, amsl=True)
         if isinstance(point, Reply):
             return point
-        return Reply(*self.v.autopilot.orbit(cmd.p1, cmd.p2, cmd.p3, *point))
+        return Reply(*self.ap.orbit(cmd.p1, cmd.p2, cmd.p3, *point))
 
     def _roi_location(self, cmd: Command) -> Reply:
         point = self._local_point(cmd)
@@ -246,10 +191,10 @@ class CommandHandler:
             return point
         if not (math.isfinite(point[0]) and math.isfinite(point[1])):
             return Reply(DENIED, "DO_SET_ROI_LOCATION needs latitude and longitude")
-        return Reply(*self.v.autopilot.set_roi(*point))
+        return Reply(*self.ap.set_roi(*point))
 
     def _roi_none(self, cmd: Command) -> Reply:
-        return Reply(*self.v.autopilot.set_roi(math.nan, math.nan, math.nan))
+        return Reply(*self.ap.set_roi(math.nan, math.nan, math.nan))
 
     def _roi(self, cmd: Command) -> Reply:
         """The older MAV_CMD_DO_SET_ROI: p1 MAV_ROI_NONE or MAV_ROI_LOCATION only."""
@@ -260,43 +205,42 @@ class CommandHandler:
         return Reply(UNSUPPORTED, f"ROI mode {cmd.p1:g} not supported (no mission, no target)")
 
     def _terminate(self, cmd: Command) -> Reply:
-        return Reply(*self.v.autopilot.terminate(cmd.p1))
+        return Reply(*self.ap.terminate(cmd.p1))
 
     def _inject_failure(self, cmd: Command) -> Reply:
-        return Reply(*self.v.failures.inject_command(cmd.p1, cmd.p2, cmd.p3))
+        return Reply(*self.failures.inject_command(cmd.p1, cmd.p2, cmd.p3))
 
     def _protocol_version(self, cmd: Command) -> Reply:
         if cmd.p1 != 1.0:
             return Reply(ACCEPTED)
-        return Reply(ACCEPTED, after=self.v.telemetry.send_protocol_version)
+        return Reply(ACCEPTED, after=self.telemetry.send_protocol_version)
 
     def _home_position(self, cmd: Command) -> Reply:
-        return Reply(ACCEPTED, after=self.v.telemetry.send_home_position)
+        return Reply(ACCEPTED, after=self.telemetry.send_home_position)
 
     def _set_home(self, cmd: Command) -> Reply:
-        v = self.v
         if cmd.p1 == 1.0:
-            return Reply(*v.autopilot.set_home(math.nan, math.nan, math.nan))
+            return Reply(*self.ap.set_home(math.nan, math.nan, math.nan))
         if not all(math.isfinite(x) for x in (cmd.p5, cmd.p6, cmd.p7)):
             return Reply(DENIED, "DO_SET_HOME needs latitude, longitude and altitude")
-        n, e, d = v.geo.to_local(cmd.p5, cmd.p6, cmd.p7)
-        return Reply(*v.autopilot.set_home(n, e, d))
+        n, e, d = self.geo().to_local(cmd.p5, cmd.p6, cmd.p7)
+        return Reply(*self.ap.set_home(n, e, d))
 
     def _change_speed(self, cmd: Command) -> Reply:
         speed = cmd.p2
         if not math.isfinite(speed) or speed == -1.0:
             return Reply(ACCEPTED)
-        if not 0.0 < speed <= self.v.autopilot.s["max_speed_m_s"]:
+        if not 0.0 < speed <= self.ap.s["max_speed_m_s"]:
             return Reply(DENIED, f"speed {speed!r} out of range")
-        self.v.autopilot.s["cruise_speed_m_s"] = speed
+        self.ap.s["cruise_speed_m_s"] = speed
         return Reply(ACCEPTED)
 
     def _mission_start(self, cmd: Command) -> Reply:
-        ap = self.v.autopilot
+        ap = self.ap
         if why := ap.nav.mission_refusal():
             ap.notify(mavlink.MAV_SEVERITY_CRITICAL, f"Mission start denied: {why}")
             return Reply(DENIED, why)
-        flight = self.v.mission_flight
+        flight = self.mission_flight
         if math.isfinite(cmd.p1) and cmd.p1 >= flight.first:
             if not flight.set_current(int(cmd.p1)):
                 return Reply(DENIED, f"no mission item {cmd.p1:g}")
@@ -307,7 +251,7 @@ class CommandHandler:
         return Reply(*ap.set_mode(mode))
 
     def _set_mission_current(self, cmd: Command) -> Reply:
-        flight = self.v.mission_flight
+        flight = self.mission_flight
         if cmd.p1 == -1.0:
             return Reply(ACCEPTED, after=flight.send_current)
         seq = int(cmd.p1) if math.isfinite(cmd.p1) else -2
@@ -323,27 +267,25 @@ class CommandHandler:
 
     def _request_message(self, cmd: Command) -> Reply:
         msg_id = self._msg_id(cmd.p1)
-        v = self.v
         if msg_id == mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION:
-            return Reply(ACCEPTED, after=v.send_autopilot_version)
+            return Reply(ACCEPTED, after=self.send_autopilot_version)
         if msg_id == mavlink.MAVLINK_MSG_ID_MESSAGE_INTERVAL:
             wanted = self._msg_id(cmd.p2)
             if wanted < 0 or wanted > 0xFFFF:
                 return Reply(DENIED, f"message id {cmd.p2!r} invalid")
-            return Reply(ACCEPTED, after=lambda: v.telemetry.send_interval(wanted))
-        stream = v.telemetry.by_id.get(msg_id)
+            return Reply(ACCEPTED, after=lambda: self.telemetry.send_interval(wanted))
+        stream = self.telemetry.by_id.get(msg_id)
         if stream is None:
             return Reply(DENIED, f"message {cmd.p1:g} cannot be requested")
         return Reply(ACCEPTED, after=stream.send_once)
 
     def _set_interval(self, cmd: Command) -> Reply:
-        v = self.v
         msg_id = self._msg_id(cmd.p1)
-        if msg_id not in v.telemetry.by_id:
+        if msg_id not in self.telemetry.by_id:
             return Reply(DENIED, f"message {cmd.p1:g} is not a stream of this vehicle")
-        if v.lockstep and msg_id == v.telemetry.FRAME_MARKER and cmd.p2 != 0:
+        if self.lockstep and msg_id == self.telemetry.FRAME_MARKER and cmd.p2 != 0:
             return Reply(DENIED, "LOCAL_POSITION_NED closes every lockstep frame")
-        if not v.telemetry.set_interval(msg_id, cmd.p2):
+        if not self.telemetry.set_interval(msg_id, cmd.p2):
             return Reply(DENIED, f"interval {cmd.p2!r} invalid")
         return Reply(ACCEPTED)
 
@@ -351,9 +293,9 @@ class CommandHandler:
         msg_id = self._msg_id(cmd.p1)
         if msg_id < 0 or msg_id > 0xFFFF:
             return Reply(DENIED, f"message id {cmd.p1!r} invalid")
-        return Reply(ACCEPTED, after=lambda: self.v.telemetry.send_interval(msg_id))
+        return Reply(ACCEPTED, after=lambda: self.telemetry.send_interval(msg_id))
 
     def _capabilities(self, cmd: Command) -> Reply:
         if cmd.p1 != 1.0:
             return Reply(ACCEPTED)
-        return Reply(ACCEPTED, after=self.v.send_autopilot_version)
+        return Reply(ACCEPTED, after=self.send_autopilot_version)

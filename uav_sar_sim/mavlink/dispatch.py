@@ -16,7 +16,7 @@ from pymavlink.dialects.v20 import common as mavlink
 from ..frames import yaw_enu_to_ned
 from . import ftp
 from .attitude import decode_attitude_target
-from .commands import Command, Reply
+from .command_reply import Command, Reply
 from .flavour import MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
 from .setpoints import SetpointError, decode_global_int, decode_local_ned
 

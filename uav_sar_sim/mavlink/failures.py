@@ -22,16 +22,15 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
 
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
+from ..frames import LocalFrame
+from ..sim import Simulator
 from ..state import LidarScan, VehicleState
+from .commander import Commander
 from .config import FaultSettings
-
-if TYPE_CHECKING:
-    from .vehicle import Vehicle
 
 m = mavlink
 MOTOR = m.FAILURE_UNIT_SYSTEM_MOTOR
@@ -129,11 +128,19 @@ class Failures:
 
     def __init__(
         self,
-        vehicle: Vehicle,
+        commander: Commander,
+        sim: Simulator,
+        frame: Callable[[], LocalFrame],
         settings: FaultSettings,
         report_fault: Callable[[str], None],
+        world_component: int,
     ) -> None:
-        self.v = vehicle
+        """``frame`` gives the vehicle's current local frame; ``world_component`` is world
+        control's component id (its messages pass a lost data link)."""
+        self.ap = commander
+        self.sim = sim
+        self.frame = frame
+        self.world_component = world_component
         self.settings = settings
         self.report_fault = report_fault
         self.schedule: tuple[ScheduledFault, ...] = ()
@@ -169,11 +176,11 @@ class Failures:
     def inject_command(self, unit: float, ftype: float, instance: float) -> Result:
         """MAV_CMD_INJECT_FAILURE from a client: only where the flavour has it, while
         SYS_FAILURE_EN is 1."""
-        v = self.v
-        if not v.flavour.failure_injection:
-            return UNSUPPORTED, f"no failure injection in {v.flavour.name}"
-        if v.table.settings.get("failure_injection", 0.0) != 1.0:
-            v.autopilot.notify(CRITICAL, "Failure injection disabled (SYS_FAILURE_EN)")
+        ap = self.ap
+        if not ap.flavour.failure_injection:
+            return UNSUPPORTED, f"no failure injection in {ap.flavour.name}"
+        if ap.s.get("failure_injection", 0.0) != 1.0:
+            ap.notify(CRITICAL, "Failure injection disabled (SYS_FAILURE_EN)")
             return DENIED, "failure injection disabled (SYS_FAILURE_EN 0)"
         values = (unit, ftype, instance)
         if not all(math.isfinite(x) for x in values):
@@ -204,12 +211,12 @@ class Failures:
         self.report_fault(str(fault.kind))
 
     def _motor(self, ftype: int, instance: int) -> None:
-        sim = self.v.sim
+        sim = self.sim
         fraction = {OK: 1.0, OFF: 0.0, WRONG: self.settings.motor_partial_thrust}[ftype]
         for i in range(4) if instance == 0 else (instance - 1,):
             sim.set_motor_limit(i, fraction)
             self.motors[i] = fraction
-        ap = self.v.autopilot
+        ap = self.ap
         if ftype == OFF:
             which = "all motors" if instance == 0 else f"motor {instance}"
             ap.notify(CRITICAL, f"Motor failure: {which} off")
@@ -220,25 +227,25 @@ class Failures:
             self._timers.pop("motor", None)
 
     def _gps(self, ftype: int, instance: int) -> None:
-        st = self.v.sim.state
+        st = self.sim.state
         self._frozen = self._true_position(st)
         self._drift_since = st.time_s
         self.gps = _STATE[ftype]
         self.position_fault = ftype != OK
         if ftype == OFF:
-            self.v.autopilot.notify(CRITICAL, "GPS lost: no position fix")
+            self.ap.notify(CRITICAL, "GPS lost: no position fix")
             self._detected("gps", "no position")
         else:
             self._timers.pop("gps", None)
 
     def _battery(self, ftype: int, instance: int) -> None:
         if ftype == WRONG:
-            self.v.sim.drop_battery(self.settings.battery_drop_to)
-            self.v.autopilot.notify(WARNING, "Battery: sudden voltage drop")
+            self.sim.drop_battery(self.settings.battery_drop_to)
+            self.ap.notify(WARNING, "Battery: sudden voltage drop")
 
     def _distance_sensor(self, ftype: int, instance: int) -> None:
         self.lidar = _STATE[ftype]
-        self._scan = self.v.sim.state.lidar
+        self._scan = self.sim.state.lidar
 
     def _link(self, ftype: int, instance: int) -> None:
         self.link_lost = ftype == OFF
@@ -250,23 +257,23 @@ class Failures:
     # -- detection and failsafes -------------------------------------------------------
     def _detected(self, failure: str, cause: str) -> None:
         """The autopilot noticed ``failure``: its response starts now or after its delay."""
-        v = self.v
-        response = v.flavour.failsafe(failure)
+        ap = self.ap
+        response = ap.flavour.failsafe(failure)
         if response is None:
             return
-        delay = v.table.settings.get(response.delay, 0.0) if response.delay else 0.0
-        self._timers[failure] = v.sim.time_s + delay
+        delay = ap.s.get(response.delay, 0.0) if response.delay else 0.0
+        self._timers[failure] = self.sim.time_s + delay
         self._causes[failure] = cause
         if delay <= 0.0:
             self._fire(failure)
 
     def _fire(self, failure: str) -> None:
         self._timers.pop(failure, None)
-        v = self.v
-        response = v.flavour.failsafe(failure)
+        ap = self.ap
+        response = ap.flavour.failsafe(failure)
         if response is not None:
             cause = self._causes.get(failure, failure)
-            v.autopilot.take_failsafe(response.action(v.table.settings), cause)
+            ap.take_failsafe(response.action(ap.s), cause)
 
     def after_step(self, st: VehicleState) -> None:
         """Scheduled failures that fell due, then failsafe timers that ran out."""
@@ -280,8 +287,7 @@ class Failures:
 
     # -- what the telemetry reports ----------------------------------------------------
     def _true_position(self, st: VehicleState) -> tuple[float, ...]:
-        v = self.v
-        n, e, d = v.frame.ned(*st.position)
+        n, e, d = self.frame().ned(*st.position)
         vx, vy, vz = st.velocity
         return n, e, d, vy, vx, -vz
 
@@ -315,7 +321,7 @@ class Failures:
     def passes(self, msg: mavlink.MAVLink_message) -> bool:
         """Whether ``msg`` reaches the vehicle while the data link is lost: only the
         simulator's own (world control) and the INJECT_FAILURE that ends the loss."""
-        component = self.v.world.component
+        component = self.world_component
         if getattr(msg, "target_component", None) == component:
             return True
         return getattr(msg, "command", None) == m.MAV_CMD_INJECT_FAILURE

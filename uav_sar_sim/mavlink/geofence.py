@@ -12,16 +12,14 @@ breach, with a STATUSTEXT.
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING
+from collections.abc import Callable
 
 from pymavlink.dialects.v20 import common as mavlink
 
 from ..state import Setpoint, VehicleState
-from .mission_items import FENCE, FENCE_CIRCLES, FENCE_POLYGONS, MissionItem
-
-if TYPE_CHECKING:
-    from .geo import GeoOrigin
-    from .vehicle import Vehicle
+from .commander import Commander
+from .geo import GeoOrigin
+from .mission_items import FENCE_CIRCLES, FENCE_POLYGONS, MissionItem
 
 m = mavlink
 
@@ -97,10 +95,21 @@ class FenceShapes:
 
 
 class Geofence:
-    """Checks the vehicle against the uploaded fence after every control period."""
+    """Checks the vehicle against the uploaded fence after every control period.
 
-    def __init__(self, vehicle: Vehicle) -> None:
-        self.v = vehicle
+    ``items`` gives the fence store's items, ``geo`` the vehicle's current ``GeoOrigin``;
+    a breach action goes to the ``commander``.
+    """
+
+    def __init__(
+        self,
+        commander: Commander,
+        items: Callable[[], list[MissionItem]],
+        geo: Callable[[], GeoOrigin],
+    ) -> None:
+        self.ap = commander
+        self.items = items
+        self.geo = geo
         self._shapes: FenceShapes | None = None
         self._geo: GeoOrigin | None = None
         self.breached = False
@@ -113,10 +122,10 @@ class Geofence:
 
     @property
     def shapes(self) -> FenceShapes:
-        v = self.v
-        if self._shapes is None or self._geo is not v.geo:
-            self._shapes = FenceShapes(v.missions.items(FENCE), v.geo)
-            self._geo = v.geo
+        geo = self.geo()
+        if self._shapes is None or self._geo is not geo:
+            self._shapes = FenceShapes(self.items(), geo)
+            self._geo = geo
         return self._shapes
 
     def check(self, st: VehicleState) -> None:
@@ -130,18 +139,18 @@ class Geofence:
         self.breached = not shapes.contains(x, y)
         ahead = 0.5 / BRAKE_M_S2
         predicted = not shapes.contains(x + vx * abs(vx) * ahead, y + vy * abs(vy) * ahead)
-        ap = self.v.autopilot
+        ap = self.ap
         if not (self.breached or predicted):
             self._acted = False
             return
         if self._acted or not ap.armed or st.on_ground:
             return
         self._acted = True
-        self._act((x + vx * abs(vx) * ahead, y + vy * abs(vy) * ahead))
+        self._act((x + vx * abs(vx) * ahead, y + vy * abs(vy) * ahead), st)
 
-    def _act(self, stop: Point) -> None:
+    def _act(self, stop: Point, st: VehicleState) -> None:
         """The breach action; a hold holds where the vehicle is predicted to stop."""
-        ap = self.v.autopilot
+        ap = self.ap
         f = ap.flavour
         value = int(ap.s["fence_action"])
         actions = f.fence_actions
@@ -160,5 +169,4 @@ class Geofence:
         else:
             ap.notify(crit, "Geofence breached, holding position")
             ap.set_mode(f.mode(f.hold_mode))
-            st = self.v.sim.state
             ap.nav.hold = Setpoint.hold(*stop, st.position[2], st.euler[2])

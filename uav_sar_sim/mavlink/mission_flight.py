@@ -12,18 +12,18 @@ from __future__ import annotations
 
 import enum
 import math
-from typing import TYPE_CHECKING
+from collections.abc import Callable
 
 from pymavlink.dialects.v20 import common as mavlink
 
 from ..frames import yaw_ned_to_enu
 from ..state import Setpoint, VehicleState
+from .commander import Commander
 from .flavour import Behaviour
+from .geo import GeoOrigin
 from .mission_items import GLOBAL_RELATIVE, MISSION, RALLY, MissionItem
+from .mission_protocol import MissionProtocol
 from .navigation import Navigator
-
-if TYPE_CHECKING:
-    from .vehicle import Vehicle
 
 m = mavlink
 
@@ -54,24 +54,42 @@ class Phase(enum.Enum):
 
 
 class MissionFlight:
-    """The mission mode's sequencer over one ``Vehicle``."""
+    """The mission mode's sequencer: the stored mission flown through the commander.
 
-    def __init__(self, vehicle: Vehicle) -> None:
-        self.v = vehicle
-        self.first = 1 if vehicle.flavour.mission_seq0_is_home else 0
+    ``geo`` gives the vehicle's current ``GeoOrigin`` (it moves with SET_GPS_GLOBAL_ORIGIN
+    and resets), ``state`` the simulator's state now, ``send`` queues a message from
+    the autopilot component; ``settings`` are the parameter table's SI settings.
+    """
+
+    def __init__(
+        self,
+        commander: Commander,
+        missions: MissionProtocol,
+        settings: dict[str, float],
+        geo: Callable[[], GeoOrigin],
+        state: Callable[[], VehicleState],
+        send: Callable[[mavlink.MAVLink_message], None],
+    ) -> None:
+        self.ap = commander
+        self.missions = missions
+        self.settings = settings
+        self.geo = geo
+        self.state = state
+        self.send = send
+        self.first = 1 if commander.flavour.mission_seq0_is_home else 0
         self.speed: float | None = None
         self.restart()
 
     # -- the plan -------------------------------------------------------------------------
     @property
     def items(self) -> list[MissionItem]:
-        return self.v.missions.items(MISSION)
+        return self.missions.items(MISSION)
 
     def rally_points(self) -> list[tuple[float, float]]:
         """The uploaded rally points, world ENU x, y (through the local frame)."""
-        geo = self.v.geo
+        geo = self.geo()
         out = []
-        for p in self.v.missions.items(RALLY):
+        for p in self.missions.items(RALLY):
             n, e, _ = geo.to_local(p.lat_deg, p.lon_deg, geo.alt_m)
             x, y, _ = geo.frame.enu(n, e, 0.0)
             out.append((x, y))
@@ -84,13 +102,13 @@ class MissionFlight:
     def too_far(self) -> str:
         """Why the first waypoint is refused: farther from home than MIS_DIST_1WP ("" if
         not, or when the flavour has no such check)."""
-        limit = self.v.table.settings.get("first_waypoint_max_m", 0.0)
+        limit = self.settings.get("first_waypoint_max_m", 0.0)
         first = next((it for it in self.items[self.first :] if it.has_position()), None)
         if limit <= 0.0 or first is None:
             return ""
-        v = self.v
-        n, e, _ = v.geo.to_local(first.lat_deg, first.lon_deg, v.geo.alt_m)
-        hn, he, _ = v.autopilot.home_ned
+        geo = self.geo()
+        n, e, _ = geo.to_local(first.lat_deg, first.lon_deg, geo.alt_m)
+        hn, he, _ = self.ap.home_ned
         dist = math.hypot(n - hn, e - he)
         if dist <= limit:
             return ""
@@ -116,9 +134,9 @@ class MissionFlight:
         """The stored mission was replaced or cleared (flown from its start if in the mode)."""
         why = self.too_far()
         if why:
-            self.v.autopilot.notify(m.MAV_SEVERITY_CRITICAL, f"Mission rejected: {why}")
+            self.ap.notify(m.MAV_SEVERITY_CRITICAL, f"Mission rejected: {why}")
         self.restart()
-        self.started = self.v.autopilot.mode.behaviour is Behaviour.MISSION
+        self.started = self.ap.mode.behaviour is Behaviour.MISSION
         self.send_current()
 
     def set_current(self, seq: int) -> bool:
@@ -129,7 +147,7 @@ class MissionFlight:
             self.finished = False
             self._begin_item()
         else:
-            self.v.autopilot.notify(m.MAV_SEVERITY_CRITICAL, f"Mission item {seq} not in mission")
+            self.ap.notify(m.MAV_SEVERITY_CRITICAL, f"Mission item {seq} not in mission")
         self.send_current()
         return ok
 
@@ -148,9 +166,9 @@ class MissionFlight:
     # -- what to fly ------------------------------------------------------------------------
     def setpoint(self) -> Setpoint | None:
         """The setpoint of the current item (the navigator's takeoff comes before this)."""
-        st = self.v.sim.state
+        st = self.state()
         if self.phase is Phase.DESCEND:
-            return self.v.autopilot.nav.land_setpoint()
+            return self.ap.nav.land_setpoint()
         if self.target is None or self.phase is Phase.START:
             if self._sp is None:
                 self._sp = Navigator.hold_here(st)
@@ -163,7 +181,7 @@ class MissionFlight:
             if self._sp is None or self._sp.x != tx or self._sp.y != ty:
                 self._sp = Setpoint.hold(tx, ty, tz, self.yaw)
             return self._sp
-        s = self.v.autopilot.s
+        s = self.ap.s
         cruise = self.speed if self.speed is not None else s["cruise_speed_m_s"]
         speed = min(max(cruise, 0.1), s["max_speed_m_s"], math.sqrt(2.0 * BRAKE_M_S2 * dist))
         self._sp = Setpoint(vx=dx / dist * speed, vy=dy / dist * speed, z=tz, yaw=self.yaw)
@@ -174,7 +192,7 @@ class MissionFlight:
         """After a control period flown in the mission mode: move on when an item is done."""
         if not self.ready() or self.finished:
             return
-        nav = self.v.autopilot.nav
+        nav = self.ap.nav
         for _ in range(len(self.items)):
             if self.phase is Phase.START:
                 self._start(st)
@@ -206,7 +224,7 @@ class MissionFlight:
     def _start(self, st: VehicleState) -> None:
         item = self._item()
         cmd = item.command
-        nav = self.v.autopilot.nav
+        nav = self.ap.nav
         if cmd == m.MAV_CMD_DO_CHANGE_SPEED:
             if math.isfinite(item.param2) and item.param2 > 0.0:
                 self.speed = item.param2
@@ -214,12 +232,12 @@ class MissionFlight:
             return
         if cmd == m.MAV_CMD_NAV_RETURN_TO_LAUNCH:
             self._reached(st)
-            self.v.autopilot.return_to_launch()
+            self.ap.return_to_launch()
             return
         self.target = self._local(item, st)
         tx, ty, tz = self.target
         x, y, _ = st.position
-        home_up = -self.v.autopilot.home_ned[2]
+        home_up = -self.ap.home_ned[2]
         if cmd == m.MAV_CMD_NAV_TAKEOFF:
             self.yaw = st.euler[2]
             self.target = (x, y, tz)
@@ -227,7 +245,7 @@ class MissionFlight:
             self.phase = Phase.TAKEOFF
             return
         if st.on_ground and cmd != m.MAV_CMD_NAV_LAND:
-            rel = max(self.v.autopilot.s["takeoff_alt_m"], tz - home_up)
+            rel = max(self.ap.s["takeoff_alt_m"], tz - home_up)
             nav.start_takeoff(rel)
             self.phase = Phase.TAKEOFF
             self._implicit_takeoff = True
@@ -245,18 +263,19 @@ class MissionFlight:
     def _local(self, item: MissionItem, st: VehicleState) -> tuple[float, float, float]:
         """The item's point in world ENU, through the local frame (here, at the present
         altitude, if none)."""
-        v = self.v
+        geo = self.geo()
+        frame = geo.frame
         x, y, z = st.position
-        n, e, d = v.frame.ned(x, y, z)
+        n, e, d = frame.ned(x, y, z)
         if item.has_position():
-            n, e, _ = v.geo.to_local(item.lat_deg, item.lon_deg, v.geo.alt_m)
+            n, e, _ = geo.to_local(item.lat_deg, item.lon_deg, geo.alt_m)
         if item.frame in GLOBAL_RELATIVE:
-            amsl = v.autopilot.home_amsl_m() + item.z
+            amsl = self.ap.home_amsl_m() + item.z
         else:
             amsl = item.z
         if item.command != m.MAV_CMD_NAV_LAND:
-            d = v.geo.alt_m - amsl
-        return v.frame.enu(n, e, d)
+            d = geo.alt_m - amsl
+        return frame.enu(n, e, d)
 
     def _at_target(self, st: VehicleState) -> bool:
         tx, ty, tz = self.target  # type: ignore[misc]
@@ -271,7 +290,7 @@ class MissionFlight:
         cmd = self._item().command
         if cmd == m.MAV_CMD_NAV_LAND:
             x, y, _ = self.target  # type: ignore[misc]
-            self.v.autopilot.nav.land = (x, y, self.yaw)
+            self.ap.nav.land = (x, y, self.yaw)
             self.phase = Phase.DESCEND
             return
         self.send_reached(self.current)
@@ -298,7 +317,7 @@ class MissionFlight:
                 self.phase = Phase.DONE
                 hold = Setpoint.hold(*last, self.yaw) if last is not None else None
                 self._sp = hold or Navigator.hold_here(st)
-            self.v.autopilot.notify(m.MAV_SEVERITY_INFO, "Mission finished")
+            self.ap.notify(m.MAV_SEVERITY_INFO, "Mission finished")
         else:
             self.current += 1
             yaw = self.yaw
@@ -309,12 +328,12 @@ class MissionFlight:
 
     # -- messages ------------------------------------------------------------------------------
     def send_reached(self, seq: int) -> None:
-        self.v.send(m.MAVLink_mission_item_reached_message(seq))
+        self.send(m.MAVLink_mission_item_reached_message(seq))
 
     def current_message(self) -> mavlink.MAVLink_mission_current_message:
         """MISSION_CURRENT now: current item, total, mission state and whether it is flown."""
         n = len(self.items) - self.first
-        in_mode = self.v.autopilot.mode.behaviour is Behaviour.MISSION
+        in_mode = self.ap.mode.behaviour is Behaviour.MISSION
         if n <= 0:
             return m.MAVLink_mission_current_message(
                 0, _NO_MISSION_TOTAL, m.MISSION_STATE_NO_MISSION, 0
@@ -330,4 +349,4 @@ class MissionFlight:
         return m.MAVLink_mission_current_message(self.current, n, state, 1 if in_mode else 2)
 
     def send_current(self) -> None:
-        self.v.send(self.current_message())
+        self.send(self.current_message())

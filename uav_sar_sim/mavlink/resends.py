@@ -29,7 +29,7 @@ from collections import OrderedDict
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from .commands import Command, Reply
+from .command_reply import Command, Reply
 
 MAX_REMEMBERED = 64
 """Commands remembered at most (the oldest is forgotten first)."""

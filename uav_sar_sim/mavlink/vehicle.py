@@ -23,8 +23,9 @@ from ..events import EventKind
 from ..frames import LocalFrame, enu_to_ned
 from .camera_component import CameraComponent, VideoSink
 from .codec import Outbox
+from .command_reply import Reply
 from .commander import Commander
-from .commands import CommandHandler, Reply
+from .commands import CommandHandler
 from .config import EVERY_STEP, VehicleConfig, load_vehicle_config
 from .dispatch import AUTOPILOT_COMPONENT, MessageDispatch
 from .failures import Failures
@@ -144,15 +145,44 @@ class Vehicle(MessageDispatch):
         self.missions = MissionProtocol(
             self.send, self._missions_changed, lambda seq: self.mission_flight.set_current(seq)
         )
-        self.mission_flight = MissionFlight(self)
+        self.mission_flight = MissionFlight(
+            self.autopilot,
+            self.missions,
+            self.table.settings,
+            lambda: self.geo,
+            lambda: self.sim.state,
+            self.send,
+        )
         self.autopilot.nav.mission = self.mission_flight
-        self.fence = Geofence(self)
-        self.commands = CommandHandler(self)
+        self.fence = Geofence(self.autopilot, lambda: self.missions.items(FENCE), lambda: self.geo)
+        world_component = cfg.world_control_component
+        self.failures = Failures(
+            self.autopilot,
+            sim,
+            lambda: self.geo.frame,
+            cfg.faults,
+            lambda kind: self.world.report_fault(kind),
+            world_component,
+        )
+        self.world = WorldControl(
+            self, sim, self.failures, self.send, self.statustext, world_component, world_control
+        )
+        self.commands = CommandHandler(
+            self.autopilot,
+            self.mission_flight,
+            self.failures,
+            self.telemetry,
+            lambda: self.geo,
+            self.send_autopilot_version,
+            lockstep,
+        )
         self.resends = CommandResends(cfg.command_resend_window_s)
-        self.world = WorldControl(self, enabled=world_control)
-        self.failures = Failures(self, cfg.faults, self.world.report_fault)
         self.autopilot.failsafe_hook = self.world.report_failsafe
-        self.camera = CameraComponent(self, video) if video is not None else None
+        self.camera = (
+            CameraComponent(sim, self.send, video, cfg.max_datagram_bytes)
+            if video is not None
+            else None
+        )
         self._sp_limits = self._setpoint_limits()
         self._version = self._build_autopilot_version()
         self._build_handlers()

@@ -23,19 +23,18 @@ from __future__ import annotations
 import dataclasses
 import logging
 import math
-from typing import TYPE_CHECKING
+from collections.abc import Callable
+from typing import Protocol
 
 from pymavlink.dialects.v20 import common as mavlink
 
 from ..events import Event, EventKind
 from ..mission import Mission, load_mission
+from ..sim import Simulator
 from ..survivor import load_profiles
 from ..tomlconfig import ConfigError, missions_dir
-from .commands import Command, Reply
-from .failures import parse_schedule
-
-if TYPE_CHECKING:
-    from .vehicle import Vehicle
+from .command_reply import Command, Reply
+from .failures import Failures, parse_schedule
 
 RESET = mavlink.MAV_CMD_USER_1
 PAUSE = mavlink.MAV_CMD_USER_2
@@ -79,15 +78,52 @@ def _is_count(value: float, lo: int, hi: int) -> bool:
     return math.isfinite(value) and value == int(value) and lo <= value <= hi
 
 
-class WorldControl:
-    """Reset, pause, step and event reports of the simulated world."""
+class EpisodeClock(Protocol):
+    """What world control drives of the vehicle: its episodes and its lockstep clock."""
 
-    def __init__(self, vehicle: Vehicle, enabled: bool = True) -> None:
+    lockstep: bool
+    paused: bool
+
+    def reset_episode(
+        self,
+        seed: int | None = None,
+        mission: Mission | None = None,
+        airborne: bool = False,
+        offboard: bool = False,
+    ) -> None: ...
+
+    def after_reset(self) -> None: ...
+
+    def advance(self, steps: int = 1) -> None: ...
+
+
+class WorldControl:
+    """Reset, pause, step and event reports of the simulated world.
+
+    ``episodes`` is the vehicle's episode clock, ``send(msg, component)`` and
+    ``statustext(severity, text, component)`` queue messages on its links; the
+    ``failures`` hold the FAULTS schedule.
+    """
+
+    def __init__(
+        self,
+        episodes: EpisodeClock,
+        sim: Simulator,
+        failures: Failures,
+        send: Callable[[mavlink.MAVLink_message, int], None],
+        statustext: Callable[[int, str, int], None],
+        component: int,
+        enabled: bool = True,
+    ) -> None:
         """``enabled=False``: the component does not exist on the wire (a real autopilot);
         events are only logged."""
-        self.v = vehicle
+        self.episodes = episodes
+        self.sim = sim
+        self.failures = failures
+        self.send = send
+        self.statustext = statustext
         self.enabled = enabled
-        self.component = vehicle.cfg.world_control_component
+        self.component = component
         self.next_mission: Mission | None = None
         self._step_limit_reported = False
 
@@ -116,14 +152,16 @@ class WorldControl:
             return Reply(mavlink.MAV_RESULT_DENIED, "param2 and param3 must be 0 or 1")
         mission = self.next_mission
         self.next_mission = None
-        self.v.reset_episode(seed=seed, mission=mission, airborne=airborne, offboard=offboard)
+        self.episodes.reset_episode(
+            seed=seed, mission=mission, airborne=airborne, offboard=offboard
+        )
         self._step_limit_reported = False
-        return Reply(mavlink.MAV_RESULT_ACCEPTED, after=self.v.after_reset)
+        return Reply(mavlink.MAV_RESULT_ACCEPTED, after=self.episodes.after_reset)
 
     def _pause(self, cmd: Command) -> Reply:
         if cmd.p1 not in (0.0, 1.0):
             return Reply(mavlink.MAV_RESULT_DENIED, "param1 must be 1 (pause) or 0 (resume)")
-        self.v.paused = cmd.p1 == 1.0
+        self.episodes.paused = cmd.p1 == 1.0
         return Reply(mavlink.MAV_RESULT_ACCEPTED)
 
     def _step(self, cmd: Command) -> Reply:
@@ -132,7 +170,7 @@ class WorldControl:
             return Reply(
                 mavlink.MAV_RESULT_DENIED, f"steps {cmd.p1!r} not in 1..{MAX_STEPS_PER_REQUEST}"
             )
-        v = self.v
+        v = self.episodes
         if not v.lockstep and not v.paused:
             return Reply(mavlink.MAV_RESULT_TEMPORARILY_REJECTED, "pause before stepping")
         count = int(n)
@@ -141,22 +179,22 @@ class WorldControl:
     # -- mission and profile choice (PARAM_EXT) -------------------------------------------
     def _upcoming(self) -> Mission:
         """The mission (with its survivor profile) the next reset runs."""
-        return self.next_mission if self.next_mission is not None else self.v.sim.mission
+        return self.next_mission if self.next_mission is not None else self.sim.mission
 
     def _choose(self, mission: Mission) -> None:
         """Run ``mission`` from the next reset on; the running one stays as it is."""
-        running = self.v.sim.mission
+        running = self.sim.mission
         same = dataclasses.replace(mission, path=running.path) == running
         self.next_mission = None if same else mission
 
     def _value_of(self, name: str) -> str:
         if name == PARAM_FAULTS:
-            return ",".join(str(f) for f in self.v.failures.schedule) or "none"
+            return ",".join(str(f) for f in self.failures.schedule) or "none"
         m = self._upcoming()
         return m.name if name == PARAM_MISSION else m.human.profile
 
     def _send_value(self, name: str, index: int) -> None:
-        self.v.send(
+        self.send(
             mavlink.MAVLink_param_ext_value_message(
                 name.encode(),
                 self._value_of(name).encode()[:128],
@@ -204,15 +242,15 @@ class WorldControl:
                 if name == PARAM_MISSION:
                     self._choose(load_mission(value))
                 elif name == PARAM_FAULTS:
-                    self.v.failures.schedule = parse_schedule(value)
+                    self.failures.schedule = parse_schedule(value)
                 else:
                     self._choose(self._with_profile(value))
             except (ValueError, OSError) as exc:
                 result, why = mavlink.PARAM_ACK_FAILED, f"{name} {value!r}: {exc}"
         if why and name in _PARAMS:
-            self.v.statustext(mavlink.MAV_SEVERITY_WARNING, why[:200], self.component)
+            self.statustext(mavlink.MAV_SEVERITY_WARNING, why[:200], self.component)
         answer = self._value_of(name) if result == mavlink.PARAM_ACK_ACCEPTED else value
-        self.v.send(
+        self.send(
             mavlink.MAVLink_param_ext_ack_message(
                 name.encode()[:16],
                 answer.encode()[:128],
@@ -236,11 +274,10 @@ class WorldControl:
         value = max(-(2**31), min(2**31 - 1, int(value)))
         time_ms = max(0, min(2**32 - 1, int(round(time_s * 1000.0))))
         msg = mavlink.MAVLink_named_value_int_message(time_ms, name.encode()[:10], value)
-        self.v.send(msg, self.component)
+        self.send(msg, self.component)
 
     def report(self, events: tuple[Event, ...], control_step: int) -> None:
         """NAMED_VALUE_INT and STATUSTEXT for each event of the last control period."""
-        v = self.v
         if not self.enabled:
             for ev in events:
                 logger.info("event at step %d: %s %s", control_step, ev.kind.value, ev.detail)
@@ -250,42 +287,42 @@ class WorldControl:
             self._named_value(name, control_step, ev.time_s)
             severity = _SEVERITY.get(ev.kind, mavlink.MAV_SEVERITY_INFO)
             text = f"{ev.kind.value}: {ev.detail}" if ev.detail else ev.kind.value
-            v.statustext(severity, text, self.component)
-        max_steps = v.sim.mission.episode.max_steps
+            self.statustext(severity, text, self.component)
+        max_steps = self.sim.mission.episode.max_steps
         if control_step >= max_steps and not self._step_limit_reported:
             self._step_limit_reported = True
-            self._named_value("step_limit", control_step, v.sim.time_s)
-            v.statustext(
+            self._named_value("step_limit", control_step, self.sim.time_s)
+            self.statustext(
                 mavlink.MAV_SEVERITY_NOTICE, f"step_limit: {max_steps} steps", self.component
             )
 
     def report_fault(self, kind: str) -> None:
         """A scheduled failure starts: NAMED_VALUE_INT "fault" (value = control step)."""
-        sim = self.v.sim
+        sim = self.sim
         if not self.enabled:
             logger.info("fault at step %d: %s", sim.control_step, kind)
             return
         self._named_value("fault", sim.control_step, sim.time_s)
-        self.v.statustext(mavlink.MAV_SEVERITY_WARNING, f"fault: {kind}", self.component)
+        self.statustext(mavlink.MAV_SEVERITY_WARNING, f"fault: {kind}", self.component)
 
     def report_failsafe(self, action: str, cause: str) -> None:
         """The vehicle took a failsafe action: NAMED_VALUE_INT "fs_ACTION"."""
-        sim = self.v.sim
+        sim = self.sim
         if not self.enabled:
             logger.info("failsafe at step %d: %s (%s)", sim.control_step, action, cause)
             return
         self._named_value(f"fs_{action}"[:10], sim.control_step, sim.time_s)
-        self.v.statustext(
+        self.statustext(
             mavlink.MAV_SEVERITY_WARNING, f"failsafe: {action} ({cause})"[:200], self.component
         )
 
     def report_reset(self) -> None:
         """NAMED_VALUE_INT "reset" (value = seed) and a STATUSTEXT naming mission and seed."""
-        sim = self.v.sim
+        sim = self.sim
         if not self.enabled:
             return
         self._named_value("reset", sim.seed, sim.time_s)
-        self.v.statustext(
+        self.statustext(
             mavlink.MAV_SEVERITY_INFO,
             f"reset: mission {sim.mission.name} seed {sim.seed}",
             self.component,
@@ -293,14 +330,13 @@ class WorldControl:
 
     def send_status(self) -> None:
         """The episode as NAMED_VALUE_INT: seed, step, max_steps, paused."""
-        v = self.v
-        sim = v.sim
+        sim = self.sim
         t = sim.time_s
         self._named_value("seed", sim.seed, t)
         self._named_value("step", sim.control_step, t)
         self._named_value("max_steps", sim.mission.episode.max_steps, t)
-        self._named_value("paused", int(v.paused), t)
-        v.statustext(
+        self._named_value("paused", int(self.episodes.paused), t)
+        self.statustext(
             mavlink.MAV_SEVERITY_INFO,
             f"episode: mission {sim.mission.name} seed {sim.seed} step {sim.control_step}",
             self.component,
