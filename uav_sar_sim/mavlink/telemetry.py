@@ -14,15 +14,23 @@ link only.
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING
+from collections.abc import Callable
+from typing import Protocol
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from .telemetry_messages import TelemetryMessages
+from .mission_flight import MissionFlight
+from .telemetry_messages import TelemetryMessages, VehicleView
 from .telemetry_requested import MESSAGE_IDS, RequestedMessages
 
-if TYPE_CHECKING:
-    from .vehicle import Vehicle
+
+class TelemetryVehicle(VehicleView, Protocol):
+    """A ``VehicleView`` with the links the streams go out on and the mission flight."""
+
+    input_channel: int
+    mission_flight: MissionFlight
+
+    def only_channel(self, index: int | None) -> int | None: ...
 
 
 class Stream:
@@ -66,8 +74,13 @@ class Schedule:
         self.by_id = {s.msg_id: s for s in streams}
 
 
-class TelemetryStreams(TelemetryMessages, RequestedMessages):
-    """The vehicle's telemetry streams and single-message replies."""
+class TelemetryStreams:
+    """The vehicle's telemetry streams and single-message replies.
+
+    The messages are built and sent by two parts, ``messages`` (the streams on by
+    default) and ``requested`` (on request or in some modes); the streams here
+    schedule them per link.
+    """
 
     ORDER = (
         "HEARTBEAT",
@@ -99,7 +112,7 @@ class TelemetryStreams(TelemetryMessages, RequestedMessages):
 
     def __init__(
         self,
-        vehicle: Vehicle,
+        vehicle: TelemetryVehicle,
         rates: dict[str, float],
         control_hz: float,
         absent: frozenset[str] = frozenset(),
@@ -114,9 +127,15 @@ class TelemetryStreams(TelemetryMessages, RequestedMessages):
             raise ValueError(f"streams that cannot be left out: {', '.join(sorted(absent))}")
         self.absent = absent
         self.rates = rates
+        self.messages = TelemetryMessages(vehicle, absent)
+        self.requested = RequestedMessages(vehicle)
+        self._interval = mavlink.MAVLink_message_interval_message(0, 0)
+        self.send_heartbeat = self.messages.send_heartbeat
+        self.send_extended_sys_state = self.messages.send_extended_sys_state
+        self.send_home_position = self.messages.send_home_position
+        self.send_gps_global_origin = self.messages.send_gps_global_origin
+        self.send_protocol_version = self.requested.send_protocol_version
         self.schedules: list[Schedule] = [self._new_schedule()]
-        self._build_messages(vehicle)
-        self._build_requested()
 
     def _new_schedule(self) -> Schedule:
         streams = []
@@ -124,9 +143,18 @@ class TelemetryStreams(TelemetryMessages, RequestedMessages):
             if name in self.absent:
                 continue
             msg_id = MESSAGE_IDS.get(name) or getattr(mavlink, f"MAVLINK_MSG_ID_{name}")
-            send = getattr(self, f"send_{name.lower()}")
+            send = self._sender(name)
             streams.append(Stream(msg_id, name, send, self.rates.get(name, 0.0), self.control_hz))
         return Schedule(streams)
+
+    def _sender(self, name: str) -> Callable[[], None]:
+        """The part's method that sends stream ``name`` (``send_`` + its lower-case name)."""
+        method = f"send_{name.lower()}"
+        for part in (self, self.messages, self.requested):
+            send = getattr(part, method, None)
+            if send is not None:
+                return send
+        raise ValueError(f"no sender for telemetry stream {name}")
 
     def add_schedule(self) -> None:
         """Streams for one more link, at the configured rates."""
@@ -145,7 +173,7 @@ class TelemetryStreams(TelemetryMessages, RequestedMessages):
     # -- scheduling ---------------------------------------------------------------------
     def restart(self, tick: int) -> None:
         """Make every stream due at ``tick`` (a new episode starts with a full frame)."""
-        self.restart_clock()
+        self.requested.restart_clock()
         for sched in self.schedules:
             for s in sched.streams:
                 s.next_due = float(tick)

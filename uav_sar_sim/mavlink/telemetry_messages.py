@@ -1,23 +1,51 @@
 """Telemetry messages: each stream's message, built once and refilled from the simulator.
 
-``TelemetryMessages`` is the part of ``telemetry.TelemetryStreams`` that fills and
-sends one message per stream (HEARTBEAT, SYS_STATUS, ..., LOCAL_POSITION_NED)
-from the vehicle's simulator, autopilot and geodetic origin. Times are the
-simulator clock.
+``TelemetryMessages`` (a part of ``telemetry.TelemetryStreams``) fills and sends one
+message per stream (HEARTBEAT, SYS_STATUS, ..., LOCAL_POSITION_NED) from what a
+``VehicleView`` shows: the simulator, the commander, the failures, the geofence and
+the geodetic origin. Times are the simulator clock.
 """
 
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING
+from typing import Protocol
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from ..frames import enu_to_ned, euler_enu_to_ned, flu_to_frd
-from .flavour import MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, MAV_MODE_FLAG_SAFETY_ARMED
+from sar_common.mavlink_wire import PacketScanner
 
-if TYPE_CHECKING:
-    from .vehicle import Vehicle
+from ..frames import LocalFrame, enu_to_ned, euler_enu_to_ned, flu_to_frd
+from ..sim import Simulator
+from .commander import Commander
+from .config import VehicleConfig
+from .failures import Failures
+from .flavour import MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, MAV_MODE_FLAG_SAFETY_ARMED, Flavour
+from .geo import GeoOrigin
+from .geofence import Geofence
+
+
+class VehicleView(Protocol):
+    """What the telemetry reports on: the vehicle's parts and state, read-only."""
+
+    cfg: VehicleConfig
+    sim: Simulator
+    flavour: Flavour
+    autopilot: Commander
+    failures: Failures
+    fence: Geofence
+    decoder: PacketScanner
+    geo: GeoOrigin
+    load_permille: float
+
+    @property
+    def frame(self) -> LocalFrame: ...
+
+    @property
+    def max_rotor_speed(self) -> float: ...
+
+    def send(self, msg: mavlink.MAVLink_message, component: int = ...) -> None: ...
+
 
 UINT8_MAX = 0xFF
 UINT16_MAX = 0xFFFF
@@ -71,11 +99,14 @@ def _int(v: float, lo: int, hi: int, nan: int = 0) -> int:
 
 
 class TelemetryMessages:
-    """The pre-built message of every stream and how each is filled and sent."""
+    """The pre-built message of every stream and how each is filled and sent.
 
-    v: Vehicle
+    ``absent`` names the optional streams the vehicle does not have (SYS_STATUS leaves
+    their sensors out)."""
 
-    def _build_messages(self, vehicle: Vehicle) -> None:
+    def __init__(self, vehicle: VehicleView, absent: frozenset[str]) -> None:
+        self.v = vehicle
+        self.absent = absent
         f = vehicle.flavour
         self._heartbeat = mavlink.MAVLink_heartbeat_message(
             mavlink.MAV_TYPE_QUADROTOR, f.autopilot, 0, 0, 0, 3
@@ -136,7 +167,6 @@ class TelemetryMessages:
             [0.0, 0.0, 0.0],
             0,
         )
-        self._interval = mavlink.MAVLink_message_interval_message(0, 0)
         rc = f.rc.channels if f.rc is not None else ()
         pwm = [*rc, *([UINT16_MAX] * (18 - len(rc)))]
         self._rc = mavlink.MAVLink_rc_channels_message(0, len(rc), *pwm, UINT8_MAX)

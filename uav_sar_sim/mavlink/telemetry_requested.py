@@ -11,16 +11,13 @@ from __future__ import annotations
 
 import struct
 import time
-from typing import TYPE_CHECKING
 
 from pymavlink.dialects.v20 import common as mavlink
 
 from ..frames import flu_to_frd
 from .attitude import ned_quaternion
 from .flavour import Behaviour
-
-if TYPE_CHECKING:
-    from .vehicle import Vehicle
+from .telemetry_messages import VehicleView
 
 MAVLINK_MSG_ID_PROTOCOL_VERSION = 300
 MESSAGE_IDS = {"PROTOCOL_VERSION": MAVLINK_MSG_ID_PROTOCOL_VERSION}
@@ -64,9 +61,11 @@ class ProtocolVersionMessage(mavlink.MAVLink_message):
 
 
 class RequestedMessages:
-    """Builders of the on-request and mode-dependent messages (a base of ``TelemetryStreams``)."""
+    """Builders of the on-request and mode-dependent messages (a part of ``TelemetryStreams``)."""
 
-    v: Vehicle
+    def __init__(self, vehicle: VehicleView) -> None:
+        self.v = vehicle
+        self._build_requested()
 
     def _build_requested(self) -> None:
         self._quaternion = mavlink.MAVLink_attitude_quaternion_message(
