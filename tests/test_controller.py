@@ -7,7 +7,7 @@ import math
 import pytest
 from conftest import open_field
 
-from uav_sar_sim.response import record, step_metrics
+from uav_sar_sim.probes.response import record, step_metrics
 from uav_sar_sim.sim import Simulator
 from uav_sar_sim.state import Setpoint
 

@@ -1,4 +1,4 @@
-"""The survivor's answer to approach speed (uav_sar_sim.approach_probe, tools/human_response.py).
+"""The survivor's answer to approach speed (uav_sar_sim/probes/approach_probe.py, tools/).
 
 The curves must rise with speed and be ordered by design as section II's survey says,
 and survivors must react at the speeds trained policies fly near them (median 10.9 m/s,
@@ -13,7 +13,7 @@ from pathlib import Path
 import pytest
 from conftest import load_tool
 
-from uav_sar_sim.approach_probe import approach, response_curve
+from uav_sar_sim.probes.approach_probe import approach, response_curve
 from uav_sar_sim.survivor import DESIGN_NAMES, load_profiles
 
 SEEDS = range(150)

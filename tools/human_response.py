@@ -26,9 +26,9 @@ from agents.failure_modes import mcnemar_exact
 from reproduction.plotting import save_figure
 from reproduction.store import check_out
 from sar_common.provenance import machine_info
-from uav_sar_sim.approach_probe import response_curve
-from uav_sar_sim.braking_approach import compare_worlds
 from uav_sar_sim.mission import load_mission
+from uav_sar_sim.probes.approach_probe import response_curve
+from uav_sar_sim.probes.braking_approach import compare_worlds
 from uav_sar_sim.survivor import DESIGN_NAMES, SURVEY_SPEEDS_MPS, HumanProfile, load_profiles
 
 PROFILES = ("survey", *DESIGN_NAMES, "paper")

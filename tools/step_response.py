@@ -14,7 +14,7 @@ import math
 from sar_common.cli_help import HelpFormatter
 from sar_common.provenance import machine_info
 from uav_sar_sim.mission import load_mission
-from uav_sar_sim.response import record, step_metrics
+from uav_sar_sim.probes.response import record, step_metrics
 from uav_sar_sim.sim import Simulator
 from uav_sar_sim.state import Setpoint
 

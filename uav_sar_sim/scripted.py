@@ -17,10 +17,10 @@ from pathlib import Path
 from sar_common.cli_help import HelpFormatter
 
 from .events import EventKind
+from .probes.waypoints import plan_route
 from .render import save_png, top_down
 from .sim import Simulator
 from .state import Setpoint
-from .waypoints import plan_route
 
 log = logging.getLogger("uav_sar_sim.scripted")
 

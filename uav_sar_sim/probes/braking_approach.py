@@ -15,10 +15,10 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from .events import EventKind
-from .mission import Mission
-from .sim import Simulator
-from .state import Setpoint
+from ..events import EventKind
+from ..mission import Mission
+from ..sim import Simulator
+from ..state import Setpoint
 
 ENDINGS = {
     EventKind.ARRIVAL: "arrival",

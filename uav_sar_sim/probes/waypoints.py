@@ -10,7 +10,7 @@ import heapq
 import math
 from collections.abc import Callable
 
-from .layout import WorldLayout
+from ..layout import WorldLayout
 
 
 def plan_route(

@@ -14,8 +14,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from .events import EventKind
-from .survivor import ComfortZone, HumanProfile, Survivor
+from ..events import EventKind
+from ..survivor import ComfortZone, HumanProfile, Survivor
 
 
 @dataclass(frozen=True)

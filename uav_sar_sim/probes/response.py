@@ -5,8 +5,8 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass
 
-from .sim import Simulator
-from .state import Setpoint, VehicleState
+from ..sim import Simulator
+from ..state import Setpoint, VehicleState
 
 
 @dataclass(frozen=True)
