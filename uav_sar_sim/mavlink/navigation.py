@@ -12,7 +12,7 @@ from __future__ import annotations
 import enum
 import math
 from collections.abc import Callable
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Protocol
 
 from pymavlink.dialects.v20 import common as mavlink
 
@@ -25,9 +25,28 @@ from .orbit import Orbit
 
 if TYPE_CHECKING:
     from ..sim import Simulator
-    from .mission_flight import MissionFlight
 
 INFO = mavlink.MAV_SEVERITY_INFO
+
+
+class MissionMode(Protocol):
+    """The mission mode as the navigator flies it (``mission_flight.MissionFlight``)."""
+
+    @property
+    def landing(self) -> bool: ...
+
+    def restart(self) -> None: ...
+
+    def ready(self) -> bool: ...
+
+    def too_far(self) -> str: ...
+
+    def enter(self) -> None: ...
+
+    def rally_points(self) -> list[tuple[float, float]]: ...
+
+    def setpoint(self) -> Setpoint | None: ...
+
 
 RTL_ARRIVED_M = 1.0
 _RTL_POSITION_RANGE_M = 10.0
@@ -65,7 +84,7 @@ class Navigator:
         self.notify = notify
         self.home_ned = (0.0, 0.0, 0.0)
         self.frame = LocalFrame()
-        self.mission: MissionFlight | None = None
+        self.mission: MissionMode | None = None
         self.follow = FollowTarget()
         self.origin_alt_m = 0.0
         self.reset()
