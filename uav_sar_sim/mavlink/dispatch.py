@@ -1,8 +1,8 @@
 """A MAVLink vehicle's input: decoding what a client sent and dispatching each message.
 
-``MessageDispatch`` is the part of ``vehicle.Vehicle`` that receives: it
-decodes a chunk of bytes, drops what is not for this system or component,
-and hands each message to its handler (commands, setpoints, mode changes,
+``MessageDispatch`` is the part of ``vehicle.Vehicle`` that receives (composed, over the
+``DispatchVehicle`` protocol): it decodes a chunk of bytes, drops what is not for this
+system or component, and hands each message to its handler (commands, setpoints, mode changes,
 parameters, missions, time sync, ping). Any exception raised while handling
 one message is logged and the next message is handled.
 """
@@ -10,26 +10,90 @@ one message is logged and the next message is handled.
 from __future__ import annotations
 
 import logging
+from typing import Protocol
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from ..frames import yaw_enu_to_ned
+from sar_common.mavlink_wire import PacketScanner
+
+from ..frames import LocalFrame, yaw_enu_to_ned
+from ..sim import Simulator
 from . import ftp
 from .attitude import decode_attitude_target
+from .camera_component import CameraComponent
 from .command_reply import Command, Reply
-from .flavour import MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
-from .setpoints import SetpointError, decode_global_int, decode_local_ned
+from .commander import Commander
+from .commands import CommandHandler
+from .failures import Failures
+from .flavour import MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, Flavour
+from .geo import GeoOrigin
+from .mission_protocol import MissionProtocol
+from .params import ParameterServer, ParameterTable
+from .ratelog import RateLimitedLog
+from .resends import CommandResends
+from .setpoints import SetpointError, SetpointLimits, decode_global_int, decode_local_ned
+from .telemetry import TelemetryStreams
+from .world_control import WorldControl
 
 logger = logging.getLogger("uav_sar_sim.mavlink")
 
 AUTOPILOT_COMPONENT = mavlink.MAV_COMP_ID_AUTOPILOT1
 
 
-class MessageDispatch:
-    """Message input of a ``Vehicle`` (its base class; it uses the vehicle's parts)."""
+class DispatchVehicle(Protocol):
+    """The vehicle as its message input sees it: the parts messages go to, the links the
+    replies go out on, and the lockstep clock a setpoint moves."""
 
-    def _build_handlers(self) -> None:
-        """The handler of each message id (the vehicle's parts must exist)."""
+    system_id: int
+    lockstep: bool
+    paused: bool
+    input_channel: int
+    decoder: PacketScanner
+    log: RateLimitedLog
+    flavour: Flavour
+    sim: Simulator
+    autopilot: Commander
+    commands: CommandHandler
+    world: WorldControl
+    camera: CameraComponent | None
+    resends: CommandResends
+    failures: Failures
+    telemetry: TelemetryStreams
+    table: ParameterTable
+    params: ParameterServer
+    missions: MissionProtocol
+    geo: GeoOrigin
+    _decoder_errors: int
+    _sp_limits: SetpointLimits
+
+    @property
+    def frame(self) -> LocalFrame: ...
+
+    def advance(self, steps: int = 1) -> None: ...
+
+    def send(self, msg: mavlink.MAVLink_message, component: int = ...) -> None: ...
+
+    def flush(self) -> None: ...
+
+    def only_channel(self, index: int | None) -> int | None: ...
+
+    def set_global_origin(self, lat_e7: int, lon_e7: int) -> str: ...
+
+    def _ack(
+        self, cmd_id: int, reply: Reply, src_sys: int, src_comp: int, component: int
+    ) -> None: ...
+
+    def _status_changed(self) -> bool: ...
+
+    def _setpoint_limits(self) -> SetpointLimits: ...
+
+
+class MessageDispatch:
+    """Message input of a vehicle: decodes chunks and hands each message to the part that
+    handles it (the vehicle's parts must exist when it is built)."""
+
+    def __init__(self, vehicle: DispatchVehicle) -> None:
+        self.v = vehicle
         m = mavlink
         self._handlers = {
             m.MAVLINK_MSG_ID_HEARTBEAT: self._on_heartbeat,
@@ -70,14 +134,14 @@ class MessageDispatch:
             }
         )
         self._mission_handlers = {
-            m.MAVLINK_MSG_ID_MISSION_REQUEST_LIST: self.missions.request_list,
-            m.MAVLINK_MSG_ID_MISSION_COUNT: self.missions.count,
-            m.MAVLINK_MSG_ID_MISSION_CLEAR_ALL: self.missions.clear_all,
-            m.MAVLINK_MSG_ID_MISSION_REQUEST_INT: self.missions.request_item,
-            m.MAVLINK_MSG_ID_MISSION_REQUEST: self.missions.request_item,
-            m.MAVLINK_MSG_ID_MISSION_ITEM_INT: self.missions.item,
-            m.MAVLINK_MSG_ID_MISSION_ITEM: self.missions.item,
-            m.MAVLINK_MSG_ID_MISSION_SET_CURRENT: self.missions.set_current,
+            m.MAVLINK_MSG_ID_MISSION_REQUEST_LIST: self.v.missions.request_list,
+            m.MAVLINK_MSG_ID_MISSION_COUNT: self.v.missions.count,
+            m.MAVLINK_MSG_ID_MISSION_CLEAR_ALL: self.v.missions.clear_all,
+            m.MAVLINK_MSG_ID_MISSION_REQUEST_INT: self.v.missions.request_item,
+            m.MAVLINK_MSG_ID_MISSION_REQUEST: self.v.missions.request_item,
+            m.MAVLINK_MSG_ID_MISSION_ITEM_INT: self.v.missions.item,
+            m.MAVLINK_MSG_ID_MISSION_ITEM: self.v.missions.item,
+            m.MAVLINK_MSG_ID_MISSION_SET_CURRENT: self.v.missions.set_current,
         }
         self._reply_only = {
             m.MAVLINK_MSG_ID_HEARTBEAT,
@@ -93,32 +157,32 @@ class MessageDispatch:
         """Messages answered on the link they came on only (a PARAM_SET's PARAM_VALUE goes
         to every link, as the parameter protocol announces a change)."""
         self._param_ext_handlers = {
-            m.MAVLINK_MSG_ID_PARAM_EXT_REQUEST_LIST: self.world.param_ext_request_list,
-            m.MAVLINK_MSG_ID_PARAM_EXT_REQUEST_READ: self.world.param_ext_request_read,
-            m.MAVLINK_MSG_ID_PARAM_EXT_SET: self.world.param_ext_set,
+            m.MAVLINK_MSG_ID_PARAM_EXT_REQUEST_LIST: self.v.world.param_ext_request_list,
+            m.MAVLINK_MSG_ID_PARAM_EXT_REQUEST_READ: self.v.world.param_ext_request_read,
+            m.MAVLINK_MSG_ID_PARAM_EXT_SET: self.v.world.param_ext_set,
         }
 
     # -- input ----------------------------------------------------------------------------
     def receive(self, data: bytes, channel: int = 0) -> None:
         """Handle one chunk of bytes from link ``channel`` (one datagram or one write)."""
-        self.input_channel = channel
+        self.v.input_channel = channel
         try:
             self._receive(data)
         finally:
-            self.input_channel = 0
-        self.flush()
+            self.v.input_channel = 0
+        self.v.flush()
 
     def _receive(self, data: bytes) -> None:
         try:
-            msgs = self.decoder.decode(data)
+            msgs = self.v.decoder.decode(data)
         except Exception as exc:
-            self.log.warning("decode", "cannot decode %d bytes: %r", len(data), exc)
+            self.v.log.warning("decode", "cannot decode %d bytes: %r", len(data), exc)
             return
-        d = self.decoder
+        d = self.v.decoder
         errors = d.bad_crc + d.garbage_bytes + d.unknown_ids
-        if errors != self._decoder_errors:
-            self._decoder_errors = errors
-            self.log.warning(
+        if errors != self.v._decoder_errors:
+            self.v._decoder_errors = errors
+            self.v.log.warning(
                 "bad-input",
                 "ignoring bad input: %d bad CRC, %d garbage bytes, %d unknown ids so far",
                 d.bad_crc,
@@ -130,37 +194,37 @@ class MessageDispatch:
                 self._dispatch(msg)
             except Exception as exc:
                 name = msg.get_type()
-                self.log.warning(f"error:{name}", "error handling %s: %r", name, exc)
+                self.v.log.warning(f"error:{name}", "error handling %s: %r", name, exc)
                 logger.debug("handler failure", exc_info=True)
 
     def _dispatch(self, msg) -> None:
         hdr = msg._header
-        if hdr.srcSystem == self.system_id:
-            self.log.info(
+        if hdr.srcSystem == self.v.system_id:
+            self.v.log.info(
                 "own-sysid", "ignoring a message from our own system id %d", hdr.srcSystem
             )
             return
-        if self.failures.link_lost and not self.failures.passes(msg):
-            if self.lockstep and not self.paused and hdr.msgId in self._setpoint_ids:
-                self.advance(1)  # the lost setpoint's control period passes all the same
+        if self.v.failures.link_lost and not self.v.failures.passes(msg):
+            if self.v.lockstep and not self.v.paused and hdr.msgId in self._setpoint_ids:
+                self.v.advance(1)  # the lost setpoint's control period passes all the same
             return
         handler = self._handlers.get(hdr.msgId)
         if handler is None:
-            self.log.info(f"unhandled:{hdr.msgId}", "ignoring %s (not handled)", msg.get_type())
+            self.v.log.info(f"unhandled:{hdr.msgId}", "ignoring %s (not handled)", msg.get_type())
             return
         if hdr.msgId not in self._reply_only:
             handler(msg)
             return
-        before = self.only_channel(self.input_channel)
+        before = self.v.only_channel(self.v.input_channel)
         try:
             handler(msg)
         finally:
-            self.only_channel(before)
+            self.v.only_channel(before)
 
     def _for_system(self, msg, target_system: int) -> bool:
-        if target_system in (0, self.system_id):
+        if target_system in (0, self.v.system_id):
             return True
-        self.log.info(
+        self.v.log.info(
             f"other-system:{msg.get_type()}",
             "ignoring %s for system %d",
             msg.get_type(),
@@ -172,8 +236,8 @@ class MessageDispatch:
         return None
 
     def _on_heartbeat(self, msg) -> None:
-        if self.lockstep:
-            self.telemetry.send_heartbeat()
+        if self.v.lockstep:
+            self.v.telemetry.send_heartbeat()
 
     def _on_command_long(self, msg) -> None:
         if self._for_system(msg, msg.target_system):
@@ -186,17 +250,17 @@ class MessageDispatch:
     def _command(self, cmd: Command) -> None:
         comp = cmd.target_component
         if comp in (0, AUTOPILOT_COMPONENT):
-            source, handle = AUTOPILOT_COMPONENT, self.commands.handle
-        elif comp == self.world.component and self.world.enabled:
-            source, handle = self.world.component, self.world.handle
-        elif self.camera is not None and comp == self.camera.component:
-            source, handle = self.camera.component, self.camera.handle
+            source, handle = AUTOPILOT_COMPONENT, self.v.commands.handle
+        elif comp == self.v.world.component and self.v.world.enabled:
+            source, handle = self.v.world.component, self.v.world.handle
+        elif self.v.camera is not None and comp == self.v.camera.component:
+            source, handle = self.v.camera.component, self.v.camera.handle
         else:
-            self.log.info(f"other-comp:{comp}", "ignoring a command for component %d", comp)
+            self.v.log.info(f"other-comp:{comp}", "ignoring a command for component %d", comp)
             return
-        reply = self.resends.first_answer(cmd, source)
+        reply = self.v.resends.first_answer(cmd, source)
         if reply is not None:
-            self.log.info(
+            self.v.log.info(
                 f"resend:{cmd.command}",
                 "command %d from %d/%d resent: answered as the first time, not run again",
                 cmd.command,
@@ -206,62 +270,62 @@ class MessageDispatch:
         else:
             reply = handle(cmd)
         if reply.result != mavlink.MAV_RESULT_ACCEPTED:
-            self.log.info(
+            self.v.log.info(
                 f"refused:{cmd.command}",
                 "command %d refused (%d): %s",
                 cmd.command,
                 reply.result,
                 reply.text,
             )
-        before = self.only_channel(self.input_channel)
+        before = self.v.only_channel(self.v.input_channel)
         try:
-            self._ack(cmd.command, reply, cmd.src_system, cmd.src_component, source)
-            if reply.after is not None and source != self.world.component:
+            self.v._ack(cmd.command, reply, cmd.src_system, cmd.src_component, source)
+            if reply.after is not None and source != self.v.world.component:
                 reply.after()  # a requested message: for the requester
         finally:
-            self.only_channel(before)
-        if reply.after is not None and source == self.world.component:
+            self.v.only_channel(before)
+        if reply.after is not None and source == self.v.world.component:
             reply.after()  # a world-control reset or step: the frame goes to every link
-        self.resends.answered(cmd, source, reply)
+        self.v.resends.answered(cmd, source, reply)
         self._publish_status()
 
     def _publish_status(self) -> None:
         """HEARTBEAT and EXTENDED_SYS_STATE at once when arming, mode or landed state changed."""
-        if self._status_changed():
-            self.telemetry.send_heartbeat()
-            self.telemetry.send_extended_sys_state()
+        if self.v._status_changed():
+            self.v.telemetry.send_heartbeat()
+            self.v.telemetry.send_extended_sys_state()
 
     def _on_set_mode(self, msg) -> None:
         if not self._for_system(msg, msg.target_system):
             return
-        ap = self.autopilot
+        ap = self.v.autopilot
         if not msg.base_mode & MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
             reply = Reply(mavlink.MAV_RESULT_DENIED, "only custom modes are supported")
         else:
-            mode = self.flavour.mode_from_custom(msg.custom_mode)
+            mode = self.v.flavour.mode_from_custom(msg.custom_mode)
             if mode is None:
                 reply = Reply(mavlink.MAV_RESULT_DENIED, f"no mode 0x{msg.custom_mode:08x}")
             else:
                 reply = Reply(*ap.set_mode(mode))
         hdr = msg._header
-        before = self.only_channel(self.input_channel)
+        before = self.v.only_channel(self.v.input_channel)
         try:
-            self._ack(
-                self.flavour.set_mode_ack_command,
+            self.v._ack(
+                self.v.flavour.set_mode_ack_command,
                 reply,
                 hdr.srcSystem,
                 hdr.srcComponent,
                 AUTOPILOT_COMPONENT,
             )
         finally:
-            self.only_channel(before)
+            self.v.only_channel(before)
         self._publish_status()
 
     def _setpoint_target_ok(self, msg) -> bool:
         if not self._for_system(msg, msg.target_system):
             return False
         if msg.target_component not in (0, AUTOPILOT_COMPONENT):
-            self.log.info("sp-comp", "ignoring a setpoint for component %d", msg.target_component)
+            self.v.log.info("sp-comp", "ignoring a setpoint for component %d", msg.target_component)
             return False
         return True
 
@@ -269,21 +333,21 @@ class MessageDispatch:
         try:
             sp, velocity_only = decode()
         except SetpointError as exc:
-            self.log.warning(f"setpoint:{exc}", "setpoint refused, keeping the last one: %s", exc)
+            self.v.log.warning(f"setpoint:{exc}", "setpoint refused, keeping the last one: %s", exc)
         else:
-            self.autopilot.offboard_setpoint(sp, velocity_only)
-        if self.lockstep and not self.paused:
-            self.advance(1)
+            self.v.autopilot.offboard_setpoint(sp, velocity_only)
+        if self.v.lockstep and not self.v.paused:
+            self.v.advance(1)
 
     def _on_local_setpoint(self, msg) -> None:
         if not self._setpoint_target_ok(msg):
             return
-        st = self.sim.state
+        st = self.v.sim.state
 
         def decode():
-            frame = self.frame
+            frame = self.v.frame
             return decode_local_ned(
-                msg, frame.ned(*st.position), yaw_enu_to_ned(st.euler[2]), self._sp_limits, frame
+                msg, frame.ned(*st.position), yaw_enu_to_ned(st.euler[2]), self.v._sp_limits, frame
             )
 
         self._take_setpoint(msg, decode)
@@ -293,20 +357,22 @@ class MessageDispatch:
             return
 
         def decode():
-            return decode_global_int(msg, self.geo, self.autopilot.home_ned[2], self._sp_limits)
+            return decode_global_int(
+                msg, self.v.geo, self.v.autopilot.home_ned[2], self.v._sp_limits
+            )
 
         self._take_setpoint(msg, decode)
 
     def _on_attitude_target(self, msg) -> None:
         if not self._setpoint_target_ok(msg):
             return
-        s = self.table.settings
+        s = self.v.table.settings
         max_rate, model = s["max_yaw_rate_rad_s"], s.get("thrust_model_factor", 0.0)
         self._take_setpoint(msg, lambda: (decode_attitude_target(msg, max_rate, model), False))
 
     def _on_manual_control(self, msg) -> None:
         if self._for_system(msg, msg.target):
-            self.autopilot.manual_control(msg.x, msg.y, msg.z, msg.r)
+            self.v.autopilot.manual_control(msg.x, msg.y, msg.z, msg.r)
 
     def _param_target_ok(self, msg) -> bool:
         if not self._for_system(msg, msg.target_system):
@@ -315,68 +381,68 @@ class MessageDispatch:
 
     def _on_param_list(self, msg) -> None:
         if self._param_target_ok(msg):
-            self.params.request_list(msg)
+            self.v.params.request_list(msg)
 
     def _on_param_read(self, msg) -> None:
         if self._param_target_ok(msg):
-            why = self.params.request_read(msg)
+            why = self.v.params.request_read(msg)
             if why:
-                self.log.info("param-read", "PARAM_REQUEST_READ: %s", why)
+                self.v.log.info("param-read", "PARAM_REQUEST_READ: %s", why)
 
     def _on_param_set(self, msg) -> None:
         if self._param_target_ok(msg):
-            why = self.params.set(msg)
+            why = self.v.params.set(msg)
             if why:
-                self.log.info("param-set", "%s", why)
-            self._sp_limits = self._setpoint_limits()
+                self.v.log.info("param-set", "%s", why)
+            self.v._sp_limits = self.v._setpoint_limits()
 
     def _on_param_ext(self, msg) -> None:
         if not self._for_system(msg, msg.target_system):
             return
-        if msg.target_component != self.world.component or not self.world.enabled:
+        if msg.target_component != self.v.world.component or not self.v.world.enabled:
             return
         why = self._param_ext_handlers[msg._header.msgId](msg)
         if why:
-            self.log.info("param-ext", "%s", why)
+            self.v.log.info("param-ext", "%s", why)
 
     def _on_mission(self, msg) -> None:
         if not self._param_target_ok(msg):
             return
         why = self._mission_handlers[msg._header.msgId](msg)
         if why:
-            self.log.info(f"mission:{msg.get_type()}", "%s: %s", msg.get_type(), why)
+            self.v.log.info(f"mission:{msg.get_type()}", "%s: %s", msg.get_type(), why)
 
     def _on_set_gps_global_origin(self, msg) -> None:
         if self._for_system(msg, msg.target_system):
-            why = self.set_global_origin(msg.latitude, msg.longitude)
+            why = self.v.set_global_origin(msg.latitude, msg.longitude)
             if why:
-                self.log.warning("set-origin", "SET_GPS_GLOBAL_ORIGIN refused: %s", why)
+                self.v.log.warning("set-origin", "SET_GPS_GLOBAL_ORIGIN refused: %s", why)
 
     def _on_ftp(self, msg) -> None:
         if self._param_target_ok(msg):
-            self.send(ftp.reply_message(msg))
+            self.v.send(ftp.reply_message(msg))
 
     def _on_follow_target(self, msg) -> None:
         """A target to follow (PX4's follow-target mode), from any source but ourselves."""
         if not msg.est_capabilities & 1 or (msg.lat == 0 and msg.lon == 0):
             return
-        n, e, _ = self.geo.to_local(msg.lat * 1e-7, msg.lon * 1e-7, self.geo.alt_m)
+        n, e, _ = self.v.geo.to_local(msg.lat * 1e-7, msg.lon * 1e-7, self.v.geo.alt_m)
         vn, ve = (msg.vel[0], msg.vel[1]) if msg.est_capabilities & 2 else (0.0, 0.0)
-        s = self.table.settings
-        nav = self.autopilot.nav
+        s = self.v.table.settings
+        nav = self.v.autopilot.nav
         nav.follow.update(
-            n, e, msg.alt, vn, ve, self.sim.time_s, s.get("follow_responsiveness", 0.1)
+            n, e, msg.alt, vn, ve, self.v.sim.time_s, s.get("follow_responsiveness", 0.1)
         )
 
     def _on_timesync(self, msg) -> None:
         if msg.tc1 == 0:
-            now_ns = int(self.sim.time_s * 1e9)
-            self.send(mavlink.MAVLink_timesync_message(now_ns, msg.ts1))
+            now_ns = int(self.v.sim.time_s * 1e9)
+            self.v.send(mavlink.MAVLink_timesync_message(now_ns, msg.ts1))
 
     def _on_ping(self, msg) -> None:
         if msg.target_system == 0 and msg.target_component == 0:
             hdr = msg._header
-            self.send(
+            self.v.send(
                 mavlink.MAVLink_ping_message(
                     msg.time_usec, msg.seq, hdr.srcSystem, hdr.srcComponent
                 )

@@ -55,7 +55,7 @@ __all__ = ["AUTOPILOT_COMPONENT", "Vehicle"]
 _UID_BASE = 0x5541_5653_4152_0000  # "UAVSAR" followed by the system id
 
 
-class Vehicle(MessageDispatch):
+class Vehicle:
     """A PX4-like (or ArduCopter-like) MAVLink vehicle around one simulator.
 
     ``sim`` is a ``uav_sar_sim.sim.Simulator`` (or anything with its public
@@ -185,7 +185,7 @@ class Vehicle(MessageDispatch):
         )
         self._sp_limits = self._setpoint_limits()
         self._version = self._build_autopilot_version()
-        self._build_handlers()
+        self.dispatch = MessageDispatch(self)
         self._status_streams = (
             mavlink.MAVLINK_MSG_ID_HEARTBEAT,
             mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE,
@@ -379,6 +379,11 @@ class Vehicle(MessageDispatch):
         self.poll_missions()
         self.telemetry.send_heartbeat()
         self.flush()
+
+    # -- input ----------------------------------------------------------------------------
+    def receive(self, data: bytes, channel: int = 0) -> None:
+        """Handle one chunk of bytes from link ``channel`` (one datagram or one write)."""
+        self.dispatch.receive(data, channel)
 
     # -- output ---------------------------------------------------------------------------
     def send(self, msg: mavlink.MAVLink_message, component: int = AUTOPILOT_COMPONENT) -> None:
