@@ -196,7 +196,7 @@ def cross_file_bases(infos: dict[str, ModuleInfo]) -> dict[str, list[dict[str, s
             bname = _base_name(base)
             if bname is None:
                 continue
-            if bname in EXEMPT_BASES or bname.endswith("Error"):
+            if bname in EXEMPT_BASES or bname.endswith(("Error", "Exception", "Interrupt")):
                 return True
             where = origin(module, bname)
             if where is not None and exempt(*where, seen + 1):

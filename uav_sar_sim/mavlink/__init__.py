@@ -8,13 +8,13 @@ MAVLink node over any link) and ``load_vehicle_config``.
 """
 
 from .config import VehicleConfig, load_vehicle_config
-from .inprocess import InProcessLink, InProcessVehicle, open_link, start_in_process
+from .inprocess import InProcessLink, RealtimeThread, open_link, start_in_process
 from .link import MemoryEndpoint, UdpLink, memory_link_pair
 from .vehicle import Vehicle
 
 __all__ = [
     "InProcessLink",
-    "InProcessVehicle",
+    "RealtimeThread",
     "MemoryEndpoint",
     "UdpLink",
     "Vehicle",

@@ -24,29 +24,29 @@ from .runner import run_realtime
 from .vehicle import Vehicle
 
 
-class InProcessVehicle(Vehicle):
-    """A ``Vehicle`` on an in-memory link; ``close()`` also stops its real-time thread."""
+class RealtimeThread:
+    """A vehicle's real-time loop on a daemon thread; the vehicle's ``close()`` stops it."""
 
-    _stop: threading.Event | None = None
-    _thread: threading.Thread | None = None
-
-    def start_realtime(self) -> None:
-        """Run the real-time loop on a daemon thread."""
+    def __init__(self, vehicle: Vehicle) -> None:
+        self.vehicle = vehicle
         self._stop = threading.Event()
         self._thread = threading.Thread(
             target=run_realtime,
-            args=(self, self.link, self._stop),
+            args=(vehicle, vehicle.link, self._stop),
             name="uav-sar-sim-vehicle",
             daemon=True,
         )
+        vehicle.on_close.append(self.stop)
+
+    def start(self) -> None:
+        """Run the loop."""
         self._thread.start()
 
-    def close(self) -> None:
-        if self._stop is not None:
-            self._stop.set()
-        if self._thread is not None:
+    def stop(self) -> None:
+        """Stop the loop and wait for it (up to 5 s)."""
+        self._stop.set()
+        if self._thread.is_alive():
             self._thread.join(timeout=5.0)
-        super().close()
 
 
 def start_in_process(
@@ -61,7 +61,7 @@ def start_in_process(
     gui: bool = False,
     client_type: type[MemoryEndpoint] = MemoryEndpoint,
     video: MemoryVideoSink | None = None,
-) -> tuple[InProcessVehicle, MemoryEndpoint]:
+) -> tuple[Vehicle, MemoryEndpoint]:
     """Build a simulator and its vehicle; return (vehicle, the client's endpoint).
 
     The client writes MAVLink bytes to the endpoint and reads the vehicle's
@@ -72,7 +72,7 @@ def start_in_process(
     vehicle_end, client_end = memory_link_pair(client_type)
     sim = Simulator(mission, seed=seed, gui=gui)
     try:
-        vehicle = InProcessVehicle(
+        vehicle = Vehicle(
             sim,
             vehicle_end,
             autopilot=autopilot,
@@ -89,26 +89,47 @@ def start_in_process(
     if lockstep:
         vehicle_end.set_receiver(vehicle.receive)
     else:
-        vehicle.start_realtime()
+        RealtimeThread(vehicle).start()
     return vehicle, client_end
 
 
-class InProcessLink(MemoryEndpoint):
+class InProcessLink:
     """The client's end of an in-memory link whose ``close()`` also closes the vehicle.
 
     With a camera on the vehicle, ``read_video()`` hands over the video link's datagrams
     (the stream VIDEO_STREAM_INFORMATION announces as ``mem://uav-sar-sim/1``).
     """
 
-    vehicle: InProcessVehicle | None = None
-    video: MemoryVideoSink | None = None
+    def __init__(
+        self, endpoint: MemoryEndpoint, vehicle: Vehicle, video: MemoryVideoSink | None
+    ) -> None:
+        self.endpoint = endpoint
+        self.vehicle: Vehicle | None = vehicle
+        self.video = video
+        self.name = endpoint.name
+
+    @property
+    def closed(self) -> bool:
+        return self.endpoint.closed
+
+    def write(self, data: bytes) -> None:
+        """Send bytes to the vehicle (in lockstep, handled when this returns)."""
+        self.endpoint.write(data)
+
+    def read(self) -> bytes:
+        """Everything the vehicle sent since the last call, or ``b""``; never blocks."""
+        return self.endpoint.read()
+
+    def wait(self, timeout: float) -> bool:
+        """Block up to ``timeout`` seconds until there is something to read."""
+        return self.endpoint.wait(timeout)
 
     def read_video(self) -> list[bytes]:
         """The camera's datagrams sent since the last call (none without a camera)."""
         return self.video.read() if self.video is not None else []
 
     def close(self) -> None:
-        super().close()
+        self.endpoint.close()
         vehicle, self.vehicle = self.vehicle, None
         if vehicle is not None:
             vehicle.close()
@@ -139,15 +160,6 @@ def open_link(
         m = m.with_human_profile(human_profile)
     video = MemoryVideoSink() if m.camera is not None else None
     vehicle, end = start_in_process(
-        m,
-        seed=seed,
-        lockstep=lockstep,
-        autopilot=autopilot,
-        airborne=airborne,
-        client_type=InProcessLink,
-        video=video,
+        m, seed=seed, lockstep=lockstep, autopilot=autopilot, airborne=airborne, video=video
     )
-    assert isinstance(end, InProcessLink)
-    end.vehicle = vehicle
-    end.video = video
-    return end
+    return InProcessLink(end, vehicle, video)

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import logging
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import TYPE_CHECKING
 
 from pymavlink.dialects.v20 import common as mavlink
@@ -102,6 +102,8 @@ class Vehicle:
         self.lockstep = lockstep
         self.system_id = cfg.system_id
         self.paused = False
+        self.on_close: list[Callable[[], None]] = []
+        """Called first by ``close()`` (a real-time thread's stop)."""
         self.tick = 0
         self.load_permille = 0.0
         self._text_id = 0
@@ -442,7 +444,9 @@ class Vehicle:
 
     # -- lifecycle ------------------------------------------------------------------------
     def close(self) -> None:
-        """Close the links and the simulator."""
+        """Stop what runs the vehicle (``on_close``), then close the links and the simulator."""
+        for stop in self.on_close:
+            stop()
         try:
             for link in self.links:
                 link.close()
