@@ -87,6 +87,7 @@ class Navigator:
         self.mission: MissionMode | None = None
         self.follow = FollowTarget()
         self.origin_alt_m = 0.0
+        self.modes = navigation_modes()
         self.reset()
 
     def reset(self) -> None:
@@ -159,33 +160,14 @@ class Navigator:
     def enter(
         self, b: Behaviour, armed: bool, needs_setpoints: bool, takeoff_alt: float | None
     ) -> None:
-        """Set up what a mode of behaviour ``b`` flies from now."""
+        """Set up what the mode of behaviour ``b`` flies from now (its ``on_activation``)."""
         st = self.sim.state
         self.takeoff = None
         self.goto = False
         self.land = None
         self.land_sp = None
         self.rtl_phase = RtlPhase.NONE
-        if b in (Behaviour.HOLD, Behaviour.FOLLOW):
-            self.hold = self.hold_here(st)
-        elif b is Behaviour.OFFBOARD:
-            if not needs_setpoints and not self.setpoints_fresh():
-                self.fly(self.hold_here(st), st.time_s)
-        elif b is Behaviour.TAKEOFF:
-            if armed:
-                self.start_takeoff(self.s["takeoff_alt_m"] if takeoff_alt is None else takeoff_alt)
-        elif b in (Behaviour.LAND, Behaviour.MANUAL):
-            x, y, _ = st.position
-            self.land = (x, y, st.euler[2])
-        elif b is Behaviour.RTL:
-            self.rtl_phase = RtlPhase.CLIMB
-            home_up = -self.home_ned[2]
-            self.rtl_z = max(st.position[2], home_up + self.s["rtl_alt_m"])
-            x, y, _ = st.position
-            self.land = (x, y, st.euler[2])
-            self.rtl_dest = self._rtl_destination(x, y)
-        elif b is Behaviour.MISSION and self.mission is not None:
-            self.mission.enter()
+        self.modes[b].on_activation(self, st, armed, needs_setpoints, takeoff_alt)
 
     def _rtl_destination(self, x: float, y: float) -> tuple[float, float]:
         """Home or the nearest rally point, whichever is closer (PX4's RTL_TYPE 0)."""
@@ -211,36 +193,19 @@ class Navigator:
         return Setpoint.hold(sp.x, sp.y, sp.z, sp.yaw)
 
     def setpoint(self, b: Behaviour) -> Setpoint | None:
-        """What a mode of behaviour ``b`` flies now (None: no setpoint)."""
+        """What the mode of behaviour ``b`` flies now (None: no setpoint); a takeoff, in any
+        mode, comes first."""
         if self.takeoff is not None:
             if self.sim.state.position[2] < self.takeoff.z - _CLIMB_TO_POSITION_M:
                 return self._climb  # at MPC_TKO_SPEED / WPNAV_SPEED_UP
             return self.takeoff
-        if b is Behaviour.OFFBOARD:
-            sp = self.sp if self.sp is not None else self.hold
-        elif b is Behaviour.HOLD:
-            sp = self.hold
-        elif b is Behaviour.FOLLOW:
-            st = self.sim.state
-            sp = self.follow.setpoint(st, self.s, self.frame, self.home_ned[2], self.origin_alt_m)
-            if sp is None:
-                sp = self.hold  # no fresh target: hold where the mode began
-            else:
-                self.hold = self.hold_here(st)
-        else:
-            sp = None
-        if sp is not None:
-            return self._cruise_to(sp) if self.goto else sp
-        if self.landing(b) or b is Behaviour.MANUAL:  # MANUAL: RC throttle low, it settles
-            return self.land_setpoint()
-        if b is Behaviour.RTL:
-            return self._rtl_setpoint()
-        if b is Behaviour.MISSION and self.mission is not None:
-            return self.mission.setpoint()
-        if b is Behaviour.ORBIT and self.orbit is not None:
-            st = self.sim.state
-            return self.orbit.setpoint(st, self.s["max_speed_m_s"], self.sim.control_period_s)
-        return None
+        return self.modes[b].on_active(self)
+
+    def toward(self, sp: Setpoint | None) -> Setpoint | None:
+        """``sp``, flown at the cruise speed when it is a reposition's target."""
+        if sp is None:
+            return None
+        return self._cruise_to(sp) if self.goto else sp
 
     def _cruise_to(self, target: Setpoint) -> Setpoint:
         """Toward ``target`` at the cruise speed (MPC_XY_CRUISE / WPNAV_SPEED), then onto it."""
@@ -292,3 +257,181 @@ class Navigator:
                 self.rtl_phase = RtlPhase.LAND
                 self.land = (hx, hy, st.euler[2])
                 self.notify(INFO, "RTL: landing")
+
+
+class NavigationMode:
+    """One flight mode of the navigator, as PX4's navigator modes: ``on_activation`` when
+    the commander enters it, ``on_active`` every control period for the setpoint it flies.
+    The modes keep their state on the ``Navigator`` (hold point, landing point, RTL
+    phase, ...), which several modes share, as the setpoint triplet is in PX4."""
+
+    def on_activation(
+        self,
+        nav: Navigator,
+        st: VehicleState,
+        armed: bool,
+        needs_setpoints: bool,
+        takeoff_alt: float | None,
+    ) -> None:
+        """Set up the mode (nothing to set up by default)."""
+
+    def on_active(self, nav: Navigator) -> Setpoint | None:
+        """The setpoint now (None by default: no setpoint)."""
+        return None
+
+
+class HoldMode(NavigationMode):
+    """AUTO.LOITER / LOITER: hold where the mode began (or fly to a reposition's point)."""
+
+    def on_activation(
+        self,
+        nav: Navigator,
+        st: VehicleState,
+        armed: bool,
+        needs_setpoints: bool,
+        takeoff_alt: float | None,
+    ) -> None:
+        nav.hold = nav.hold_here(st)
+
+    def on_active(self, nav: Navigator) -> Setpoint | None:
+        return nav.toward(nav.hold)
+
+
+class OffboardMode(NavigationMode):
+    """OFFBOARD / GUIDED: the client's setpoints; ArduCopter holds until one comes."""
+
+    def on_activation(
+        self,
+        nav: Navigator,
+        st: VehicleState,
+        armed: bool,
+        needs_setpoints: bool,
+        takeoff_alt: float | None,
+    ) -> None:
+        if not needs_setpoints and not nav.setpoints_fresh():
+            nav.fly(nav.hold_here(st), st.time_s)
+
+    def on_active(self, nav: Navigator) -> Setpoint | None:
+        return nav.toward(nav.sp if nav.sp is not None else nav.hold)
+
+
+class TakeoffMode(NavigationMode):
+    """AUTO.TAKEOFF: climb to the takeoff altitude (the navigator's takeoff, once armed)."""
+
+    def on_activation(
+        self,
+        nav: Navigator,
+        st: VehicleState,
+        armed: bool,
+        needs_setpoints: bool,
+        takeoff_alt: float | None,
+    ) -> None:
+        if armed:
+            nav.start_takeoff(nav.s["takeoff_alt_m"] if takeoff_alt is None else takeoff_alt)
+
+
+class LandMode(NavigationMode):
+    """AUTO.LAND / LAND: descend where the mode began."""
+
+    def on_activation(
+        self,
+        nav: Navigator,
+        st: VehicleState,
+        armed: bool,
+        needs_setpoints: bool,
+        takeoff_alt: float | None,
+    ) -> None:
+        x, y, _ = st.position
+        nav.land = (x, y, st.euler[2])
+
+    def on_active(self, nav: Navigator) -> Setpoint | None:
+        return nav.land_setpoint()
+
+
+class ManualMode(LandMode):
+    """Stick modes without sticks (ArduCopter's RC at rest): throttle low, it settles."""
+
+
+class RtlMode(NavigationMode):
+    """AUTO.RTL / RTL: climb, return to home or the nearest rally point, land."""
+
+    def on_activation(
+        self,
+        nav: Navigator,
+        st: VehicleState,
+        armed: bool,
+        needs_setpoints: bool,
+        takeoff_alt: float | None,
+    ) -> None:
+        nav.rtl_phase = RtlPhase.CLIMB
+        home_up = -nav.home_ned[2]
+        nav.rtl_z = max(st.position[2], home_up + nav.s["rtl_alt_m"])
+        x, y, _ = st.position
+        nav.land = (x, y, st.euler[2])
+        nav.rtl_dest = nav._rtl_destination(x, y)
+
+    def on_active(self, nav: Navigator) -> Setpoint | None:
+        if nav.rtl_phase is RtlPhase.LAND:
+            return nav.land_setpoint()
+        return nav._rtl_setpoint()
+
+
+class MissionModeFlight(NavigationMode):
+    """AUTO.MISSION / AUTO: the uploaded mission (``mission_flight``), a NAV_LAND landing."""
+
+    def on_activation(
+        self,
+        nav: Navigator,
+        st: VehicleState,
+        armed: bool,
+        needs_setpoints: bool,
+        takeoff_alt: float | None,
+    ) -> None:
+        if nav.mission is not None:
+            nav.mission.enter()
+
+    def on_active(self, nav: Navigator) -> Setpoint | None:
+        if nav.mission is None:
+            return None
+        if nav.mission.landing:
+            return nav.land_setpoint()
+        return nav.mission.setpoint()
+
+
+class OrbitMode(NavigationMode):
+    """ORBIT: the circle of MAV_CMD_DO_ORBIT (``orbit``)."""
+
+    def on_active(self, nav: Navigator) -> Setpoint | None:
+        if nav.orbit is None:
+            return None
+        st = nav.sim.state
+        return nav.orbit.setpoint(st, nav.s["max_speed_m_s"], nav.sim.control_period_s)
+
+
+class FollowMode(HoldMode):
+    """AUTO.FOLLOW_TARGET: behind the FOLLOW_TARGET messages' target, else hold."""
+
+    def on_active(self, nav: Navigator) -> Setpoint | None:
+        st = nav.sim.state
+        sp = nav.follow.setpoint(st, nav.s, nav.frame, nav.home_ned[2], nav.origin_alt_m)
+        if sp is None:
+            sp = nav.hold  # no fresh target: hold where the mode began
+        else:
+            nav.hold = nav.hold_here(st)
+        return nav.toward(sp)
+
+
+def navigation_modes() -> dict[Behaviour, NavigationMode]:
+    """One mode object per behaviour (termination flies nothing: its motors are off)."""
+    return {
+        Behaviour.HOLD: HoldMode(),
+        Behaviour.OFFBOARD: OffboardMode(),
+        Behaviour.TAKEOFF: TakeoffMode(),
+        Behaviour.LAND: LandMode(),
+        Behaviour.RTL: RtlMode(),
+        Behaviour.MISSION: MissionModeFlight(),
+        Behaviour.MANUAL: ManualMode(),
+        Behaviour.ORBIT: OrbitMode(),
+        Behaviour.TERMINATION: NavigationMode(),
+        Behaviour.FOLLOW: FollowMode(),
+    }
