@@ -180,3 +180,66 @@ def test_mission_current_reports_the_plan() -> None:
     assert (current.seq, current.total) == (0, 2)
     flight.ap.mode.behaviour = Behaviour.MISSION
     assert flight.set_current(1) and flight.current_message().seq == 1
+
+
+# -- the navigator's modes (over a real simulator: they read its state) --------------------
+
+
+@pytest.fixture(scope="module")
+def navigator():
+    from uav_sar_sim.mavlink.config import Limits
+    from uav_sar_sim.mavlink.navigation import Navigator
+    from uav_sar_sim.sim import Simulator
+
+    sim = Simulator("open", seed=0)
+    sim.reset(seed=0, airborne=True)
+    settings = dict(_table().settings)
+    settings.update(max_speed_m_s=5.0)
+    nav = Navigator(sim, settings, Limits(), lambda sev, text: None)
+    yield nav
+    sim.close()
+
+
+def _enter(nav, b: Behaviour, armed: bool = True, needs_setpoints: bool = True):
+    nav.reset()
+    nav.enter(b, armed, needs_setpoints, None)
+    return nav.setpoint(b)
+
+
+def test_hold_and_follow_without_a_target_hold_where_they_began(navigator) -> None:
+    x, y, z = navigator.sim.state.position
+    for b in (Behaviour.HOLD, Behaviour.FOLLOW):
+        sp = _enter(navigator, b)
+        assert (sp.x, sp.y, sp.z) == (x, y, z), b
+
+
+def test_offboard_holds_only_where_it_needs_no_setpoints(navigator) -> None:
+    assert _enter(navigator, Behaviour.OFFBOARD, needs_setpoints=True) is None  # PX4
+    sp = _enter(navigator, Behaviour.OFFBOARD, needs_setpoints=False)  # ArduCopter GUIDED
+    assert sp is not None and sp.z == navigator.sim.state.position[2]
+
+
+def test_land_and_manual_descend_where_they_began(navigator) -> None:
+    x, y, _ = navigator.sim.state.position
+    for b in (Behaviour.LAND, Behaviour.MANUAL):
+        sp = _enter(navigator, b)
+        assert (sp.x, sp.y) == (x, y) and sp.vz < 0.0, b
+        assert navigator.landing(b) is (b is Behaviour.LAND)
+
+
+def test_rtl_climbs_to_the_return_altitude_first(navigator) -> None:
+    sp = _enter(navigator, Behaviour.RTL)
+    home_up = -navigator.home_ned[2]
+    assert navigator.rtl_phase.value == "climb"
+    assert sp.z == max(navigator.sim.state.position[2], home_up + navigator.s["rtl_alt_m"])
+
+
+def test_takeoff_climbs_when_armed_only(navigator) -> None:
+    sp = _enter(navigator, Behaviour.TAKEOFF)
+    assert navigator.takeoff is not None and sp is not None
+    assert _enter(navigator, Behaviour.TAKEOFF, armed=False) is None
+
+
+def test_modes_without_their_plan_fly_nothing(navigator) -> None:
+    for b in (Behaviour.MISSION, Behaviour.ORBIT, Behaviour.TERMINATION):
+        assert _enter(navigator, b) is None, b
