@@ -1,5 +1,5 @@
 """A command resent because its COMMAND_ACK was lost acts once: the vehicle answers the copy
-with the first answer (docs/PROTOCOL.md, Commands). Real vehicle, real client, in-memory link."""
+with the first answer (docs/protocol/flight.md, Commands). Real vehicle and client, in memory."""
 
 from __future__ import annotations
 

@@ -6,7 +6,7 @@ frame (``frames.LocalFrame``) has its origin where the vehicle booted, as PX4
 and ArduPilot have; ``GeoOrigin`` converts local coordinates, and
 ``GPS_GLOBAL_ORIGIN`` reports its ``lat_e7``/``lon_e7``/``alt_mm``. Over the
 200 m world an equirectangular projection about the mission's point is exact
-to well under a millimetre per metre; the formulas are in docs/PROTOCOL.md so
+to well under a millimetre per metre; the formulas are in docs/protocol/links.md so
 a client can invert them bit for bit.
 """
 
