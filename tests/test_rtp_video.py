@@ -62,11 +62,8 @@ def _mission(tmp_path, rate_hz: float = 10.0, noise: float = 0.1):
 
 
 def _vehicle(mission, sink: UdpVideoSink):
-    vehicle, end = start_in_process(
-        str(mission), seed=3, airborne=True, client_type=InProcessLink, video=sink
-    )
-    end.vehicle = vehicle
-    client = MavlinkClient(end, lockstep=True)
+    vehicle, end = start_in_process(str(mission), seed=3, airborne=True, video=sink)
+    client = MavlinkClient(InProcessLink(end, vehicle, None), lockstep=True)
     client.connect()
     return client
 

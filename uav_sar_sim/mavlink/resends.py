@@ -23,12 +23,13 @@ that COMMAND_ACK again and does nothing else:
 
 from __future__ import annotations
 
+import math
 import time
 from collections import OrderedDict
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from .commands import Command, Reply
+from .command_reply import Command, Reply
 
 MAX_REMEMBERED = 64
 """Commands remembered at most (the oldest is forgotten first)."""
@@ -48,7 +49,7 @@ def _content(cmd: Command) -> tuple:
 
 def _same(a: tuple, b: tuple) -> bool:
     """Equal field by field, NaN equal to NaN (a resend carries the same bits)."""
-    return all(x == y or (x != x and y != y) for x, y in zip(a, b, strict=True))
+    return all(x == y or (math.isnan(x) and math.isnan(y)) for x, y in zip(a, b, strict=True))
 
 
 class CommandResends:

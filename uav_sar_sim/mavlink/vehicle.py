@@ -12,17 +12,20 @@ from __future__ import annotations
 
 import logging
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import TYPE_CHECKING
 
 from pymavlink.dialects.v20 import common as mavlink
 
+from sar_common.mavlink_wire import PacketScanner
+
 from ..events import EventKind
 from ..frames import LocalFrame, enu_to_ned
-from .autopilot import Autopilot
 from .camera_component import CameraComponent, VideoSink
-from .codec import FrameDecoder, Outbox
-from .commands import CommandHandler, Reply
+from .codec import Outbox
+from .command_reply import Reply
+from .commander import Commander
+from .commands import CommandHandler
 from .config import EVERY_STEP, VehicleConfig, load_vehicle_config
 from .dispatch import AUTOPILOT_COMPONENT, MessageDispatch
 from .failures import Failures
@@ -37,7 +40,7 @@ from .params import ParameterServer, ParameterTable
 from .ratelog import RateLimitedLog
 from .resends import CommandResends
 from .setpoints import SetpointLimits
-from .telemetry import Telemetry
+from .telemetry import TelemetryStreams
 from .world_control import WorldControl
 
 if TYPE_CHECKING:
@@ -52,7 +55,7 @@ __all__ = ["AUTOPILOT_COMPONENT", "Vehicle"]
 _UID_BASE = 0x5541_5653_4152_0000  # "UAVSAR" followed by the system id
 
 
-class Vehicle(MessageDispatch):
+class Vehicle:
     """A PX4-like (or ArduCopter-like) MAVLink vehicle around one simulator.
 
     ``sim`` is a ``uav_sar_sim.sim.Simulator`` (or anything with its public
@@ -99,6 +102,8 @@ class Vehicle(MessageDispatch):
         self.lockstep = lockstep
         self.system_id = cfg.system_id
         self.paused = False
+        self.on_close: list[Callable[[], None]] = []
+        """Called first by ``close()`` (a real-time thread's stop)."""
         self.tick = 0
         self.load_permille = 0.0
         self._text_id = 0
@@ -109,7 +114,7 @@ class Vehicle(MessageDispatch):
         self.outbox = self.outboxes[0]
         self.input_channel = 0
         self._only: int | None = None
-        self.decoder = FrameDecoder()
+        self.decoder = PacketScanner()
         self._decoder_errors = 0
         mission = sim.mission
         self.world_geo = GeoOrigin(mission.home.lat_deg, mission.home.lon_deg, mission.home.alt_m)
@@ -125,35 +130,64 @@ class Vehicle(MessageDispatch):
                 "arming_checks": 1.0,
             },
         )
-        self.autopilot = Autopilot(
+        self.autopilot = Commander(
             sim, self.flavour, self.table.settings, cfg.limits, self._notify, mission.home.alt_m
         )
         if self.flavour.rc is None:
             absent_streams = absent_streams | {"RC_CHANNELS"}
-        self.telemetry = Telemetry(self, cfg.streams, mission.sim.control_hz, absent_streams)
+        self.telemetry = TelemetryStreams(self, cfg.streams, mission.sim.control_hz, absent_streams)
         for _ in links:
             self.telemetry.add_schedule()
         if lockstep:
             for sched in self.telemetry.schedules:
-                marker = sched.by_id[Telemetry.FRAME_MARKER]
+                marker = sched.by_id[TelemetryStreams.FRAME_MARKER]
                 marker.default_hz = EVERY_STEP
                 marker.set_rate(EVERY_STEP, mission.sim.control_hz)
         self.params = ParameterServer(self.table, self.send, self._notify)
         self.missions = MissionProtocol(
             self.send, self._missions_changed, lambda seq: self.mission_flight.set_current(seq)
         )
-        self.mission_flight = MissionFlight(self)
+        self.mission_flight = MissionFlight(
+            self.autopilot,
+            self.missions,
+            self.table.settings,
+            lambda: self.geo,
+            lambda: self.sim.state,
+            self.send,
+        )
         self.autopilot.nav.mission = self.mission_flight
-        self.fence = Geofence(self)
-        self.commands = CommandHandler(self)
+        self.fence = Geofence(self.autopilot, lambda: self.missions.items(FENCE), lambda: self.geo)
+        world_component = cfg.world_control_component
+        self.failures = Failures(
+            self.autopilot,
+            sim,
+            lambda: self.geo.frame,
+            cfg.faults,
+            lambda kind: self.world.report_fault(kind),
+            world_component,
+        )
+        self.world = WorldControl(
+            self, sim, self.failures, self.send, self.statustext, world_component, world_control
+        )
+        self.commands = CommandHandler(
+            self.autopilot,
+            self.mission_flight,
+            self.failures,
+            self.telemetry,
+            lambda: self.geo,
+            self.send_autopilot_version,
+            lockstep,
+        )
         self.resends = CommandResends(cfg.command_resend_window_s)
-        self.world = WorldControl(self, enabled=world_control)
-        self.failures = Failures(self, cfg.faults, self.world.report_fault)
         self.autopilot.failsafe_hook = self.world.report_failsafe
-        self.camera = CameraComponent(self, video) if video is not None else None
+        self.camera = (
+            CameraComponent(sim, self.send, video, cfg.max_datagram_bytes)
+            if video is not None
+            else None
+        )
         self._sp_limits = self._setpoint_limits()
         self._version = self._build_autopilot_version()
-        self._build_handlers()
+        self.dispatch = MessageDispatch(self)
         self._status_streams = (
             mavlink.MAVLINK_MSG_ID_HEARTBEAT,
             mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE,
@@ -348,6 +382,11 @@ class Vehicle(MessageDispatch):
         self.telemetry.send_heartbeat()
         self.flush()
 
+    # -- input ----------------------------------------------------------------------------
+    def receive(self, data: bytes, channel: int = 0) -> None:
+        """Handle one chunk of bytes from link ``channel`` (one datagram or one write)."""
+        self.dispatch.receive(data, channel)
+
     # -- output ---------------------------------------------------------------------------
     def send(self, msg: mavlink.MAVLink_message, component: int = AUTOPILOT_COMPONENT) -> None:
         """Queue one message from one of the vehicle's components, on every link (or the one
@@ -405,7 +444,9 @@ class Vehicle(MessageDispatch):
 
     # -- lifecycle ------------------------------------------------------------------------
     def close(self) -> None:
-        """Close the links and the simulator."""
+        """Stop what runs the vehicle (``on_close``), then close the links and the simulator."""
+        for stop in self.on_close:
+            stop()
         try:
             for link in self.links:
                 link.close()
