@@ -8,6 +8,9 @@ from collections.abc import Callable, Mapping
 
 from pymavlink.dialects.v20 import common as mavlink
 
+from .lockstep import FrameStepper
+from .mavlink_commands import CommandChannel
+from .mavlink_connection import MavlinkConnection
 from .mavlink_errors import CommandRejected, ConditionTimeout, result_name
 from .mavlink_modes import Autopilot, is_mode, set_mode_params
 from .setpoint import VelocitySetpoint
@@ -35,6 +38,10 @@ MAV_MODE_FLAG_CUSTOM_MODE_ENABLED = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
 MAV_MODE_FLAG_SAFETY_ARMED = mavlink.MAV_MODE_FLAG_SAFETY_ARMED
 FORCE_DISARM_MAGIC = 21196.0
 """MAV_CMD_COMPONENT_ARM_DISARM param2 that disarms in flight (PX4, ArduPilot)."""
+ALTITUDE_REACHED_M = 0.5
+"""How close to its altitude a takeoff counts as done."""
+WAIT_POLL_S = 0.02
+"""The longest single read of a real-time ``wait_until``."""
 
 DEFAULT_STREAM_RATES_HZ: dict[int, float] = {
     MSG_LOCAL_POSITION_NED: 20.0,
@@ -49,7 +56,16 @@ DEFAULT_STREAM_RATES_HZ: dict[int, float] = {
 
 
 class FlightActions:
-    """What a ground station does with a vehicle (part of ``MavlinkClient``)."""
+    """What a ground station does with a vehicle: streams, modes, arming, takeoff,
+    offboard, landing. Given the vehicle's connection, its command channel and its
+    frame stepper (waits in lockstep step the vehicle's clock)."""
+
+    def __init__(
+        self, connection: MavlinkConnection, commands: CommandChannel, frames: FrameStepper
+    ) -> None:
+        self.connection = connection
+        self.commands = commands
+        self.frames = frames
 
     def request_message_intervals(
         self, rates_hz: Mapping[int, float], strict: bool = False
@@ -62,7 +78,7 @@ class FlightActions:
         for msg_id, rate in rates_hz.items():
             interval_us = -1.0 if rate <= 0 else 1e6 / rate
             try:
-                self.command_long(MAV_CMD_SET_MESSAGE_INTERVAL, float(msg_id), interval_us)
+                self.commands.command_long(MAV_CMD_SET_MESSAGE_INTERVAL, float(msg_id), interval_us)
                 results[msg_id] = result_name(MAV_RESULT_ACCEPTED)
             except CommandRejected as err:
                 if strict:
@@ -80,7 +96,7 @@ class FlightActions:
             {k: v * rate_scale for k, v in DEFAULT_STREAM_RATES_HZ.items()}
         )
         try:
-            self.command_long(MAV_CMD_REQUEST_MESSAGE, float(MSG_GPS_GLOBAL_ORIGIN))
+            self.commands.command_long(MAV_CMD_REQUEST_MESSAGE, float(MSG_GPS_GLOBAL_ORIGIN))
             results[MSG_GPS_GLOBAL_ORIGIN] = result_name(MAV_RESULT_ACCEPTED)
         except CommandRejected as err:
             results[MSG_GPS_GLOBAL_ORIGIN] = err.result_name
@@ -88,25 +104,26 @@ class FlightActions:
 
     def set_mode(self, mode: str) -> None:
         """Switch to a generic mode (OFFBOARD, HOLD, TAKEOFF, LAND, LOITER, ...) by DO_SET_MODE."""
-        self._require()
-        p2, p3 = set_mode_params(self.autopilot, mode)
+        t = self.connection.require().telemetry
+        p2, p3 = set_mode_params(self.connection.autopilot, mode)
         flags = MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
-        if self._decoder.telemetry.armed:
+        if t.armed:
             flags |= MAV_MODE_FLAG_SAFETY_ARMED
-        self.command_long(MAV_CMD_DO_SET_MODE, float(flags), p2, p3)
+        self.commands.command_long(MAV_CMD_DO_SET_MODE, float(flags), p2, p3)
 
     def in_mode(self, mode: str) -> bool:
         """Whether the last HEARTBEAT reported this generic mode."""
-        t = self._require().telemetry
-        return t.heartbeats > 0 and is_mode(self.autopilot, t.custom_mode, mode)
+        t = self.connection.require().telemetry
+        return t.heartbeats > 0 and is_mode(self.connection.autopilot, t.custom_mode, mode)
 
     def arm(self) -> None:
         """MAV_CMD_COMPONENT_ARM_DISARM(1)."""
-        self.command_long(MAV_CMD_COMPONENT_ARM_DISARM, 1.0)
+        self.commands.command_long(MAV_CMD_COMPONENT_ARM_DISARM, 1.0)
 
     def disarm(self, force: bool = False) -> None:
         """MAV_CMD_COMPONENT_ARM_DISARM(0); ``force`` disarms in the air."""
-        self.command_long(MAV_CMD_COMPONENT_ARM_DISARM, 0.0, FORCE_DISARM_MAGIC if force else 0.0)
+        magic = FORCE_DISARM_MAGIC if force else 0.0
+        self.commands.command_long(MAV_CMD_COMPONENT_ARM_DISARM, 0.0, magic)
 
     def takeoff(
         self,
@@ -124,25 +141,26 @@ class FlightActions:
         relative to home and must be in GUIDED first. With ``wait`` it returns
         once the vehicle is in the air within 0.5 m of the altitude.
         """
-        d = self._require()
+        d = self.connection.require()
         if not math.isfinite(altitude_m) or altitude_m <= 0.0:
             raise ValueError(
                 f"takeoff altitude must be a positive number of metres, got {altitude_m!r}"
             )
-        if self.autopilot is Autopilot.ARDUPILOT:
+        command = self.commands.command_long
+        if self.connection.autopilot is Autopilot.ARDUPILOT:
             if not self.in_mode("GUIDED"):
                 self.set_mode("GUIDED")
             if not d.telemetry.armed:
                 self.arm()
-            self.command_long(MAV_CMD_NAV_TAKEOFF, 0.0, 0.0, 0.0, NAN, NAN, NAN, altitude_m)
+            command(MAV_CMD_NAV_TAKEOFF, 0.0, 0.0, 0.0, NAN, NAN, NAN, altitude_m)
         else:
             home = self.home_altitude_amsl(home_timeout_s, tick)
             if not d.telemetry.armed:
                 self.arm()
-            self.command_long(MAV_CMD_NAV_TAKEOFF, NAN, 0.0, 0.0, NAN, NAN, NAN, home + altitude_m)
+            command(MAV_CMD_NAV_TAKEOFF, NAN, 0.0, 0.0, NAN, NAN, NAN, home + altitude_m)
         if wait:
             self.wait_until(
-                lambda t: t.in_air and t.altitude_m >= altitude_m - 0.5,
+                lambda t: t.in_air and t.altitude_m >= altitude_m - ALTITUDE_REACHED_M,
                 timeout_s,
                 f"takeoff to {altitude_m:g} m",
                 tick,
@@ -158,10 +176,10 @@ class FlightActions:
         AMSL stands in for home. Raises ``ConditionTimeout`` when no altitude at
         all is known, rather than let a NaN through.
         """
-        t = self._require().telemetry
+        t = self.connection.require().telemetry
         if math.isnan(t.home_alt_amsl_m):
             try:
-                self.command_long(MAV_CMD_REQUEST_MESSAGE, float(MSG_HOME_POSITION))
+                self.commands.command_long(MAV_CMD_REQUEST_MESSAGE, float(MSG_HOME_POSITION))
             except CommandRejected:
                 pass
             try:
@@ -172,7 +190,8 @@ class FlightActions:
                 if not (t.on_ground and math.isfinite(t.alt_amsl_m)):
                     raise ConditionTimeout(
                         f"no HOME_POSITION or GLOBAL_POSITION_INT from the vehicle on "
-                        f"{self.endpoint} within {timeout_s:g} s: no altitude to take off from"
+                        f"{self.connection.endpoint} within {timeout_s:g} s: "
+                        "no altitude to take off from"
                     ) from None
                 return t.alt_amsl_m
         return t.home_alt_amsl_m
@@ -190,39 +209,23 @@ class FlightActions:
         ``step`` holding still (zero velocity, current yaw), since the vehicle's
         clock moves only with setpoints.
         """
-        t = self._require().telemetry
-        if tick is None and self.lockstep:
-            tick = self._hold_tick
+        conn = self.connection
+        t = conn.require().telemetry
+        if tick is None and self.frames.lockstep:
+            tick = self.frames.hold_tick
         deadline = time.monotonic() + timeout_s
         while not condition(t):
             if time.monotonic() >= deadline:
                 raise ConditionTimeout(
-                    f"{what}: not reached within {timeout_s:g} s on {self.endpoint} "
+                    f"{what}: not reached within {timeout_s:g} s on {conn.endpoint} "
                     f"(mode {t.mode}, armed {t.armed}, landed state {t.landed_state})"
                 )
             if tick is not None:
                 tick()
-                self.poll(0.0)
+                conn.poll(0.0)
             else:
-                self.poll(0.02)
+                conn.poll(WAIT_POLL_S)
         return t.copy()
-
-    def send_setpoint(self, sp: VelocitySetpoint) -> None:
-        """Send one SET_POSITION_TARGET_LOCAL_NED (MAV_FRAME_LOCAL_NED)."""
-        m = self._sp_msg
-        m.time_boot_ms = self._decoder.telemetry.time_boot_ms if self._decoder else 0
-        m.type_mask = sp.type_mask()
-        m.x = sp.north if sp.north == sp.north else 0.0
-        m.y = sp.east if sp.east == sp.east else 0.0
-        m.z = sp.down if sp.down == sp.down else 0.0
-        m.vx = sp.vn
-        m.vy = sp.ve
-        m.vz = sp.vd if sp.vd == sp.vd else 0.0
-        m.yaw = sp.yaw if sp.yaw == sp.yaw else 0.0
-        m.yaw_rate = sp.yaw_rate if sp.yaw_rate == sp.yaw_rate else 0.0
-        self.send(m)
-        if self.lockstep:
-            self._owed += 1
 
     def start_offboard(
         self,
@@ -237,17 +240,18 @@ class FlightActions:
         call returns right after the switch; in real time it is wall-clock
         time and one more setpoint follows the switch.
         """
-        self._require()
+        self.connection.require()
+        frames = self.frames
         n = max(1, int(round(prestream_s * rate_hz)))
         for _ in range(n):
-            if self.lockstep:
-                self.step(sp)
+            if frames.lockstep:
+                frames.step(sp)
             else:
-                self.send_setpoint(sp)
-                self.listen(1.0 / rate_hz)
+                frames.send_setpoint(sp)
+                self.connection.listen(1.0 / rate_hz)
         self.set_mode("OFFBOARD")
-        if not self.lockstep:
-            self.send_setpoint(sp)
+        if not frames.lockstep:
+            frames.send_setpoint(sp)
 
     def hold(self) -> None:
         """Stop and hold position (PX4 AUTO.LOITER, ArduCopter BRAKE)."""

@@ -6,15 +6,46 @@ import time
 
 from pymavlink.dialects.v20 import common as mavlink
 
+from .mavlink_connection import MavlinkConnection
 from .mavlink_errors import CommandRejected, CommandTimeout, command_name
 
 MAV_RESULT_ACCEPTED = mavlink.MAV_RESULT_ACCEPTED
 MAV_RESULT_IN_PROGRESS = mavlink.MAV_RESULT_IN_PROGRESS
 MAV_CMD_REQUEST_MESSAGE = mavlink.MAV_CMD_REQUEST_MESSAGE
+MSG_COMMAND_ACK = mavlink.MAVLINK_MSG_ID_COMMAND_ACK
+COMMAND_TIMEOUT_S = 0.5
+"""MAVSDK's wait for one COMMAND_ACK."""
+COMMAND_RETRIES = 3
+"""MAVSDK's resends of an unanswered command."""
+IN_PROGRESS_TIMEOUT_S = 3.0
+"""How long a MAV_RESULT_IN_PROGRESS ack extends the wait."""
+ACK_POLL_S = 0.05
+"""The longest single read while waiting for an ack."""
 
 
-class CommandProtocol:
-    """Commands to a component of the connected system (part of ``MavlinkClient``)."""
+class CommandChannel:
+    """Commands to a component of the connected system, with their acks.
+
+    It keeps the latest COMMAND_ACK per (component, command), which it hears as a
+    listener of ``connection``. ``timeout_s`` and ``retries`` are the defaults of
+    each command (settable).
+    """
+
+    def __init__(
+        self,
+        connection: MavlinkConnection,
+        timeout_s: float = COMMAND_TIMEOUT_S,
+        retries: int = COMMAND_RETRIES,
+    ) -> None:
+        self.connection = connection
+        self.timeout_s = timeout_s
+        self.retries = retries
+        self.in_progress_timeout_s = IN_PROGRESS_TIMEOUT_S
+        self._acks: dict[tuple[int, int], object] = {}
+        connection.add_listener(MSG_COMMAND_ACK, self._ack)
+
+    def _ack(self, msg) -> None:
+        self._acks[(msg._header.srcComponent, msg.command)] = msg
 
     def command_long(
         self,
@@ -39,10 +70,11 @@ class CommandProtocol:
         raises ``CommandRejected`` for any other result (with the vehicle's
         STATUSTEXT of that moment, if any) and ``CommandTimeout`` when no ack came.
         """
-        self._require()
-        comp = self.target_component if component is None else component
+        conn = self.connection
+        conn.require()
+        comp = conn.target_component if component is None else component
         msg = mavlink.MAVLink_command_long_message(
-            self.target_system, comp, command, 0, p1, p2, p3, p4, p5, p6, p7
+            conn.target_system, comp, command, 0, p1, p2, p3, p4, p5, p6, p7
         )
         return self._command(msg, command, comp, timeout_s, retries)
 
@@ -66,26 +98,28 @@ class CommandProtocol:
 
         Acks, retries and errors as ``command_long``.
         """
-        self._require()
-        comp = self.target_component if component is None else component
+        conn = self.connection
+        conn.require()
+        comp = conn.target_component if component is None else component
         msg = mavlink.MAVLink_command_int_message(
-            self.target_system, comp, frame, command, 0, 0, p1, p2, p3, p4, x, y, z
+            conn.target_system, comp, frame, command, 0, 0, p1, p2, p3, p4, x, y, z
         )
         return self._command(msg, command, comp, timeout_s, retries)
 
     def _command(
         self, msg, command: int, comp: int, timeout_s: float | None, retries: int | None
     ) -> object:
-        timeout_s = self.command_timeout_s if timeout_s is None else timeout_s
-        retries = self.command_retries if retries is None else retries
+        conn = self.connection
+        timeout_s = self.timeout_s if timeout_s is None else timeout_s
+        retries = self.retries if retries is None else retries
         key = (comp, command)
         self._acks.pop(key, None)
-        texts_before = self._statustext_count
+        texts_before = conn.statustext_count
         confirm = hasattr(msg, "confirmation")
         for attempt in range(retries + 1):
             if confirm:
                 msg.confirmation = min(attempt, 255)
-            self.send(msg)
+            conn.send(msg)
             deadline = time.monotonic() + timeout_s
             while True:
                 ack = self._acks.pop(key, None)
@@ -95,19 +129,15 @@ class CommandProtocol:
                     if ack.result == MAV_RESULT_IN_PROGRESS:
                         deadline = time.monotonic() + self.in_progress_timeout_s
                         continue
-                    raise CommandRejected(command, ack.result, self._texts_since(texts_before))
+                    raise CommandRejected(command, ack.result, conn.texts_since(texts_before))
                 remaining = deadline - time.monotonic()
                 if remaining <= 0.0:
                     break
-                self.poll(min(remaining, 0.05))
+                conn.poll(min(remaining, ACK_POLL_S))
         raise CommandTimeout(
-            f"{command_name(command)}: no COMMAND_ACK from system {self.target_system} "
-            f"component {comp} on {self.endpoint} after {retries + 1} attempts of {timeout_s:g} s"
+            f"{command_name(command)}: no COMMAND_ACK from system {conn.target_system} "
+            f"component {comp} on {conn.endpoint} after {retries + 1} attempts of {timeout_s:g} s"
         )
-
-    def _texts_since(self, count_before: int) -> str:
-        n = min(self._statustext_count - count_before, len(self.statustexts))
-        return "; ".join(text for _, text in list(self.statustexts)[-n:]) if n > 0 else ""
 
     def request_message(self, msg_id: int) -> bool:
         """MAV_CMD_REQUEST_MESSAGE for one message; False when the vehicle refuses it."""

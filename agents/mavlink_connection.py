@@ -1,9 +1,9 @@
 """One MAVLink connection to an autopilot: the link, heartbeats, reading and dispatch.
 
 Standard common-dialect messages only; everything is NED as MAVLink carries
-it. Commands (``mavlink_commands``), flight actions (``flight``) and the
-lockstep frame protocol (``lockstep``) build on this; ``MavlinkClient`` is
-all of them together.
+it. The command channel (``mavlink_commands``), the frame stepper
+(``lockstep``) and the flight actions (``flight``) are given a connection;
+``MavlinkClient`` composes them.
 """
 
 from __future__ import annotations
@@ -20,7 +20,6 @@ from sar_common.mavlink_wire import ChunkParser, pack
 from .mavlink_errors import HeartbeatTimeout, MavlinkError
 from .mavlink_modes import MAV_AUTOPILOT_INVALID, Autopilot
 from .mavlink_transport import ByteEndpoint, MemoryTransport, open_transport
-from .setpoint import TYPE_MASK_VELOCITY_YAW
 from .telemetry import MSG_HEARTBEAT, MSG_LOCAL_POSITION_NED, Telemetry, TelemetryDecoder
 
 MAV_TYPE_GCS = mavlink.MAV_TYPE_GCS
@@ -29,14 +28,11 @@ MAV_COMP_ID_AUTOPILOT1 = mavlink.MAV_COMP_ID_AUTOPILOT1
 MAV_COMP_ID_MISSIONPLANNER = mavlink.MAV_COMP_ID_MISSIONPLANNER
 SURVIVOR_COMPONENT = mavlink.MAV_COMP_ID_USER2
 """Where this project's simulator sends the survivor's FOLLOW_TARGET."""
-MSG_COMMAND_ACK = mavlink.MAVLINK_MSG_ID_COMMAND_ACK
 MSG_STATUSTEXT = mavlink.MAVLINK_MSG_ID_STATUSTEXT
-
-
-LOCKSTEP_STEP_TIMEOUT_S = 30.0
-"""How long a lockstep client waits for a frame. The simulator computes it only when asked, so
-the wait changes nothing it simulates and only tells a dead simulator; beside other load a step
-may take seconds (the demo's video episodes at a slice of a busy CPU took more than 2 s)."""
+STATUSTEXT_KEPT = 32
+"""How many STATUSTEXT lines the connection keeps."""
+MAX_CHUNKS_PER_POLL = 256
+"""Chunks one ``poll`` reads at most, so a chatty link cannot hold it."""
 
 
 class MavlinkConnection:
@@ -48,8 +44,9 @@ class MavlinkConnection:
     ``survivor_component``: the component whose FOLLOW_TARGET is the survivor
     (26 in this project's simulator; ``None`` ignores it). ``obstacle_component``:
     another component whose OBSTACLE_DISTANCE is the range sensor (a companion
-    computer's lidar; ``None``: the autopilot's only). ``lockstep``: the vehicle
-    advances one control period per setpoint (see ``lockstep.LockstepFrames``).
+    computer's lidar; ``None``: the autopilot's only). ``frame_marker``: the
+    message that closes a telemetry frame; ``on_frame`` (settable) is called once
+    per frame, after ``frame_count`` has grown.
     """
 
     def __init__(
@@ -61,11 +58,8 @@ class MavlinkConnection:
         autopilot_component: int = MAV_COMP_ID_AUTOPILOT1,
         survivor_component: int | None = SURVIVOR_COMPONENT,
         obstacle_component: int | None = None,
-        command_timeout_s: float = 0.5,
-        command_retries: int = 3,
         heartbeat_period_s: float = 1.0,
         frame_marker: int = MSG_LOCAL_POSITION_NED,
-        lockstep: bool = False,
     ) -> None:
         self.endpoint = endpoint if isinstance(endpoint, str) else "in-memory link"
         self._transport = open_transport(endpoint)
@@ -77,36 +71,26 @@ class MavlinkConnection:
         self.autopilot_component = autopilot_component
         self.survivor_component = survivor_component
         self.obstacle_component = obstacle_component
-        self.command_timeout_s = command_timeout_s
-        self.command_retries = command_retries
-        self.in_progress_timeout_s = 3.0
-        self.step_timeout_s = LOCKSTEP_STEP_TIMEOUT_S if lockstep else 2.0
         self.frame_marker = frame_marker
-        self.max_chunks_per_poll = 256
+        self.max_chunks_per_poll = MAX_CHUNKS_PER_POLL
         self.target_system = 0
         self.target_component = autopilot_component
         self.autopilot: Autopilot | None = None
         self.vehicle_type = 0
         self._decoder: TelemetryDecoder | None = None
-        self._acks: dict[tuple[int, int], object] = {}
-        self.statustexts: deque[tuple[int, str]] = deque(maxlen=32)
+        self.statustexts: deque[tuple[int, str]] = deque(maxlen=STATUSTEXT_KEPT)
         self._statustext_count = 0
         self._statustext_id = 0
         self._listeners: dict[int, list[Callable[[object], None]]] = {}
         self._marker_count = 0
-        self.lockstep = lockstep
-        self._owed = 0
+        self.on_frame: Callable[[], None] | None = None
         self._closed = False
 
         self._gcs_heartbeat = mavlink.MAVLink_heartbeat_message(
             MAV_TYPE_GCS, MAV_AUTOPILOT_INVALID, 0, 0, MAV_STATE_ACTIVE, 3
         )
-        self._sp_msg = mavlink.MAVLink_set_position_target_local_ned_message(
-            0, 0, 0, mavlink.MAV_FRAME_LOCAL_NED, TYPE_MASK_VELOCITY_YAW, *([0.0] * 11)
-        )
         self._heartbeat_period_s = heartbeat_period_s
         self._next_heartbeat = 0.0
-        self._sim_heartbeat_ms = -1
         self._stop = threading.Event()
         self._hb_thread: threading.Thread | None = None
         if heartbeat_period_s > 0 and not self._in_memory:
@@ -136,7 +120,7 @@ class MavlinkConnection:
     def connect(self, timeout_s: float = 10.0) -> Autopilot:
         """Wait for an autopilot HEARTBEAT (component 1, not a GCS) and learn its flavour."""
         deadline = time.monotonic() + timeout_s
-        self._send_heartbeat()
+        self.send_heartbeat()
         while True:
             remaining = deadline - time.monotonic()
             if remaining <= 0.0:
@@ -170,8 +154,6 @@ class MavlinkConnection:
                 self.obstacle_component,
             )
             self._transport.pin_peer()
-            self._sp_msg.target_system = self.target_system
-            self._sp_msg.target_component = self.target_component
             for msg in msgs:
                 self._dispatch(msg)
             return self.autopilot
@@ -192,9 +174,11 @@ class MavlinkConnection:
 
     @property
     def connected(self) -> bool:
+        """Whether ``connect`` has found an autopilot."""
         return self._decoder is not None
 
-    def _require(self) -> TelemetryDecoder:
+    def require(self) -> TelemetryDecoder:
+        """The telemetry decoder; raises ``MavlinkError`` before ``connect``."""
         if self._decoder is None:
             raise MavlinkError(f"not connected to an autopilot on {self.endpoint}: call connect()")
         return self._decoder
@@ -210,20 +194,21 @@ class MavlinkConnection:
             mav.seq = (mav.seq + 1) & 0xFF
             self._transport.write(buf)
 
-    def _send_heartbeat(self) -> None:
+    def send_heartbeat(self) -> None:
+        """Send one GCS HEARTBEAT now (and count the period from now)."""
         self.send(self._gcs_heartbeat)
         self._next_heartbeat = time.monotonic() + self._heartbeat_period_s
 
     def _heartbeat_if_due(self) -> None:
         if self._hb_thread is None and self._heartbeat_period_s > 0:
             if time.monotonic() >= self._next_heartbeat:
-                self._send_heartbeat()
+                self.send_heartbeat()
 
     def _heartbeat_loop(self) -> None:
         while not self._stop.wait(max(0.0, self._next_heartbeat - time.monotonic())):
             if time.monotonic() >= self._next_heartbeat:
                 try:
-                    self._send_heartbeat()
+                    self.send_heartbeat()
                 except OSError:
                     return
 
@@ -238,20 +223,44 @@ class MavlinkConnection:
         if hdr.srcSystem != self.target_system:
             return
         mid = hdr.msgId
-        if mid == MSG_COMMAND_ACK:
-            self._acks[(hdr.srcComponent, msg.command)] = msg
-        elif mid == MSG_STATUSTEXT:
+        if mid == MSG_STATUSTEXT:
             if hdr.srcComponent == self.target_component:
                 self._statustext(msg)
         elif self._decoder.handle(msg):
             if mid == self.frame_marker and hdr.srcComponent == self.target_component:
                 self._marker_count += 1
-                if self._owed:
-                    self._owed -= 1
+                if self.on_frame is not None:
+                    self.on_frame()
         listeners = self._listeners.get(mid)
         if listeners:
             for cb in listeners:
                 cb(msg)
+
+    @property
+    def statustext_count(self) -> int:
+        """STATUSTEXT lines seen so far (chunks of one line count once)."""
+        return self._statustext_count
+
+    def texts_since(self, count_before: int) -> str:
+        """The STATUSTEXT lines that came after ``statustext_count`` was ``count_before``."""
+        n = min(self._statustext_count - count_before, len(self.statustexts))
+        return "; ".join(text for _, text in list(self.statustexts)[-n:]) if n > 0 else ""
+
+    def receive_once(self, timeout_s: float) -> bool:
+        """Read one chunk (waiting up to ``timeout_s``) and fold it in; False when none came."""
+        data = self._transport.read(timeout_s)
+        if not data:
+            return False
+        msgs = self._parse(data)
+        if msgs:
+            for msg in msgs:
+                self._dispatch(msg)
+        return True
+
+    @property
+    def frame_count(self) -> int:
+        """Telemetry frames seen so far (each closed by ``frame_marker``, LOCAL_POSITION_NED)."""
+        return self._marker_count
 
     def _statustext(self, msg) -> None:
         text = msg.text
@@ -273,7 +282,7 @@ class MavlinkConnection:
         a given time). Reads at most ``max_chunks_per_poll`` chunks, so a chatty
         link cannot hold it. Returns the number of messages handled.
         """
-        self._require()
+        self.require()
         count = 0
         read = self._transport.read
         for i in range(self.max_chunks_per_poll):
@@ -294,7 +303,7 @@ class MavlinkConnection:
         Unlike ``poll``, which returns at the first chunk, this takes the whole
         time. Returns the number of messages handled.
         """
-        self._require()
+        self.require()
         deadline = time.monotonic() + duration_s
         count = 0
         while True:
@@ -312,4 +321,4 @@ class MavlinkConnection:
     @property
     def live_telemetry(self) -> Telemetry:
         """The client's own telemetry object, updated in place as messages arrive."""
-        return self._require().telemetry
+        return self.require().telemetry

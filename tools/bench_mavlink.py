@@ -152,7 +152,7 @@ def _stage_costs(vehicle, client: MavlinkClient, mission: str, steps: int) -> di
         setattr(owner, name, timed)
 
     wrap(connection, "pack", "encode", on_class=True)
-    wrap(client._transport, "write", "write")
+    wrap(client.connection._transport, "write", "write")
     wrap(vehicle, "receive", "receive")
     vehicle.link.set_receiver(vehicle.receive)
     wrap(vehicle.decoder, "decode", "vehicle_parse")
@@ -162,9 +162,9 @@ def _stage_costs(vehicle, client: MavlinkClient, mission: str, steps: int) -> di
     for box in vehicle.outboxes:
         wrap(box, "send", "telemetry_encode")
     wrap(vehicle, "flush", "flush")
-    wrap(client._transport, "read", "agent_receive")
-    wrap(client, "_parse", "agent_parse")
-    wrap(client, "_dispatch", "agent_dispatch")
+    wrap(client.connection._transport, "read", "agent_receive")
+    wrap(client.connection, "_parse", "agent_parse")
+    wrap(client.connection, "_dispatch", "agent_dispatch")
     wrap(Telemetry, "copy", "agent_snapshot", on_class=True)
     info = load_mission_info(mission)
     t = client.telemetry
