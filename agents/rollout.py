@@ -11,14 +11,15 @@ the update that follows the step.
 
 :func:`rollout` flies one episode per seed to its end and calls the hooks: ``on_start``
 before an episode's first step, ``on_step`` after every step, ``on_episode`` after its
-last. A hook ends the loop early by raising :class:`StopRollout`; any other exception
-propagates.
+last. A hook is a :class:`RolloutHook` (an object with its own state, as SB3's callbacks
+are) or, for a one-off, a plain callable per event; hooks run in the order given. A hook
+ends the loop early by raising :class:`StopRollout`; any other exception propagates.
 """
 
 from __future__ import annotations
 
 import copy
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -107,6 +108,20 @@ class Episode:
         return t
 
 
+class RolloutHook:
+    """What :func:`rollout` calls around the episodes it flies; each event does nothing
+    unless a hook overrides it."""
+
+    def on_start(self, ep: Episode) -> None:
+        """Before the first step of ``ep`` (or of the episode in progress it resumes)."""
+
+    def on_step(self, ep: Episode, t: Transition) -> None:
+        """After each step of ``ep``; ``t`` is the step."""
+
+    def on_episode(self, ep: Episode) -> None:
+        """After the last step of ``ep``."""
+
+
 def rollout(
     env: Any,
     act: Policy,
@@ -115,6 +130,7 @@ def rollout(
     on_start: Callable[[Episode], None] | None = None,
     on_step: Callable[[Episode, Transition], None] | None = None,
     on_episode: Callable[[Episode], None] | None = None,
+    hooks: Sequence[RolloutHook] = (),
     first: Episode | None = None,
     keep_rng: bool = False,
 ) -> int:
@@ -122,8 +138,12 @@ def rollout(
 
     ``act(obs)`` chooses each action. ``seeds`` is read lazily, one seed when the next
     episode is about to start, so a generator can decide from what the hooks counted
-    whether another episode follows. Returns the number of episodes ended.
+    whether another episode follows. The callables ``on_start``, ``on_step`` and
+    ``on_episode`` run before ``hooks``. Returns the number of episodes ended.
     """
+    starts = [f for f in (on_start, *(h.on_start for h in hooks)) if f is not None]
+    steps = [f for f in (on_step, *(h.on_step for h in hooks)) if f is not None]
+    ends = [f for f in (on_episode, *(h.on_episode for h in hooks)) if f is not None]
     ended = 0
     ep = first
     remaining = iter(seeds)
@@ -134,15 +154,15 @@ def rollout(
                 if seed is _END:
                     return ended
                 ep = Episode(env, seed, keep_rng)  # type: ignore[arg-type]
-            if on_start is not None:
-                on_start(ep)
+            for start in starts:
+                start(ep)
             while not ep.done:
                 t = ep.step(act(ep.obs))
-                if on_step is not None:
-                    on_step(ep, t)
+                for on_t in steps:
+                    on_t(ep, t)
             ended += 1
-            if on_episode is not None:
-                on_episode(ep)
+            for end in ends:
+                end(ep)
             ep = None
     except StopRollout:
         return ended
