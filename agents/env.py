@@ -163,9 +163,9 @@ class SarEnv(gym.Env):
         self._ranges = ranges
         distance = math.hypot(*survivor_offset(tel))
         power = tel.battery_voltage_v * tel.battery_current_a
-        power = power if power == power else 0.0
+        power = 0.0 if math.isnan(power) else power
         svn, sve, _ = tel.survivor_velocity_ned
-        survivor_speed = math.hypot(svn, sve) if svn == svn else 0.0
+        survivor_speed = 0.0 if math.isnan(svn) else math.hypot(svn, sve)
         ending = classify(events)
         outcome = StepOutcome(
             dt_s=dt,
@@ -226,7 +226,7 @@ class SarEnv(gym.Env):
 
     def _draw(self, tel) -> None:
         self._track.append(tel.position_ned[:2])
-        if tel.survivor_position_ned[0] == tel.survivor_position_ned[0]:
+        if not math.isnan(tel.survivor_position_ned[0]):
             self._survivor.append(tel.survivor_position_ned[:2])
         self._hits.extend(lidar_hits(tel))
 

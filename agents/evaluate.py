@@ -23,10 +23,10 @@ from tqdm import tqdm
 
 from sar_common.provenance import machine_info
 
-from .config import AlgorithmConfig
+from .algorithm_config import AlgorithmConfig
 from .env import SarEnv
 from .outcome import FLAGS, flags
-from .rollout import Episode, Policy, Transition, fly, greedy
+from .rollout import Episode, Policy, Transition, fly_episodes, greedy
 from .td3 import TD3Agent
 
 EVAL_SEED_BASE = 1_000_000
@@ -75,7 +75,7 @@ def run_episodes(
             paths.append([])
         paths[-1].append((t.info["position_ned"], t.info["survivor_position_ned"]))
 
-    ended = fly(
+    ended = fly_episodes(
         env, greedy(agent), range(seed_base, seed_base + episodes), record if record_paths else None
     )
     rows = [episode_row(ep) for ep in ended]
@@ -242,7 +242,7 @@ def _mission_rows(
                 total=episodes, desc=mission, unit="ep", disable=not progress, position=position
             )
             with bar:
-                ended = fly(
+                ended = fly_episodes(
                     env,
                     act,
                     range(seed_base, seed_base + episodes),

@@ -79,7 +79,7 @@ def observe(tel: Telemetry, info: MissionInfo, ranges: np.ndarray | None = None)
             ve / vmax,
             s,
             c,
-            battery if battery == battery else 1.0,
+            1.0 if math.isnan(battery) else battery,
             svn / SURVIVOR_SPEED_SCALE_MPS,
             sve / SURVIVOR_SPEED_SCALE_MPS,
             tel.survivor_position_ned[0] / hx,

@@ -10,7 +10,7 @@ import os
 from pathlib import Path
 from typing import Any
 
-from .config import AlgorithmConfig
+from .algorithm_config import AlgorithmConfig
 from .td3 import TD3Agent
 from .torch_files import FileError, load_dict, save_atomic
 

@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 
 from .ahp import AHPWeights, CategoryThresholds, categorize
-from .config import ConfigError, missions_dir
+from .algorithm_config import ConfigError, missions_dir
 from .tomlread import read_table, require_numbers
 
 EQUAL_WEIGHTS = np.full(4, 0.25)

@@ -168,7 +168,7 @@ def rollout(
         return ended
 
 
-def fly(
+def fly_episodes(
     env: Any,
     act: Policy,
     seeds: Iterable[int | None],

@@ -48,16 +48,16 @@ class VelocitySetpoint:
     def type_mask(self) -> int:
         """POSITION_TARGET_TYPEMASK of the fields given (0x09C7 for velocity + yaw)."""
         mask = _IGNORE_ACCEL
-        if self.north != self.north:
+        if math.isnan(self.north):
             mask |= _IGNORE_X
-        if self.east != self.east:
+        if math.isnan(self.east):
             mask |= _IGNORE_Y
-        if self.down != self.down:
+        if math.isnan(self.down):
             mask |= _IGNORE_Z
-        if self.vd != self.vd:
+        if math.isnan(self.vd):
             mask |= _IGNORE_VZ
-        if self.yaw != self.yaw:
+        if math.isnan(self.yaw):
             mask |= _IGNORE_YAW
-        if self.yaw_rate != self.yaw_rate:
+        if math.isnan(self.yaw_rate):
             mask |= _IGNORE_YAW_RATE
         return mask

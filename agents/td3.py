@@ -35,7 +35,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from agents.config import AlgorithmConfig
+from agents.algorithm_config import AlgorithmConfig
 from agents.replay import Batch, ReplayBuffer
 
 

@@ -11,7 +11,7 @@ from collections.abc import Callable
 from typing import Any
 
 from agents.replay import ReplayBuffer
-from agents.rollout import Episode, StopRollout, Transition, fly, greedy, rollout
+from agents.rollout import Episode, StopRollout, Transition, fly_episodes, greedy, rollout
 from agents.td3 import TD3Agent
 
 
@@ -64,5 +64,5 @@ def evaluate_gym(env: Any, agent: TD3Agent, episodes: int, seed: int) -> float:
         nonlocal total
         total += float(t.reward)
 
-    fly(env, greedy(agent), range(seed, seed + episodes), on_step)
+    fly_episodes(env, greedy(agent), range(seed, seed + episodes), on_step)
     return total / max(1, episodes)

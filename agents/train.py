@@ -33,7 +33,7 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
-from .config import load_algorithm_config
+from .algorithm_config import load_algorithm_config
 from .env import SarEnv
 from .evaluate import run_episodes
 from .interrupt import StopSignals
@@ -54,6 +54,11 @@ from .train_hooks import (
 )
 
 __all__ = ["TrainConfig", "TrainingInterrupted", "train"]
+
+SER_LABELS = 4
+"""Context labels of the similarity-based replay: the AHP categories l1..l4."""
+BUFFER_SEED_OFFSET = 7
+"""The replay buffer's generator is seeded with the run's seed plus this."""
 
 log = logging.getLogger("agents.train")
 
@@ -121,7 +126,7 @@ def _loop(
     stops: StopSignals,
 ) -> dict[str, Any]:
     agent = TD3Agent.from_spaces(env.observation_space, env.action_space, algo, seed=cfg.seed)
-    buffer = agent.make_buffer(n_labels=4, seed=cfg.seed + 7)
+    buffer = agent.make_buffer(n_labels=SER_LABELS, seed=cfg.seed + BUFFER_SEED_OFFSET)
     ckpt_path = out / "checkpoint.pt"
     rule = StopRule(
         cfg.steps,

@@ -13,7 +13,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-from agents.config import load_algorithm_config
+from agents.algorithm_config import load_algorithm_config
 from agents.demo import free_udp_port
 from agents.demo import main as demo_main
 from agents.env import SarEnv

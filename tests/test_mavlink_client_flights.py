@@ -15,7 +15,7 @@ import pytest
 
 from agents.mavlink_client import CommandRejected, MavlinkClient, VelocitySetpoint
 from agents.mavlink_modes import Autopilot
-from agents.scripted import ScriptedPolicy
+from agents.scripted_policy import ScriptedPolicy
 from agents.sim_process import SimProcess
 from agents.sim_world import SimWorldControl
 from agents.telemetry import MSG_ATTITUDE

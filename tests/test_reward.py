@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from agents.ahp import CategoryThresholds, load_ahp
-from agents.config import ConfigError
+from agents.algorithm_config import ConfigError
 from agents.outcome import Outcome, classify
 from agents.reward import EQUAL_WEIGHTS, Reward, StepOutcome, load_reward_config
 

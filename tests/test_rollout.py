@@ -7,7 +7,7 @@ from typing import Any
 import numpy as np
 
 from agents.env import SarEnv
-from agents.rollout import Episode, StopRollout, Transition, fly, rollout
+from agents.rollout import Episode, StopRollout, Transition, fly_episodes, rollout
 
 
 class Countdown:
@@ -57,7 +57,7 @@ def test_hooks_run_in_order_and_a_hook_can_stop_the_loop() -> None:
 
     stop_at_4.steps = 0
     assert rollout(env, lambda obs: np.zeros(2), iter(lambda: None, 0), on_step=stop_at_4) == 1
-    (ep,) = fly(env, lambda obs: np.ones(2), [5])
+    (ep,) = fly_episodes(env, lambda obs: np.ones(2), [5])
     assert ep.done and ep.length == 3 and ep.reset_seed == 5 and len(ep.actions) == 3
 
 

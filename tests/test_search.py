@@ -8,8 +8,8 @@ import numpy as np
 import pybullet as p
 import pytest
 
-from agents.search.config import load_search_config
 from agents.search.pattern import lawnmower, path_length_m
+from agents.search.search_config import load_search_config
 from sar_common.config import ConfigError
 
 POLICY = "agents/policies/ahp_td3.pt"

@@ -17,7 +17,7 @@ import torch
 from conftest import load_tool
 from test_td3 import one_thread  # noqa: F401 (autouse: one torch thread)
 
-from agents.config import AlgorithmConfig, load_algorithm_config
+from agents.algorithm_config import AlgorithmConfig, load_algorithm_config
 from agents.replay import Batch, ReplayBuffer
 from agents.td3 import Critics, SerPick, TD3Agent
 

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-import agents.config
+import agents.algorithm_config
 import agents.mission_info
 import sar_common.config as sar_config
 import uav_sar_sim.tomlconfig
@@ -19,10 +19,10 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def test_both_sides_share_the_error_the_folder_and_the_names() -> None:
-    assert agents.config.ConfigError is uav_sar_sim.tomlconfig.ConfigError
+    assert agents.algorithm_config.ConfigError is uav_sar_sim.tomlconfig.ConfigError
     assert issubclass(AHPError, sar_config.ConfigError)
     assert issubclass(ProfileError, sar_config.ConfigError)
-    assert agents.config.missions_dir is uav_sar_sim.tomlconfig.missions_dir
+    assert agents.algorithm_config.missions_dir is uav_sar_sim.tomlconfig.missions_dir
     for name in ("train", "e1", "e2", "e3"):
         assert agents.mission_info.mission_path(name) == load_mission(name).path
 

@@ -11,7 +11,7 @@ import pytest
 from agents.demo import DEFAULT_POLICY
 from agents.env import SarEnv
 from agents.policy_io import load_policy
-from agents.rollout import fly, greedy
+from agents.rollout import fly_episodes, greedy
 
 
 def test_shipped_policy_has_a_card_and_flies_e2() -> None:
@@ -24,7 +24,7 @@ def test_shipped_policy_has_a_card_and_flies_e2() -> None:
     env = SarEnv("e2", ahp=False)
     try:
         assert agent.obs_dim == env.observation_space.shape[0]
-        (ep,) = fly(env, greedy(agent), [card["evaluation"]["seed_base"]])
+        (ep,) = fly_episodes(env, greedy(agent), [card["evaluation"]["seed_base"]])
     finally:
         env.close()
     assert ep.outcome is not None

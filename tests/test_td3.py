@@ -12,9 +12,14 @@ import numpy as np
 import pytest
 import torch
 
-from agents.config import AlgorithmConfig, ConfigError, load_algorithm_config, missions_dir
+from agents.algorithm_config import (
+    AlgorithmConfig,
+    ConfigError,
+    load_algorithm_config,
+    missions_dir,
+)
 from agents.replay import Batch, ReplayBuffer
-from agents.rollout import fly
+from agents.rollout import fly_episodes
 from agents.td3 import TD3Agent
 from agents.td3_gym import evaluate_gym, train_gym
 
@@ -383,7 +388,7 @@ def test_short_pendulum_run_beats_random_policy() -> None:
     buf = agent.make_buffer(seed=0)
     eval_env.action_space.seed(0)
     sample = lambda _: eval_env.action_space.sample()  # noqa: E731
-    rand = [ep.ret for ep in fly(eval_env, sample, range(500, 510))]
+    rand = [ep.ret for ep in fly_episodes(eval_env, sample, range(500, 510))]
     train_gym(env, agent, buf, total_steps=7000, seed=0)
     trained = evaluate_gym(eval_env, agent, episodes=10, seed=500)
     assert np.mean(rand) < -900

@@ -17,7 +17,7 @@ import numpy as np
 from agents.env import SarEnv
 from agents.evaluate import EVAL_SEED_BASE
 from agents.policy_io import load_policy
-from agents.rollout import Episode, Transition, fly, greedy
+from agents.rollout import Episode, Transition, fly_episodes, greedy
 from sar_common.cli_help import HelpFormatter
 
 
@@ -35,7 +35,7 @@ def peak_speeds(policy: str, mission: str, episodes: int, range_m: float) -> np.
             peaks[-1] = max(peaks[-1], float(np.hypot(t.next_obs[2], t.next_obs[3])) * vmax)
 
     try:
-        fly(env, greedy(agent), range(EVAL_SEED_BASE, EVAL_SEED_BASE + episodes), on_step)
+        fly_episodes(env, greedy(agent), range(EVAL_SEED_BASE, EVAL_SEED_BASE + episodes), on_step)
     finally:
         env.close()
     return np.array(peaks)

@@ -25,7 +25,7 @@ import time
 import numpy as np
 import torch
 
-from agents.config import load_algorithm_config
+from agents.algorithm_config import load_algorithm_config
 from agents.env import SarEnv
 from agents.rollout import Episode, StopRollout, Transition, rollout
 from agents.td3 import TD3Agent

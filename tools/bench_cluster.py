@@ -38,7 +38,7 @@ FULL = {"steps": 300_000, "episodes": 200, "algos": 5, "seeds": (3, 24)}
 
 def transition_bytes(algo: str) -> int:
     """Replay-buffer bytes one more training step adds (memory, and disk in the checkpoint)."""
-    from agents.config import load_algorithm_config
+    from agents.algorithm_config import load_algorithm_config
     from agents.env import SarEnv
     from agents.replay import ReplayBuffer
 

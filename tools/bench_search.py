@@ -41,8 +41,8 @@ from agents.perception.camera_model import CameraModel
 from agents.perception.detector import ThermalDetector
 from agents.perception.estimate import SurvivorEstimate
 from agents.perception.geolocate import geolocate
-from agents.search.config import load_search_config
 from agents.search.report import summarise
+from agents.search.search_config import load_search_config
 from uav_sar_sim.frames import enu_to_ned
 from uav_sar_sim.sim import Simulator
 

@@ -58,7 +58,7 @@ STAGES = (
 )
 
 
-def fly(sim: Simulator, steps: int) -> float:
+def fly_circles(sim: Simulator, steps: int) -> float:
     """Fly the benchmark's setpoints for ``steps`` control periods; seconds taken."""
     t0 = time.perf_counter()
     for k in range(steps):
@@ -71,7 +71,7 @@ def fly(sim: Simulator, steps: int) -> float:
 def run_once(sim: Simulator, seed: int, steps: int) -> float:
     """Control steps per second of one episode."""
     sim.reset(seed=seed)
-    return steps / fly(sim, steps)
+    return steps / fly_circles(sim, steps)
 
 
 SIM_MODULES = (sim_module, quad_module, lidar_module)
@@ -149,7 +149,7 @@ def staged_run(
     for module, name, value in bound:
         setattr(module, name, _TimedPyBullet(timed_call) if value is p else timed_call(value))
     try:
-        wall = fly(sim, steps)
+        wall = fly_circles(sim, steps)
     finally:
         for cls, name, _, fn in methods:
             setattr(cls, name, fn)

@@ -24,8 +24,8 @@ import gymnasium as gym
 import numpy as np
 import torch
 
-from agents.config import load_algorithm_config
-from agents.rollout import Episode, Transition, fly
+from agents.algorithm_config import load_algorithm_config
+from agents.rollout import Episode, Transition, fly_episodes
 from agents.td3 import TD3Agent
 from agents.td3_gym import evaluate_gym, train_gym
 from reproduction.store import check_out
@@ -45,7 +45,7 @@ def evaluate_policy(env: gym.Env, policy: Any, episodes: int) -> float:
         nonlocal total
         total += float(t.reward)
 
-    fly(env, policy, range(EVAL_SEED, EVAL_SEED + episodes), on_step)
+    fly_episodes(env, policy, range(EVAL_SEED, EVAL_SEED + episodes), on_step)
     return total / episodes
 
 

@@ -5,7 +5,7 @@
 
 Starts ``python -m uav_sar_sim`` on loopback (or, with ``--endpoint``, flies a
 vehicle that is already running, judging arrival itself), then over MAVLink only: arm,
-take off, enter OFFBOARD, fly ``agents.scripted.ScriptedPolicy`` (go to the
+take off, enter OFFBOARD, fly ``agents.scripted_policy.ScriptedPolicy`` (go to the
 survivor, avoid what the lidar sees, slow down near the survivor) until the
 simulator reports an episode end or the time runs out. Prints one JSON object:
 outcome (``agents.outcome.Outcome``: arrival / collision / human failure / battery
@@ -24,12 +24,12 @@ import sys
 import time
 from pathlib import Path
 
-from agents.config import ConfigError
+from agents.algorithm_config import ConfigError
 from agents.interrupt import Interrupted, signals_raise
 from agents.mavlink_client import MavlinkClient, MavlinkError, VelocitySetpoint
 from agents.mission_info import load_mission_info
 from agents.outcome import Outcome, classify
-from agents.scripted import ScriptedConfig, ScriptedPolicy
+from agents.scripted_policy import ScriptedConfig, ScriptedPolicy
 from agents.sim_process import REPO_ROOT, SimProcess
 from agents.sim_world import SimWorldControl
 from agents.telemetry import Telemetry
@@ -62,7 +62,7 @@ def _finite_or_none(x: float) -> float | None:
     return x if math.isfinite(x) else None
 
 
-def fly(
+def fly_to_survivor(
     client: MavlinkClient,
     world: SimWorldControl | None,
     altitude_m: float,
@@ -219,7 +219,9 @@ def main(argv: list[str] | None = None) -> int:
                 sim.start()
                 client.connect(timeout_s=30.0)
                 world = SimWorldControl(client)
-                result.update(fly(client, world, args.altitude, args.max_time, log_path))
+                result.update(
+                    fly_to_survivor(client, world, args.altitude, args.max_time, log_path)
+                )
             except MavlinkError as exc:
                 if not sim.running():
                     print(
@@ -251,7 +253,7 @@ def _fly_external(args: argparse.Namespace) -> int:
         with MavlinkClient(args.endpoint, lockstep=args.lockstep) as client:
             client.connect(timeout_s=30.0)
             result["autopilot"] = client.autopilot.name.lower()
-            result.update(fly(client, None, args.altitude, args.max_time, log_path))
+            result.update(fly_to_survivor(client, None, args.altitude, args.max_time, log_path))
     except MavlinkError as exc:
         result.update(outcome="error", error=str(exc))
         code = 1

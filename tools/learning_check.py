@@ -21,7 +21,7 @@ import time
 import numpy as np
 import torch
 
-from agents.config import load_algorithm_config
+from agents.algorithm_config import load_algorithm_config
 from agents.env import SarEnv
 from agents.evaluate import run_episodes
 from agents.policy_io import save_policy

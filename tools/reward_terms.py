@@ -21,7 +21,7 @@ from agents.env import SarEnv
 from agents.evaluate import EVAL_SEED_BASE
 from agents.policy_io import load_policy
 from agents.reward import EQUAL_WEIGHTS
-from agents.rollout import Episode, Transition, fly, greedy
+from agents.rollout import Episode, Transition, fly_episodes, greedy
 from sar_common.cli_help import HelpFormatter
 
 OBJECTIVES = ("r_time", "r_energy", "r_obstacle", "r_human")
@@ -49,7 +49,7 @@ def episode_terms(policy: str, mission: str, episodes: int) -> dict[str, np.ndar
         labels[step.next_label] += 1
 
     try:
-        fly(env, greedy(agent), range(EVAL_SEED_BASE, EVAL_SEED_BASE + episodes), on_step)
+        fly_episodes(env, greedy(agent), range(EVAL_SEED_BASE, EVAL_SEED_BASE + episodes), on_step)
     finally:
         env.close()
     sums["label_share"] = labels / labels.sum()

@@ -20,7 +20,7 @@ import numpy as np
 import torch
 from gymnasium import spaces
 
-from agents.config import load_algorithm_config
+from agents.algorithm_config import load_algorithm_config
 from agents.td3 import TD3Agent
 from agents.torch_files import load_dict
 from sar_common.cli_help import HelpFormatter

@@ -34,8 +34,8 @@ from ..perception.estimate import SurvivorEstimate, Track
 from ..perception.geolocate import GroundFix, geolocate
 from ..perception.stream import CameraStream, Frame, VideoReader
 from ..telemetry import Telemetry
-from .config import SearchConfig
 from .pattern import lawnmower, path_length_m
+from .search_config import SearchConfig
 
 WAYPOINT_RADIUS_M = 3.0
 TRANSIT_SPEED_MPS = 12.0

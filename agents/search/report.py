@@ -22,12 +22,12 @@ def wilson(successes: int, n: int) -> tuple[float, float]:
 
 
 def _median(values: list[float]) -> float:
-    values = [v for v in values if v == v]
+    values = [v for v in values if not math.isnan(v)]
     return statistics.median(values) if values else math.nan
 
 
 def _p95(values: list[float]) -> float:
-    values = sorted(v for v in values if v == v)
+    values = sorted(v for v in values if not math.isnan(v))
     if not values:
         return math.nan
     return values[min(len(values) - 1, math.ceil(0.95 * len(values)) - 1)]

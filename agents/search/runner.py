@@ -15,8 +15,8 @@ from ..observation import observation_size
 from ..perception.stream import VideoReader, discover_camera
 from ..sim_world import SimWorldControl
 from ..telemetry import Telemetry
-from .config import load_search_config
 from .flight import SearchFlight, SearchResult, StepObserver
+from .search_config import load_search_config
 
 CONNECT_TIMEOUT_S = 30.0  # as ``fly``'s default: a simulator process can be slow to start
 

@@ -233,7 +233,7 @@ def cmd_report(args: argparse.Namespace) -> int:
 
 def cmd_profiles(args: argparse.Namespace) -> int:
     """Evaluate one policy under each survivor profile into drone_profiles.md/.json."""
-    from agents.config import missions_dir
+    from agents.algorithm_config import missions_dir
     from agents.evaluate import evaluate
     from agents.policy_io import load_policy
     from uav_sar_sim.survivor import load_profiles

@@ -108,10 +108,10 @@ class ScriptedPolicy:
     def __call__(self, t: Telemetry) -> VelocitySetpoint:
         c = self.config
         vd = c.altitude_gain * (-c.altitude_m - t.position_ned[2])
-        vd = max(-c.max_climb, min(c.max_climb, vd)) if vd == vd else 0.0
+        vd = max(-c.max_climb, min(c.max_climb, vd)) if not math.isnan(vd) else 0.0
         goal = self.goal(t)
         if goal is None or math.isnan(t.position_ned[0]):
-            return VelocitySetpoint(0.0, 0.0, vd, t.yaw if t.yaw == t.yaw else math.nan)
+            return VelocitySetpoint(0.0, 0.0, vd, t.yaw)
         dn = goal[0] - t.position_ned[0]
         de = goal[1] - t.position_ned[1]
         dist = math.hypot(dn, de)
