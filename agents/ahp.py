@@ -36,7 +36,7 @@ from typing import Any
 
 import numpy as np
 
-from sar_common.config import ConfigError, missions_dir, misspelt_key, read_toml
+from sar_common.config import ConfigError, is_number, missions_dir, misspelt_key, read_toml
 
 CRITERIA = ("time_efficiency", "energy_efficiency", "obstacle_avoidance", "human_preference")
 CATEGORIES = ("l1", "l2", "l3", "l4")
@@ -298,7 +298,7 @@ def _analyse(name: str, table: Any, path: Path) -> PairwiseMatrix:
     matrix = _matrix_from_table(table, where)
     limit: Any = table.get("cr_limit", CR_LIMIT)
     reason: Any = table.get("cr_override_reason")
-    if isinstance(limit, bool) or not isinstance(limit, int | float) or not 0 < limit < 1:
+    if not is_number(limit) or not 0 < limit < 1:
         raise AHPError(f"{where} cr_limit: must be a number between 0 and 1, got {limit!r}")
     if reason is not None and (not isinstance(reason, str) or not reason.strip()):
         raise AHPError(f"{where} cr_override_reason: must be a non-empty string")
@@ -339,8 +339,7 @@ def _thresholds(table: Any, path: Path) -> CategoryThresholds:
         if key not in table:
             raise AHPError(f"{where}: missing field {key}")
         value = table[key]
-        ok = isinstance(value, int | float) and not isinstance(value, bool)
-        if not (ok and math.isfinite(value) and value > 0):
+        if not (is_number(value) and math.isfinite(value) and value > 0):
             raise AHPError(f"{where} {key}: must be a positive number of metres, got {value!r}")
         values[key] = float(value)
     return CategoryThresholds(**values)

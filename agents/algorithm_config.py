@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 import os
+import typing
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -17,6 +18,7 @@ from typing import Any
 from sar_common.config import (
     MISSIONS_ENV_VAR,
     ConfigError,
+    is_number,
     missing_key,
     missions_dir,
     misspelt_key,
@@ -65,25 +67,11 @@ class AlgorithmConfig:
 
 _FIELDS = {f.name: f for f in dataclasses.fields(AlgorithmConfig) if f.name != "name"}
 _TYPES: dict[str, type] = {
-    "actor_lr": float,
-    "critic_lr": float,
-    "gamma": float,
-    "tau": float,
-    "batch_size": int,
-    "buffer_size": int,
-    "hidden_sizes": tuple,
-    "activation": str,
-    "output_activation": str,
-    "policy_noise": float,
-    "noise_clip": float,
-    "exploration_noise": float,
-    "policy_update_frequency": int,
-    "n_critics": int,
-    "target_policy_smoothing": bool,
-    "learning_starts": int,
-    "ahp": bool,
-    "ser": bool,
+    name: typing.get_origin(hint) or hint
+    for name, hint in typing.get_type_hints(AlgorithmConfig).items()
+    if name != "name"
 }
+"""Each field's type as its annotation says (``tuple`` for ``hidden_sizes``)."""
 
 
 def _coerce(where: str, key: str, value: Any) -> Any:
@@ -101,7 +89,7 @@ def _coerce(where: str, key: str, value: Any) -> Any:
             raise bad
         return value
     if want is float:
-        if isinstance(value, bool) or not isinstance(value, int | float):
+        if not is_number(value):
             raise bad
         return float(value)
     if want is str:

@@ -23,9 +23,10 @@ from typing import Any
 
 import numpy as np
 
+from sar_common.config import read_table, require_numbers
+
 from .ahp import AHPWeights, CategoryThresholds, categorize
 from .algorithm_config import ConfigError, missions_dir
-from .tomlread import read_table, require_numbers
 
 EQUAL_WEIGHTS = np.full(4, 0.25)
 

@@ -9,9 +9,8 @@ from __future__ import annotations
 
 import os
 from dataclasses import dataclass
-from pathlib import Path
 
-from sar_common.config import ConfigError, read_toml, resolve
+from sar_common.config import ConfigError, is_number, read_mission_toml
 
 OBSTACLE_MARGIN_M = 5.0
 
@@ -50,9 +49,9 @@ class SearchConfig:
 
 
 def load_search_config(name_or_path: str | os.PathLike[str]) -> SearchConfig:
-    """The search settings of a mission file; errors name the file and the field."""
-    path: Path = resolve(name_or_path)
-    data = read_toml(path)
+    """The search settings of a mission file (read as ``mission_info`` reads it: a name in
+    the missions folder or a path); errors name the file and the field."""
+    path, data = read_mission_toml(name_or_path)
     s = data.get("search")
     if not isinstance(s, dict):
         raise ConfigError(f"{path}: no [search] table: not a search mission (try s1, s2, s3)")
@@ -65,7 +64,7 @@ def load_search_config(name_or_path: str | os.PathLike[str]) -> SearchConfig:
 
     def num(table: dict, name: str, key: str, default=None, lo=0.0, hi=float("inf")) -> float:
         v = table.get(key, default)
-        if isinstance(v, bool) or not isinstance(v, (int, float)):
+        if not is_number(v):
             raise ConfigError(f"{path}: [{name}] {key}: expected a number, got {v!r}")
         if not lo <= float(v) <= hi:
             raise ConfigError(f"{path}: [{name}] {key}: {v!r} outside [{lo}, {hi}]")
