@@ -9,10 +9,11 @@ import shlex
 import sys
 from pathlib import Path
 
+from agents.env import ahp_report
+from agents.fly import fly_cli
+from agents.interrupt import Interrupted, signals_raise
 from sar_common.cli_help import HelpFormatter
 
-from . import ahp_report, fly_cli
-from .interrupt import Interrupted, signals_raise
 from .search import cli as search_cli
 
 ALGORITHMS = ("ddpg", "td3", "ahp_td3", "td3_ahp", "td3_ser")
@@ -20,7 +21,7 @@ HELP = HelpFormatter
 
 
 def _train(args: argparse.Namespace) -> int:
-    from .train import TrainConfig, TrainingInterrupted, train
+    from agents.learn.train import TrainConfig, TrainingInterrupted, train
 
     out = args.out or f"runs/{args.algo}_{args.mission}_s{args.seed}"
     cfg = TrainConfig(
@@ -57,12 +58,12 @@ def _train(args: argparse.Namespace) -> int:
 
 
 def _evaluate(args: argparse.Namespace) -> int:
-    from .mavlink_transport import check_endpoint
+    from agents.link.mavlink_transport import check_endpoint
 
     if args.endpoint is not None:
         check_endpoint(args.endpoint)  # before torch loads, so a bad endpoint is said at once
-    from .evaluate import evaluate, format_fault_table, format_table, write_results
-    from .policy_io import load_policy
+    from agents.learn.evaluate import evaluate, format_fault_table, format_table, write_results
+    from agents.learn.policy_io import load_policy
 
     agent, card = load_policy(args.policy)
     missions = [m.strip() for m in args.missions.split(",") if m.strip()]

@@ -21,12 +21,11 @@ import time
 from pathlib import Path
 from typing import Any
 
+from agents.interrupt import Interrupted, signals_raise
+from agents.learn.evaluate import EVAL_SEED_BASE, format_table, run_episodes, write_results
+from agents.link.mavlink_client import MavlinkError
+from agents.sim.sim_process import SimProcess
 from sar_common.cli_help import HelpFormatter
-
-from .evaluate import EVAL_SEED_BASE, format_table, run_episodes, write_results
-from .interrupt import Interrupted, signals_raise
-from .mavlink_client import MavlinkError
-from .sim_process import SimProcess
 
 DEFAULT_POLICY = Path(__file__).resolve().parent / "policies" / "ahp_td3.pt"
 READY_MARK = " vehicle, system "
@@ -77,7 +76,7 @@ def wait_ready(sim: SimProcess, log: Path, timeout_s: float) -> None:
 
 
 def _load_agent(policy: Path):
-    from .policy_io import load_policy
+    from agents.learn.policy_io import load_policy
 
     if not policy.is_file():
         hint = " (the package ships none yet; pass --policy)" if policy == DEFAULT_POLICY else ""
@@ -90,7 +89,7 @@ def _load_agent(policy: Path):
 
 
 def _fly(args: argparse.Namespace, agent, endpoint: str) -> dict[str, Any]:
-    from .env import SarEnv
+    from agents.env.sar_env import SarEnv
 
     env = SarEnv(args.mission, endpoint=endpoint, ahp=False)
     try:

@@ -15,7 +15,7 @@ from uav_sar_sim.mission import Mission, load_mission
 from uav_sar_sim.survivor import HumanProfile, load_profiles
 
 if TYPE_CHECKING:
-    from agents.train import TrainConfig
+    from agents.learn.train import TrainConfig
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -41,7 +41,7 @@ def train_config(out: Path, steps: int, **kw: Any) -> TrainConfig:
 
     Imports the agent side only when called, so simulator-only test runs never load torch.
     """
-    from agents.train import TrainConfig
+    from agents.learn.train import TrainConfig
 
     base: dict[str, Any] = dict(
         algo="ahp_td3",
@@ -180,7 +180,7 @@ def _the_slow_rule_holds(request: pytest.FixtureRequest, monkeypatch: pytest.Mon
 
     monkeypatch.setattr(subprocess.Popen, "__init__", popen)
     monkeypatch.setattr(multiprocessing.process.BaseProcess, "start", start)
-    train = sys.modules.get("agents.train")
+    train = sys.modules.get("agents.learn.train")
     if train is not None:
         inner = train._train
 

@@ -19,9 +19,9 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from agents.env import SarEnv
-from agents.policy_io import load_policy
-from agents.rollout import Episode, greedy
+from agents.env.sar_env import SarEnv
+from agents.learn.policy_io import load_policy
+from agents.learn.rollout import Episode, greedy
 
 FIXTURE = Path(__file__).parent / "data" / "shipped_e2_episodes.json"
 FLIGHT_POLICY = Path(__file__).parent / "data" / "flight_policy.pt"

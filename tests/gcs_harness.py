@@ -22,7 +22,7 @@ from pathlib import Path
 from conftest import stop_process
 from pymavlink.dialects.v20 import common as mavlink
 
-from agents.sim_process import simulator_command, start_simulator
+from agents.sim.sim_process import simulator_command, start_simulator
 from uav_sar_sim.mavlink import start_in_process
 from uav_sar_sim.mavlink.flavour import px4_custom_mode
 

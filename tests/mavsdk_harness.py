@@ -17,7 +17,7 @@ from conftest import stop_process
 from gcs_harness import ROOT, free_udp_port
 from mavsdk import ComponentType, Configuration, Mavsdk, System
 
-from agents.sim_process import simulator_command, start_simulator
+from agents.sim.sim_process import simulator_command, start_simulator
 
 
 @contextlib.contextmanager

@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 from conftest import load_tool
 
-from agents import ahp, ahp_report
-from agents.ahp import AHPError, CategoryThresholds, categorize, load_ahp, read_ahp_file
+from agents.env import ahp, ahp_report
+from agents.env.ahp import AHPError, CategoryThresholds, categorize, load_ahp, read_ahp_file
 
 REPO = Path(__file__).resolve().parents[1]
 SHIPPED = REPO / "missions" / "ahp.toml"

@@ -13,9 +13,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from agents.env import SarEnv
-from agents.sim_process import SimProcess
-from agents.sim_world import WorldMismatch
+from agents.env.sar_env import SarEnv
+from agents.sim.sim_process import SimProcess
+from agents.sim.sim_world import WorldMismatch
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -77,7 +77,7 @@ AGENT = textwrap.dedent(
     import json, sys
     import numpy as np
     import agents
-    from agents.env import SarEnv
+    from agents.env.sar_env import SarEnv
     env = SarEnv(sys.argv[1], endpoint=sys.argv[2], ahp=False)
     obs, _ = env.reset(seed=4)
     rng = np.random.default_rng(4)
@@ -149,8 +149,8 @@ def test_mission_and_profile_agree_with_a_simulator_started_on_another(tmp_path:
 
 
 def test_evaluate_over_udp_flies_each_mission_it_names() -> None:
-    from agents.evaluate import evaluate
-    from agents.policy_io import load_policy
+    from agents.learn.evaluate import evaluate
+    from agents.learn.policy_io import load_policy
 
     agent, _ = load_policy(ROOT / "agents" / "policies" / "ahp_td3.pt")
     missions = ["e1", "e2", "e3"]

@@ -9,7 +9,7 @@ import pybullet as p
 import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
-from agents.mavlink_client import MavlinkClient, MavlinkError
+from agents.link.mavlink_client import MavlinkClient, MavlinkError
 from agents.perception.camera_model import CameraModel
 from agents.perception.detector import ThermalDetector
 from agents.perception.geolocate import geolocate
@@ -162,7 +162,7 @@ def test_camera_protocol_announces_the_stream_and_frames_arrive_in_memory():
         assert model.fx == pytest.approx(cfg.fx, rel=1e-5)
         assert math.degrees(model.hfov_rad) == pytest.approx(cfg.hfov_deg, rel=1e-5)
         reader = VideoReader(cam.uri, port)
-        from agents.mavlink_client import VelocitySetpoint
+        from agents.link.mavlink_client import VelocitySetpoint
 
         frames = []
         for _ in range(20):
@@ -179,7 +179,7 @@ def test_camera_protocol_announces_the_stream_and_frames_arrive_in_memory():
 def test_the_camera_refuses_other_messages_and_a_mission_without_one_has_none():
     port, c = _client("s1")
     try:
-        from agents.mavlink_client import CommandRejected
+        from agents.link.mavlink_client import CommandRejected
 
         with pytest.raises(CommandRejected):
             c.command_long(mavlink.MAV_CMD_REQUEST_MESSAGE, 33.0, component=100)
@@ -197,7 +197,7 @@ def test_the_camera_refuses_other_messages_and_a_mission_without_one_has_none():
 
 @pytest.mark.parametrize(("mission", "known"), [("s2", False), ("e2", True)])
 def test_a_search_mission_keeps_the_survivor_off_the_wire(mission, known):
-    from agents.mavlink_client import VelocitySetpoint
+    from agents.link.mavlink_client import VelocitySetpoint
 
     port, c = _client(mission)
     seen = []

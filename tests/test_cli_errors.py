@@ -21,7 +21,7 @@ import pytest
 import torch
 
 from agents.cli import main as agent_main
-from agents.torch_files import FileError, load_dict
+from agents.learn.torch_files import FileError, load_dict
 
 ROOT = Path(__file__).resolve().parents[1]
 ENV = {**os.environ, "PYTHONPATH": str(ROOT)}

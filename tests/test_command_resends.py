@@ -8,8 +8,8 @@ import math
 import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
-from agents.mavlink_client import MavlinkClient
-from agents.sim_world import SimWorldControl
+from agents.link.mavlink_client import MavlinkClient
+from agents.sim.sim_world import SimWorldControl
 from uav_sar_sim.mavlink import start_in_process
 from uav_sar_sim.mavlink.commands import Command, Reply
 from uav_sar_sim.mavlink.resends import CommandResends

@@ -13,15 +13,15 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-from agents.algorithm_config import load_algorithm_config
 from agents.demo import free_udp_port
 from agents.demo import main as demo_main
-from agents.env import SarEnv
-from agents.mission_info import load_mission_info
-from agents.observation import observation_size
-from agents.policy_io import save_policy
-from agents.sim_process import SimProcess
-from agents.td3 import TD3Agent
+from agents.env.mission_info import load_mission_info
+from agents.env.observation import observation_size
+from agents.env.sar_env import SarEnv
+from agents.learn.algorithm_config import load_algorithm_config
+from agents.learn.policy_io import save_policy
+from agents.learn.td3 import TD3Agent
+from agents.sim.sim_process import SimProcess
 from uav_sar_sim.mavlink.link import memory_link_pair
 from uav_sar_sim.mavlink.vehicle import Vehicle
 from uav_sar_sim.recorder import EpisodeRecorder

@@ -11,7 +11,7 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import agents  # noqa: F401  (registers the environments)
-from agents.env import SarEnv
+from agents.env.sar_env import SarEnv
 
 
 @pytest.fixture(scope="module")

@@ -1,7 +1,7 @@
 """``uav-sar-agent fly`` against the simulator as a plain vehicle (no world control), over UDP.
 
 Every flight is two real processes on loopback: ``python -m uav_sar_sim
---no-world-control`` and ``python -m agents.fly``. What the vehicle did is read
+--no-world-control`` and ``python -m agents.fly.policy_flight``. What the vehicle did is read
 from the simulator's own log (its events and mode changes), what the agent did
 from its output.
 """
@@ -22,12 +22,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from agents.fly_area import AreaFrame, area_frame, policy_ranges
-from agents.fly_cli import parse_lat_lon, parse_pair
-from agents.mavlink_client import MavlinkClient, MavlinkError
-from agents.mission_info import load_mission_info
-from agents.sim_process import SimProcess
-from agents.telemetry import Telemetry
+from agents.env.mission_info import load_mission_info
+from agents.fly.fly_area import AreaFrame, area_frame, policy_ranges
+from agents.fly.fly_cli import parse_lat_lon, parse_pair
+from agents.link.mavlink_client import MavlinkClient, MavlinkError
+from agents.link.vehicle_telemetry import Telemetry
+from agents.sim.sim_process import SimProcess
 
 ROOT = Path(__file__).resolve().parents[1]
 # a fixed policy, so the flights below (and the seeds on which it arrives) do not
@@ -41,7 +41,15 @@ ENV = {
 
 def _fly_process(*args: str) -> subprocess.Popen:
     return subprocess.Popen(
-        [sys.executable, "-m", "agents.fly", POLICY, "--endpoint", "udpin:127.0.0.1:0", *args],
+        [
+            sys.executable,
+            "-m",
+            "agents.fly",
+            POLICY,
+            "--endpoint",
+            "udpin:127.0.0.1:0",
+            *args,
+        ],
         cwd=ROOT,
         env=ENV,
         stdout=subprocess.PIPE,

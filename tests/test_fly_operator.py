@@ -1,9 +1,9 @@
-"""What ``fly`` tells the operator about the survivor (agents/fly_survivor.py); the flights
+"""What ``fly`` tells the operator about the survivor (agents/fly/fly_survivor.py); the flights
 in tests/test_fly.py show the same lines from a real flight."""
 
 from __future__ import annotations
 
-from agents.fly_survivor import HAND_STALE_S, HandPoint, SurvivorWatch
+from agents.fly.fly_survivor import HAND_STALE_S, HandPoint, SurvivorWatch
 
 
 def _walk(watch: SurvivorWatch, speeds: list[float]) -> list[str]:

@@ -20,8 +20,8 @@ from typing import Any
 import torch
 from conftest import train_config
 
-from agents.torch_files import load_dict
-from agents.train import train
+from agents.learn.torch_files import load_dict
+from agents.learn.train import train
 
 ROOT = Path(__file__).resolve().parents[1]
 ENV = {**os.environ, "PYTHONPATH": str(ROOT)}
@@ -176,9 +176,9 @@ def test_sigterm_to_the_demo_stops_its_simulator(tmp_path: Path) -> None:
 def test_a_signal_during_a_periodic_evaluation_is_resumed_exactly(
     tmp_path: Path, monkeypatch
 ) -> None:
-    import agents.train as train_module
+    import agents.learn.train as train_module
     from agents.interrupt import Interrupted
-    from agents.train import TrainingInterrupted
+    from agents.learn.train import TrainingInterrupted
 
     steps, every = 1300, 1100
     whole = tmp_path / "whole"

@@ -18,9 +18,9 @@ import numpy as np
 import pytest
 from conftest import train_config
 
-from agents.env import SarEnv
-from agents.policy_io import load_policy
-from agents.train import train
+from agents.env.sar_env import SarEnv
+from agents.learn.policy_io import load_policy
+from agents.learn.train import train
 
 SEEDS = range(3_000_000, 3_000_012)
 

@@ -18,9 +18,9 @@ from frame_episodes import FIXTURE, fly_episodes
 from gcs_harness import MASK_POSITION_YAW, free_udp_port, memory_vehicle
 from pymavlink.dialects.v20 import common as mavlink
 
-from agents.mission_frame import MissionFrame
-from agents.sim_process import SimProcess
-from agents.telemetry import Telemetry
+from agents.env.mission_frame import MissionFrame
+from agents.link.vehicle_telemetry import Telemetry
+from agents.sim.sim_process import SimProcess
 from sar_common.config import MISSIONS_ENV_VAR, missions_dir
 from uav_sar_sim.frames import LocalFrame, enu_to_ned
 from uav_sar_sim.mavlink.geo import GeoOrigin
@@ -167,7 +167,7 @@ def test_the_agent_views_a_boot_frame_in_the_mission_frame() -> None:
 
 
 def test_fly_centres_the_area_on_the_mission_when_the_vehicle_is_in_it() -> None:
-    from agents.fly_area import area_frame
+    from agents.fly.fly_area import area_frame
 
     world = GeoOrigin(49.6116, 6.1319, 300.0)
     tel = Telemetry()

@@ -9,7 +9,7 @@ import socket
 import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
-from agents.mavlink_client import (
+from agents.link.mavlink_client import (
     MAV_CMD_COMPONENT_ARM_DISARM,
     MAV_CMD_DO_SET_MODE,
     MAV_CMD_NAV_TAKEOFF,
@@ -20,7 +20,7 @@ from agents.mavlink_client import (
     MavlinkClient,
     VelocitySetpoint,
 )
-from agents.mavlink_modes import (
+from agents.link.mavlink_modes import (
     Autopilot,
     custom_mode_for,
     is_mode,
@@ -28,7 +28,7 @@ from agents.mavlink_modes import (
     px4_custom_mode,
     set_mode_params,
 )
-from agents.telemetry import (
+from agents.link.vehicle_telemetry import (
     MAV_FRAME_BODY_FRD,
     TelemetryDecoder,
     decode_obstacle_distance,

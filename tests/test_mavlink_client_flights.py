@@ -13,12 +13,12 @@ from pathlib import Path
 
 import pytest
 
-from agents.mavlink_client import CommandRejected, MavlinkClient, VelocitySetpoint
-from agents.mavlink_modes import Autopilot
-from agents.scripted_policy import ScriptedPolicy
-from agents.sim_process import SimProcess
-from agents.sim_world import SimWorldControl
-from agents.telemetry import MSG_ATTITUDE
+from agents.fly.scripted_policy import ScriptedPolicy
+from agents.link.mavlink_client import CommandRejected, MavlinkClient, VelocitySetpoint
+from agents.link.mavlink_modes import Autopilot
+from agents.link.vehicle_telemetry import MSG_ATTITUDE
+from agents.sim.sim_process import SimProcess
+from agents.sim.sim_world import SimWorldControl
 from uav_sar_sim.mavlink import start_in_process
 
 MAV_CMD_MISSION_START = 300

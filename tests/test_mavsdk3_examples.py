@@ -26,7 +26,7 @@ import pytest
 from conftest import stop_process
 from gcs_harness import ROOT, free_udp_port
 
-from agents.sim_process import simulator_command, start_simulator
+from agents.sim.sim_process import simulator_command, start_simulator
 
 # The first test may spend up to PIP_TIMEOUT_S installing MAVSDK 3.15; every example run
 # has its own timeout (run_example's timeout_s).

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import torch
 
-from agents.replay import ReplayBuffer
+from agents.learn.replay import ReplayBuffer
 
 OBS, ACT = 3, 2
 

@@ -8,10 +8,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from agents.ahp import CategoryThresholds, load_ahp
-from agents.algorithm_config import ConfigError
-from agents.outcome import Outcome, classify
-from agents.reward import EQUAL_WEIGHTS, Reward, StepOutcome, load_reward_config
+from agents.env.ahp import CategoryThresholds, load_ahp
+from agents.env.outcome import Outcome, classify
+from agents.env.reward import EQUAL_WEIGHTS, Reward, StepOutcome, load_reward_config
+from agents.learn.algorithm_config import ConfigError
 
 CFG = load_reward_config()
 THR = CategoryThresholds(obstacle_near_m=20.0, survivor_near_m=20.0)

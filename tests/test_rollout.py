@@ -1,4 +1,4 @@
-"""agents.rollout: hooks in order, stopping mid-episode, the SER label protocol, replay."""
+"""agents.learn.rollout: hooks in order, stopping mid-episode, the SER label protocol, replay."""
 
 from __future__ import annotations
 
@@ -6,8 +6,8 @@ from typing import Any
 
 import numpy as np
 
-from agents.env import SarEnv
-from agents.rollout import Episode, StopRollout, Transition, fly_episodes, rollout
+from agents.env.sar_env import SarEnv
+from agents.learn.rollout import Episode, StopRollout, Transition, fly_episodes, rollout
 
 
 class Countdown:

@@ -37,7 +37,7 @@ def test_the_lawnmower_footprints_cover_the_whole_area(start):
 
 
 def test_search_settings_errors_name_the_file_and_field(tmp_path):
-    from agents.mission_info import mission_path
+    from agents.env.mission_info import mission_path
 
     src = mission_path("s2").read_text()
     bad = tmp_path / "low.toml"
@@ -84,14 +84,14 @@ def test_a_whole_mission_finds_the_survivor_and_hands_over_to_the_approach():
 def test_the_search_video_shows_the_map_and_the_camera(tmp_path):
     import cv2
 
-    from agents.mission_info import load_mission_info
+    from agents.env.mission_info import load_mission_info
+    from agents.link.vehicle_telemetry import Telemetry
     from agents.perception.detector import ThermalDetector
     from agents.perception.estimate import SurvivorEstimate
     from agents.perception.geolocate import GroundFix
     from agents.perception.stream import Frame
     from agents.search.flight import StepView
     from agents.search.video import SearchVideo
-    from agents.telemetry import Telemetry
 
     info = load_mission_info("s1")
     film = SearchVideo(tmp_path / "search", info)
@@ -138,9 +138,9 @@ def test_an_empty_world_gives_no_detection_over_a_full_survey():
 @pytest.mark.slow
 def test_the_camera_stream_over_udp_from_a_simulator_process(tmp_path):
     from agents.demo import free_udp_port
-    from agents.mavlink_client import MavlinkClient, VelocitySetpoint
+    from agents.link.mavlink_client import MavlinkClient, VelocitySetpoint
     from agents.perception.stream import VideoReader, discover_camera
-    from agents.sim_process import SimProcess
+    from agents.sim.sim_process import SimProcess
 
     port, video = free_udp_port(), free_udp_port()
     sim = SimProcess(
@@ -171,7 +171,7 @@ def test_the_camera_stream_over_udp_from_a_simulator_process(tmp_path):
 def test_a_vehicle_without_world_control_flies_one_mission_from_the_ground(tmp_path):
     from agents.demo import free_udp_port
     from agents.search.runner import SearchRunner
-    from agents.sim_process import SimProcess
+    from agents.sim.sim_process import SimProcess
 
     port, video = free_udp_port(), free_udp_port()
     sim = SimProcess(

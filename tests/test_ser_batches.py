@@ -9,7 +9,7 @@ from pathlib import Path
 
 from conftest import ROOT, load_tool, train_config
 
-from agents.train import train
+from agents.learn.train import train
 
 SCRIPT = ROOT / "tools" / "ser_batches.py"
 sb = load_tool("ser_batches")

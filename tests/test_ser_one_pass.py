@@ -17,9 +17,9 @@ import torch
 from conftest import load_tool
 from test_td3 import one_thread  # noqa: F401 (autouse: one torch thread)
 
-from agents.algorithm_config import AlgorithmConfig, load_algorithm_config
-from agents.replay import Batch, ReplayBuffer
-from agents.td3 import Critics, SerPick, TD3Agent
+from agents.learn.algorithm_config import AlgorithmConfig, load_algorithm_config
+from agents.learn.replay import Batch, ReplayBuffer
+from agents.learn.td3 import Critics, SerPick, TD3Agent
 
 tensors = load_tool("same_run").tensors
 

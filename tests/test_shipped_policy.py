@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 
 from agents.demo import DEFAULT_POLICY
-from agents.env import SarEnv
-from agents.policy_io import load_policy
-from agents.rollout import fly_episodes, greedy
+from agents.env.sar_env import SarEnv
+from agents.learn.policy_io import load_policy
+from agents.learn.rollout import fly_episodes, greedy
 
 
 def test_shipped_policy_has_a_card_and_flies_e2() -> None:
@@ -46,7 +46,7 @@ def test_evaluation_numbers_do_not_depend_on_the_thread_count(tmp_path: Path) ->
 
 
 def test_evaluation_in_worker_processes_flies_the_same_episodes() -> None:
-    from agents.evaluate import evaluate
+    from agents.learn.evaluate import evaluate
 
     agent, _ = load_policy(DEFAULT_POLICY)
     alone = evaluate(agent, ["e1", "e3"], 2, per_episode=True)
@@ -57,7 +57,7 @@ def test_evaluation_in_worker_processes_flies_the_same_episodes() -> None:
 
 
 def test_evaluation_workers_are_checked() -> None:
-    from agents.evaluate import evaluate
+    from agents.learn.evaluate import evaluate
 
     agent, _ = load_policy(DEFAULT_POLICY)
     with pytest.raises(ValueError, match="workers must be at least 1, got 0"):

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from agents.stopping import EPISODES, PLATEAU, STEPS, StopRule
+from agents.learn.stopping import EPISODES, PLATEAU, STEPS, StopRule
 
 
 def _run(rule: StopRule, rates: list[float], episodes_per_window: int = 100) -> str | None:

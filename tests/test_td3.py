@@ -12,16 +12,16 @@ import numpy as np
 import pytest
 import torch
 
-from agents.algorithm_config import (
+from agents.learn.algorithm_config import (
     AlgorithmConfig,
     ConfigError,
     load_algorithm_config,
     missions_dir,
 )
-from agents.replay import Batch, ReplayBuffer
-from agents.rollout import fly_episodes
-from agents.td3 import TD3Agent
-from agents.td3_gym import evaluate_gym, train_gym
+from agents.learn.replay import Batch, ReplayBuffer
+from agents.learn.rollout import fly_episodes
+from agents.learn.td3 import TD3Agent
+from agents.learn.td3_gym import evaluate_gym, train_gym
 
 OBS, ACT = 5, 2
 LOW, HIGH = np.array([-2.0, -1.0]), np.array([2.0, 3.0])

@@ -14,11 +14,11 @@ import torch
 from conftest import train_config
 
 from agents.cli import main as cli_main
-from agents.env import SarEnv
-from agents.evaluate import run_episodes
-from agents.policy_io import load_policy
-from agents.sim_process import SimProcess
-from agents.train import train
+from agents.env.sar_env import SarEnv
+from agents.learn.evaluate import run_episodes
+from agents.learn.policy_io import load_policy
+from agents.learn.train import train
+from agents.sim.sim_process import SimProcess
 
 
 def _params(path: Path) -> list[torch.Tensor]:

@@ -242,8 +242,8 @@ def test_an_episodes_packets_are_what_pymavlink_packs_for_their_fields(
     """Every packet both ends write in a short lockstep episode is, byte for byte, what
     pymavlink packs for the fields it carries at its sequence number (no physics value
     is pinned: the expected bytes come from each packet's own fields)."""
-    from agents.mavlink_client import MavlinkClient, VelocitySetpoint
-    from agents.sim_world import SimWorldControl
+    from agents.link.mavlink_client import MavlinkClient, VelocitySetpoint
+    from agents.sim.sim_world import SimWorldControl
     from uav_sar_sim.mavlink import start_in_process
     from uav_sar_sim.mavlink.link import MemoryEndpoint
 

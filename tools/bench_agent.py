@@ -25,10 +25,10 @@ import time
 import numpy as np
 import torch
 
-from agents.algorithm_config import load_algorithm_config
-from agents.env import SarEnv
-from agents.rollout import Episode, StopRollout, Transition, rollout
-from agents.td3 import TD3Agent
+from agents.env.sar_env import SarEnv
+from agents.learn.algorithm_config import load_algorithm_config
+from agents.learn.rollout import Episode, StopRollout, Transition, rollout
+from agents.learn.td3 import TD3Agent
 from sar_common.cli_help import HelpFormatter
 from sar_common.provenance import machine_info
 

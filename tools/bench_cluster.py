@@ -38,9 +38,9 @@ FULL = {"steps": 300_000, "episodes": 200, "algos": 5, "seeds": (3, 24)}
 
 def transition_bytes(algo: str) -> int:
     """Replay-buffer bytes one more training step adds (memory, and disk in the checkpoint)."""
-    from agents.algorithm_config import load_algorithm_config
-    from agents.env import SarEnv
-    from agents.replay import ReplayBuffer
+    from agents.env.sar_env import SarEnv
+    from agents.learn.algorithm_config import load_algorithm_config
+    from agents.learn.replay import ReplayBuffer
 
     env = SarEnv("train", ahp=load_algorithm_config(algo).ahp)
     obs_dim, act_dim = env.observation_space.shape[0], env.action_space.shape[0]

@@ -1,6 +1,6 @@
 """Time one cell's evaluation (200 episodes on each of E1, E2, E3), where the time goes, as JSON.
 
-Runs `agents.evaluate.evaluate` on a policy, as `tools/reproduction/cell.py` does, with the
+Runs `agents.learn.evaluate.evaluate` on a policy, as `tools/reproduction/cell.py` does, with the
 missions one after another (`workers` 1) and in parallel processes (`workers` 3), the
 variants alternating round by round so that load from other processes falls on both
 alike. Medians over rounds are reported, as seconds for the episodes flown and scaled to
@@ -42,11 +42,11 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
-from agents.env import SarEnv
-from agents.evaluate import EVAL_SEED_BASE, evaluate
-from agents.mavlink_client import MavlinkClient
-from agents.policy_io import load_policy
-from agents.td3 import TD3Agent
+from agents.env.sar_env import SarEnv
+from agents.learn.evaluate import EVAL_SEED_BASE, evaluate
+from agents.learn.policy_io import load_policy
+from agents.learn.td3 import TD3Agent
+from agents.link.mavlink_client import MavlinkClient
 from sar_common.cli_help import HelpFormatter
 
 ROOT = Path(__file__).resolve().parent.parent

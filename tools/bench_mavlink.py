@@ -30,9 +30,9 @@ import statistics
 import sys
 import time
 
-from agents.mavlink_client import MavlinkClient, VelocitySetpoint
-from agents.sim_process import SimProcess
-from agents.sim_world import SimWorldControl
+from agents.link.mavlink_client import MavlinkClient, VelocitySetpoint
+from agents.sim.sim_process import SimProcess
+from agents.sim.sim_world import SimWorldControl
 from sar_common.cli_help import HelpFormatter
 from sar_common.provenance import machine_info
 
@@ -128,10 +128,10 @@ def _stage_costs(vehicle, client: MavlinkClient, mission: str, steps: int) -> di
     little slower than the untimed one before it (about a microsecond per
     wrapped call); "wrapped_total" and "step" let a reader see how much.
     """
-    import agents.mavlink_connection as connection
-    from agents.mission_info import load_mission_info
-    from agents.observation import lidar_ranges, observe
-    from agents.telemetry import Telemetry
+    import agents.link.mavlink_connection as connection
+    from agents.env.mission_info import load_mission_info
+    from agents.env.observation import lidar_ranges, observe
+    from agents.link.vehicle_telemetry import Telemetry
 
     clock = time.perf_counter
     acc: dict[str, float] = {}

@@ -34,8 +34,8 @@ import gymnasium as gym
 import numpy as np
 import torch
 
-from agents.algorithm_config import load_algorithm_config
-from agents.td3 import TD3Agent
+from agents.learn.algorithm_config import load_algorithm_config
+from agents.learn.td3 import TD3Agent
 from sar_common.cli_help import HelpFormatter
 from sar_common.provenance import machine_info
 

@@ -26,7 +26,7 @@ import threading
 import time
 from pathlib import Path
 
-from agents.sim_process import REPO_ROOT, simulator_command, start_simulator
+from agents.sim.sim_process import REPO_ROOT, simulator_command, start_simulator
 
 ACK_REFUSED = r"COMMAND_ACK: \w+: (?!ACCEPTED)"
 MODE_BAD = r"Unknown mode|ERROR in command|" + ACK_REFUSED

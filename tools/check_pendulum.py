@@ -24,10 +24,10 @@ import gymnasium as gym
 import numpy as np
 import torch
 
-from agents.algorithm_config import load_algorithm_config
-from agents.rollout import Episode, Transition, fly_episodes
-from agents.td3 import TD3Agent
-from agents.td3_gym import evaluate_gym, train_gym
+from agents.learn.algorithm_config import load_algorithm_config
+from agents.learn.rollout import Episode, Transition, fly_episodes
+from agents.learn.td3 import TD3Agent
+from agents.learn.td3_gym import evaluate_gym, train_gym
 from reproduction.store import check_out
 from sar_common.cli_help import HelpFormatter
 from sar_common.provenance import machine_info
@@ -151,7 +151,7 @@ def plot(rows: list[dict], path: Path) -> None:
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(6, 4))
-    for algo, label in (("ours", "ours (agents.td3)"), ("sb3", "Stable-Baselines3 TD3")):
+    for algo, label in (("ours", "ours (agents.learn.td3)"), ("sb3", "Stable-Baselines3 TD3")):
         steps = sorted({r["step"] for r in rows if r["algo"] == algo})
         means = [
             statistics.mean(r["mean_return"] for r in rows if r["algo"] == algo and r["step"] == s)

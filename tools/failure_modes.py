@@ -16,9 +16,9 @@ import sys
 import time
 from pathlib import Path
 
-from agents.failure_modes import paired_success, summarise_world, trace_episodes
-from agents.policy_io import load_policy
-from agents.torch_files import FileError
+from agents.learn.failure_analysis import paired_success, summarise_world, trace_episodes
+from agents.learn.policy_io import load_policy
+from agents.learn.torch_files import FileError
 from sar_common.config import ConfigError
 from sar_common.provenance import machine_info
 

@@ -5,10 +5,10 @@
 
 Starts ``python -m uav_sar_sim`` on loopback (or, with ``--endpoint``, flies a
 vehicle that is already running, judging arrival itself), then over MAVLink only: arm,
-take off, enter OFFBOARD, fly ``agents.scripted_policy.ScriptedPolicy`` (go to the
+take off, enter OFFBOARD, fly ``agents.fly.scripted_policy.ScriptedPolicy`` (go to the
 survivor, avoid what the lidar sees, slow down near the survivor) until the
 simulator reports an episode end or the time runs out. Prints one JSON object:
-outcome (``agents.outcome.Outcome``: arrival / collision / human failure / battery
+outcome (``agents.env.outcome.Outcome``: arrival / collision / human failure / battery
 empty / out of area / step limit), flight time, path length and the per-step log
 (JSON lines). Bad input (an unknown mission, a busy port) is one line on stderr and exit status 2;
 SIGINT or SIGTERM stop the simulator and exit on one line.
@@ -24,15 +24,15 @@ import sys
 import time
 from pathlib import Path
 
-from agents.algorithm_config import ConfigError
+from agents.env.mission_info import load_mission_info
+from agents.env.outcome import Outcome, classify
+from agents.fly.scripted_policy import ScriptedConfig, ScriptedPolicy
 from agents.interrupt import Interrupted, signals_raise
-from agents.mavlink_client import MavlinkClient, MavlinkError, VelocitySetpoint
-from agents.mission_info import load_mission_info
-from agents.outcome import Outcome, classify
-from agents.scripted_policy import ScriptedConfig, ScriptedPolicy
-from agents.sim_process import REPO_ROOT, SimProcess
-from agents.sim_world import SimWorldControl
-from agents.telemetry import Telemetry
+from agents.learn.algorithm_config import ConfigError
+from agents.link.mavlink_client import MavlinkClient, MavlinkError, VelocitySetpoint
+from agents.link.vehicle_telemetry import Telemetry
+from agents.sim.sim_process import REPO_ROOT, SimProcess
+from agents.sim.sim_world import SimWorldControl
 from sar_common.cli_help import HelpFormatter
 
 ARRIVAL_RADIUS_M = 3.5

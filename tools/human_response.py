@@ -22,7 +22,7 @@ import json
 import sys
 from pathlib import Path
 
-from agents.failure_modes import mcnemar_exact
+from agents.learn.failure_analysis import mcnemar_exact
 from reproduction.plotting import save_figure
 from reproduction.store import check_out
 from sar_common.provenance import machine_info

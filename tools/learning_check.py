@@ -1,13 +1,13 @@
 """A quick learning check: TD3 on a mission, deterministic evaluation every 10k steps, JSON lines.
 
-The training loop of ``agents.train`` without checkpoints or logs, with the per-step
+The training loop of ``agents.learn.train`` without checkpoints or logs, with the per-step
 turn limit and the exploration noise as arguments, and the share of saturated
 actions (|a| > 0.99) over states from the buffer, which tells a policy stuck at the
 tanh limits apart from one that is still learning.
 
     python tools/learning_check.py missions/open.toml 45 0.1 30000 near45 [policy.pt]
 
-With a sixth argument the final policy is saved there (``agents.policy_io``).
+With a sixth argument the final policy is saved there (``agents.learn.policy_io``).
 """
 
 from __future__ import annotations
@@ -21,12 +21,12 @@ import time
 import numpy as np
 import torch
 
-from agents.algorithm_config import load_algorithm_config
-from agents.env import SarEnv
-from agents.evaluate import run_episodes
-from agents.policy_io import save_policy
-from agents.rollout import Episode, StopRollout, Transition, rollout
-from agents.td3 import TD3Agent
+from agents.env.sar_env import SarEnv
+from agents.learn.algorithm_config import load_algorithm_config
+from agents.learn.evaluate import run_episodes
+from agents.learn.policy_io import save_policy
+from agents.learn.rollout import Episode, StopRollout, Transition, rollout
+from agents.learn.td3 import TD3Agent
 
 
 def main(argv: list[str]) -> int:

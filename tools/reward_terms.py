@@ -16,12 +16,12 @@ import json
 
 import numpy as np
 
-from agents.ahp import load_ahp
-from agents.env import SarEnv
-from agents.evaluate import EVAL_SEED_BASE
-from agents.policy_io import load_policy
-from agents.reward import EQUAL_WEIGHTS
-from agents.rollout import Episode, Transition, fly_episodes, greedy
+from agents.env.ahp import load_ahp
+from agents.env.reward import EQUAL_WEIGHTS
+from agents.env.sar_env import SarEnv
+from agents.learn.evaluate import EVAL_SEED_BASE
+from agents.learn.policy_io import load_policy
+from agents.learn.rollout import Episode, Transition, fly_episodes, greedy
 from sar_common.cli_help import HelpFormatter
 
 OBJECTIVES = ("r_time", "r_energy", "r_obstacle", "r_human")

@@ -26,7 +26,7 @@ from typing import Any
 
 import torch
 
-from agents.torch_files import load_dict
+from agents.learn.torch_files import load_dict
 from sar_common.cli_help import HelpFormatter
 
 FILES = ("policy.pt", "checkpoint.pt")

@@ -22,8 +22,8 @@ import os
 import time
 from pathlib import Path
 
-from agents.evaluate import evaluate, torch_threads
-from agents.policy_io import load_policy
+from agents.learn.evaluate import evaluate, torch_threads
+from agents.learn.policy_io import load_policy
 from agents.search.flight import SearchResult
 from agents.search.report import summarise, wilson
 from agents.search.runner import SearchRunner

@@ -20,14 +20,14 @@ import numpy as np
 import torch
 from gymnasium import spaces
 
-from agents.algorithm_config import load_algorithm_config
-from agents.td3 import TD3Agent
-from agents.torch_files import load_dict
+from agents.learn.algorithm_config import load_algorithm_config
+from agents.learn.td3 import TD3Agent
+from agents.learn.torch_files import load_dict
 from sar_common.cli_help import HelpFormatter
 
 
 def load_run(path: str | Path) -> tuple[TD3Agent, object, dict]:
-    """The agent and replay buffer of a checkpoint written by ``agents.train``."""
+    """The agent and replay buffer of a checkpoint written by ``agents.learn.train``."""
     ck = load_dict(path, "checkpoint")
     algo = load_algorithm_config(ck["train_config"]["algo"])
     obs_space = spaces.Box(-np.inf, np.inf, (int(ck["obs_dim"]),), np.float32)

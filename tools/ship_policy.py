@@ -20,7 +20,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from agents.policy_io import load_policy
+from agents.learn.policy_io import load_policy
 from sar_common.cli_help import HelpFormatter
 
 REPO = Path(__file__).resolve().parent.parent
@@ -40,7 +40,7 @@ def _commit() -> str:
 
 def build_card(run: Path, cell: Path | None) -> dict[str, Any]:
     """Everything known about how the run's policy came to be and how it did."""
-    from agents.policy_io import load_policy
+    from agents.learn.policy_io import load_policy
 
     _, train_card = load_policy(run / "policy.pt")
     config = json.loads((run / "config.json").read_text())

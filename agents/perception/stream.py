@@ -19,9 +19,8 @@ import cv2
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
+from agents.link.mavlink_errors import MavlinkError
 from sar_common.video_wire import FrameAssembler
-
-from ..mavlink_errors import MavlinkError
 
 CAMERA_COMPONENT = mavlink.MAV_COMP_ID_CAMERA
 

@@ -7,9 +7,8 @@ import json
 import sys
 from pathlib import Path
 
+from agents.link.mavlink_errors import MavlinkError
 from sar_common.cli_help import HelpFormatter
-
-from ..mavlink_errors import MavlinkError
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:

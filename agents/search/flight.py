@@ -24,16 +24,17 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..mavlink_client import VelocitySetpoint
-from ..mission_info import MissionInfo
-from ..observation import lidar_ranges, observe
+from agents.env.mission_info import MissionInfo
+from agents.env.observation import lidar_ranges, observe
+from agents.link.mavlink_client import VelocitySetpoint
+from agents.link.vehicle_telemetry import Telemetry
+
 from ..perception.camera_model import CameraModel
 from ..perception.descent_site import clear_below
 from ..perception.detector import Detection, detector_for
 from ..perception.estimate import SurvivorEstimate, Track
 from ..perception.geolocate import GroundFix, geolocate
 from ..perception.stream import CameraStream, Frame, VideoReader
-from ..telemetry import Telemetry
 from .pattern import lawnmower, path_length_m
 from .search_config import SearchConfig
 

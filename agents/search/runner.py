@@ -7,14 +7,15 @@ import math
 from collections.abc import Callable
 from pathlib import Path
 
-from ..links import DEFAULT_LINK, open_link
-from ..mavlink_client import MavlinkClient, MavlinkError, VelocitySetpoint
-from ..mission_frame import MissionFrame
-from ..mission_info import load_mission_info
-from ..observation import observation_size
+from agents.env.mission_frame import MissionFrame
+from agents.env.mission_info import load_mission_info
+from agents.env.observation import observation_size
+from agents.link.links import DEFAULT_LINK, open_link
+from agents.link.mavlink_client import MavlinkClient, MavlinkError, VelocitySetpoint
+from agents.link.vehicle_telemetry import Telemetry
+from agents.sim.sim_world import SimWorldControl
+
 from ..perception.stream import VideoReader, discover_camera
-from ..sim_world import SimWorldControl
-from ..telemetry import Telemetry
 from .flight import SearchFlight, SearchResult, StepObserver
 from .search_config import load_search_config
 
@@ -40,7 +41,7 @@ class SearchRunner:
         link: str = DEFAULT_LINK,
         say: Callable[[str], None] = print,
     ) -> None:
-        from ..policy_io import load_policy
+        from agents.learn.policy_io import load_policy
 
         self.info = load_mission_info(mission)
         self.cfg = load_search_config(mission)

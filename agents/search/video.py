@@ -14,10 +14,11 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from ..mission_info import MissionInfo
+from agents.env.mission_info import MissionInfo
+from agents.env.picture import lidar_hits, top_down
+
 from ..perception.detector import Detection
 from ..perception.stream import Frame
-from ..picture import lidar_hits, top_down
 from .flight import StepView
 
 CODECS = (("VP80", ".webm"), ("MJPG", ".avi"))

@@ -46,7 +46,7 @@ class CellSpec:
 
     @property
     def stop_rule(self) -> dict[str, Any]:
-        """The stopping rule beside ``steps`` (agents.stopping), as the cell records it."""
+        """The stopping rule beside ``steps`` (agents.learn.stopping), as the cell records it."""
         return {
             "max_episodes": self.max_episodes,
             "plateau_window_steps": self.plateau_window_steps,
@@ -77,7 +77,7 @@ def peak_rss_mb() -> float:
 
 def _train(spec: CellSpec) -> dict[str, Any]:
     """Train, resume, or (when its checkpoint is at ``steps`` already) just reload the run."""
-    from agents.train import TrainConfig, train
+    from agents.learn.train import TrainConfig, train
 
     folder = spec.folder
     verb = "resuming" if (folder / "checkpoint.pt").exists() else "training"
@@ -128,8 +128,8 @@ def run_cell(spec: CellSpec) -> dict[str, Any]:
 
 
 def _run(spec: CellSpec, node: str) -> dict[str, Any]:
-    from agents.evaluate import EVAL_SEED_BASE, evaluate
-    from agents.policy_io import load_policy
+    from agents.learn.evaluate import EVAL_SEED_BASE, evaluate
+    from agents.learn.policy_io import load_policy
 
     folder = spec.folder
     trained = _train(spec)

@@ -8,8 +8,8 @@ from collections.abc import Sequence
 from typing import Any
 
 from agents.cli import ALGORITHMS
-from agents.evaluate import EVAL_SEED_BASE
 from agents.interrupt import Interrupted, signals_raise
+from agents.learn.evaluate import EVAL_SEED_BASE
 from sar_common.cli_help import HelpFormatter
 
 from .runner import cmd_profiles, cmd_report, cmd_run

@@ -84,9 +84,9 @@ def fig8_paths(
     import matplotlib.pyplot as plt
     from matplotlib.patches import Circle, Rectangle
 
-    from agents.env import WORLD_SEEDS, SarEnv
-    from agents.evaluate import run_episodes
-    from agents.policy_io import load_policy
+    from agents.env.sar_env import WORLD_SEEDS, SarEnv
+    from agents.learn.evaluate import run_episodes
+    from agents.learn.policy_io import load_policy
     from uav_sar_sim.layout import generate_layout
     from uav_sar_sim.mission import load_mission
 

@@ -9,7 +9,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from agents.evaluate import EVAL_SEED_BASE
+from agents.learn.evaluate import EVAL_SEED_BASE
 
 from .cell import CellSpec
 from .figures import fig7_curves, fig8_paths
@@ -233,9 +233,9 @@ def cmd_report(args: argparse.Namespace) -> int:
 
 def cmd_profiles(args: argparse.Namespace) -> int:
     """Evaluate one policy under each survivor profile into drone_profiles.md/.json."""
-    from agents.algorithm_config import missions_dir
-    from agents.evaluate import evaluate
-    from agents.policy_io import load_policy
+    from agents.learn.algorithm_config import missions_dir
+    from agents.learn.evaluate import evaluate
+    from agents.learn.policy_io import load_policy
     from uav_sar_sim.survivor import load_profiles
 
     out = _folder(args.out, DEFAULT_OUT)

@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 
 from agents.cli import ALGORITHMS
-from agents.torch_files import fsync_dir
+from agents.learn.torch_files import fsync_dir
 
 ROOT = Path(__file__).resolve().parents[2]
 RESULTS = ROOT / "results"

@@ -8,7 +8,7 @@ from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import Any
 
-from agents.evaluate import EVAL_SEED_BASE, METRICS
+from agents.learn.evaluate import EVAL_SEED_BASE, METRICS
 
 from .speed import learning_speed_markdown
 from .stats import fmt, mean_ci
