@@ -12,9 +12,8 @@ from pathlib import Path
 from agents.env import ahp_report
 from agents.fly import fly_cli
 from agents.interrupt import Interrupted, signals_raise
+from agents.search import search_cli
 from sar_common.cli_help import HelpFormatter
-
-from .search import cli as search_cli
 
 ALGORITHMS = ("ddpg", "td3", "ahp_td3", "td3_ahp", "td3_ser")
 HELP = HelpFormatter
