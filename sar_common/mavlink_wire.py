@@ -1,7 +1,7 @@
 """MAVLink 2 packing and parsing with pymavlink's bytes and messages, at a fraction of its cost.
 
 Both sides use it: the vehicle (``uav_sar_sim.mavlink.codec``, ``vehicle``) and the agent's
-client (``agents.mavlink_connection``), which imports nothing of the simulator. One packet
+client (``agents.link.mavlink_connection``), which imports nothing of the simulator. One packet
 scanner (``_frame_at``: start byte, length, flags, known id, CRC) serves two policies:
 ``PacketScanner`` (the vehicle's input) skips a byte after a bad candidate and retries;
 ``ChunkParser`` (the client's) decodes a chunk of whole, valid, unsigned MAVLink 2 packets

@@ -17,7 +17,7 @@ import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
 from agents.demo import free_udp_port
-from agents.mavlink_client import MavlinkClient, VelocitySetpoint
+from agents.link.mavlink_client import MavlinkClient, VelocitySetpoint
 from agents.perception.stream import VideoReader, discover_camera
 from sar_common.rtp_jpeg import CLOCK_HZ, RtpJpegDepacketiser
 from uav_sar_sim.mavlink.camera_component import UdpVideoSink

@@ -30,9 +30,9 @@ import statistics
 import sys
 import time
 
-from agents.mavlink_client import MavlinkClient, VelocitySetpoint
-from agents.sim_process import SimProcess
-from agents.sim_world import SimWorldControl
+from agents.link.mavlink_client import MavlinkClient, VelocitySetpoint
+from agents.sim.sim_process import SimProcess
+from agents.sim.sim_world import SimWorldControl
 from sar_common.cli_help import HelpFormatter
 from sar_common.provenance import machine_info
 
@@ -128,10 +128,10 @@ def _stage_costs(vehicle, client: MavlinkClient, mission: str, steps: int) -> di
     little slower than the untimed one before it (about a microsecond per
     wrapped call); "wrapped_total" and "step" let a reader see how much.
     """
-    import agents.mavlink_connection as connection
-    from agents.mission_info import load_mission_info
-    from agents.observation import lidar_ranges, observe
-    from agents.telemetry import Telemetry
+    import agents.link.mavlink_connection as connection
+    from agents.env.mission_info import load_mission_info
+    from agents.env.observation import lidar_ranges, observe
+    from agents.link.vehicle_telemetry import Telemetry
 
     clock = time.perf_counter
     acc: dict[str, float] = {}
@@ -152,7 +152,7 @@ def _stage_costs(vehicle, client: MavlinkClient, mission: str, steps: int) -> di
         setattr(owner, name, timed)
 
     wrap(connection, "pack", "encode", on_class=True)
-    wrap(client._transport, "write", "write")
+    wrap(client.connection._transport, "write", "write")
     wrap(vehicle, "receive", "receive")
     vehicle.link.set_receiver(vehicle.receive)
     wrap(vehicle.decoder, "decode", "vehicle_parse")
@@ -162,9 +162,9 @@ def _stage_costs(vehicle, client: MavlinkClient, mission: str, steps: int) -> di
     for box in vehicle.outboxes:
         wrap(box, "send", "telemetry_encode")
     wrap(vehicle, "flush", "flush")
-    wrap(client._transport, "read", "agent_receive")
-    wrap(client, "_parse", "agent_parse")
-    wrap(client, "_dispatch", "agent_dispatch")
+    wrap(client.connection._transport, "read", "agent_receive")
+    wrap(client.connection, "_parse", "agent_parse")
+    wrap(client.connection, "_dispatch", "agent_dispatch")
     wrap(Telemetry, "copy", "agent_snapshot", on_class=True)
     info = load_mission_info(mission)
     t = client.telemetry

@@ -21,10 +21,9 @@ import cv2
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
+from agents.link.mavlink_errors import MavlinkError
 from sar_common.rtp_jpeg import CLOCK_HZ, RtpJpegDepacketiser
 from sar_common.video_wire import EncodedFrame, FrameAssembler
-
-from ..mavlink_errors import MavlinkError
 
 CAMERA_COMPONENT = mavlink.MAV_COMP_ID_CAMERA
 
