@@ -33,10 +33,10 @@ from pymavlink.dialects.v20 import common as mavlink
 from sar_common.mavlink_wire import PacketScanner
 from uav_sar_sim.frames import enu_to_ned, euler_enu_to_ned, ned_to_enu
 from uav_sar_sim.mavlink import memory_link_pair, start_in_process
-from uav_sar_sim.mavlink.config import load_vehicle_config
 from uav_sar_sim.mavlink.flavour import ARDUPILOT, PX4
 from uav_sar_sim.mavlink.geo import GeoOrigin
 from uav_sar_sim.mavlink.setpoints import SetpointError, SetpointLimits, decode_local_ned
+from uav_sar_sim.mavlink.vehicle_config import load_vehicle_config
 
 INT32 = mavlink.MAV_PARAM_TYPE_INT32
 

@@ -187,8 +187,8 @@ def test_mission_current_reports_the_plan() -> None:
 
 @pytest.fixture(scope="module")
 def navigator():
-    from uav_sar_sim.mavlink.config import Limits
     from uav_sar_sim.mavlink.navigation import Navigator
+    from uav_sar_sim.mavlink.vehicle_config import Limits
     from uav_sar_sim.sim import Simulator
 
     sim = Simulator("open", seed=0)

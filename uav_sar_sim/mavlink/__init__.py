@@ -7,10 +7,10 @@ process), ``open_link`` (the same, handing back only the client's link end: the
 MAVLink node over any link) and ``load_vehicle_config``.
 """
 
-from .config import VehicleConfig, load_vehicle_config
 from .inprocess import InProcessLink, RealtimeThread, open_link, start_in_process
 from .link import MemoryEndpoint, UdpLink, memory_link_pair
 from .vehicle import Vehicle
+from .vehicle_config import VehicleConfig, load_vehicle_config
 
 __all__ = [
     "InProcessLink",

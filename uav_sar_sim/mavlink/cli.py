@@ -16,11 +16,11 @@ from ..mission import HomeConfig, Mission, load_mission
 from ..recorder import EpisodeRecorder
 from ..sim import Simulator
 from .camera_component import UdpVideoSink
-from .config import load_vehicle_config
 from .flavour import FLAVOURS
 from .link import UdpLink, parse_endpoint
 from .runner import run
 from .vehicle import Vehicle
+from .vehicle_config import load_vehicle_config
 
 logger = logging.getLogger("uav_sar_sim.mavlink")
 

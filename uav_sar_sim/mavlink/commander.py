@@ -24,7 +24,6 @@ from ..frames import yaw_enu_to_ned, yaw_ned_to_enu
 from ..state import AttitudeTarget, Setpoint, VehicleState
 from .battery_levels import BATTERY_CRITICAL, TEXTS, battery_band
 from .command_reply import ACCEPTED, DENIED, UNSUPPORTED
-from .config import Limits
 from .flavour import Behaviour, Flavour, FlightMode
 from .manual_control import StickFlight, Sticks
 from .navigation import Navigator, RtlPhase
@@ -37,6 +36,7 @@ from .orbit import (
     YAW_TO_CENTRE,
     Orbit,
 )
+from .vehicle_config import Limits
 
 if TYPE_CHECKING:
     from ..sim import Simulator

@@ -29,7 +29,7 @@ from .failures import Failures
 from .flavour import MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, Behaviour
 from .geo import GeoOrigin
 from .mission_flight import MissionFlight
-from .telemetry import TelemetryStreams
+from .telemetry_streams import TelemetryStreams
 
 FORCE_MAGIC = 21196
 """param2 of MAV_CMD_COMPONENT_ARM_DISARM that forces arming or disarming."""

@@ -32,7 +32,7 @@ from .params import ParameterServer, ParameterTable
 from .ratelog import RateLimitedLog
 from .resends import CommandResends
 from .setpoints import SetpointError, SetpointLimits, decode_global_int, decode_local_ned
-from .telemetry import TelemetryStreams
+from .telemetry_streams import TelemetryStreams
 from .world_control import WorldControl
 
 logger = logging.getLogger("uav_sar_sim.mavlink")

@@ -30,7 +30,7 @@ from ..frames import LocalFrame
 from ..sim import Simulator
 from ..state import LidarScan, VehicleState
 from .commander import Commander
-from .config import FaultSettings
+from .vehicle_config import FaultSettings
 
 m = mavlink
 MOTOR = m.FAILURE_UNIT_SYSTEM_MOTOR

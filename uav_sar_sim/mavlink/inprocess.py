@@ -18,10 +18,10 @@ import threading
 from ..mission import Mission, load_mission
 from ..sim import Simulator
 from .camera_component import MemoryVideoSink
-from .config import VehicleConfig
 from .link import MemoryEndpoint, memory_link_pair
 from .runner import run_realtime
 from .vehicle import Vehicle
+from .vehicle_config import VehicleConfig
 
 
 class RealtimeThread:

@@ -18,10 +18,10 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from ..frames import LocalFrame
 from ..state import Setpoint, VehicleState
-from .config import Limits
 from .flavour import Behaviour
 from .follow_target import FollowTarget
 from .orbit import Orbit
+from .vehicle_config import Limits
 
 if TYPE_CHECKING:
     from ..sim import Simulator

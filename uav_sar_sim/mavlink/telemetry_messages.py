@@ -18,11 +18,11 @@ from sar_common.mavlink_wire import PacketScanner
 from ..frames import LocalFrame, enu_to_ned, euler_enu_to_ned, flu_to_frd
 from ..sim import Simulator
 from .commander import Commander
-from .config import VehicleConfig
 from .failures import Failures
 from .flavour import MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, MAV_MODE_FLAG_SAFETY_ARMED, Flavour
 from .geo import GeoOrigin
 from .geofence import Geofence
+from .vehicle_config import VehicleConfig
 
 
 class VehicleView(Protocol):

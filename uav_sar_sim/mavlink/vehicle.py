@@ -26,7 +26,6 @@ from .codec import Outbox
 from .command_reply import Reply
 from .commander import Commander
 from .commands import CommandHandler
-from .config import EVERY_STEP, VehicleConfig, load_vehicle_config
 from .dispatch import AUTOPILOT_COMPONENT, MessageDispatch
 from .failures import Failures
 from .flavour import Behaviour, flavour
@@ -40,7 +39,8 @@ from .params import ParameterServer, ParameterTable
 from .ratelog import RateLimitedLog
 from .resends import CommandResends
 from .setpoints import SetpointLimits
-from .telemetry import TelemetryStreams
+from .telemetry_streams import TelemetryStreams
+from .vehicle_config import EVERY_STEP, VehicleConfig, load_vehicle_config
 from .world_control import WorldControl
 
 if TYPE_CHECKING:
