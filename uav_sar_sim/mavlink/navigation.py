@@ -12,6 +12,7 @@ from __future__ import annotations
 import enum
 import math
 from collections.abc import Callable
+from dataclasses import dataclass
 from typing import TYPE_CHECKING, Protocol
 
 from pymavlink.dialects.v20 import common as mavlink
@@ -167,7 +168,7 @@ class Navigator:
         self.land = None
         self.land_sp = None
         self.rtl_phase = RtlPhase.NONE
-        self.modes[b].on_activation(self, st, armed, needs_setpoints, takeoff_alt)
+        self.modes[b].on_activation(self, Activation(st, armed, needs_setpoints, takeoff_alt))
 
     def _rtl_destination(self, x: float, y: float) -> tuple[float, float]:
         """Home or the nearest rally point, whichever is closer (PX4's RTL_TYPE 0)."""
@@ -259,20 +260,24 @@ class Navigator:
                 self.notify(INFO, "RTL: landing")
 
 
+@dataclass(frozen=True, slots=True)
+class Activation:
+    """What a mode is entered with: the vehicle's state then, whether it is armed, whether
+    the mode flies the client's setpoints, and a takeoff altitude the command gave."""
+
+    st: VehicleState
+    armed: bool
+    needs_setpoints: bool
+    takeoff_alt: float | None
+
+
 class NavigationMode:
     """One flight mode of the navigator, as PX4's navigator modes: ``on_activation`` when
     the commander enters it, ``on_active`` every control period for the setpoint it flies.
     The modes keep their state on the ``Navigator`` (hold point, landing point, RTL
     phase, ...), which several modes share, as the setpoint triplet is in PX4."""
 
-    def on_activation(
-        self,
-        nav: Navigator,
-        st: VehicleState,
-        armed: bool,
-        needs_setpoints: bool,
-        takeoff_alt: float | None,
-    ) -> None:
+    def on_activation(self, nav: Navigator, a: Activation) -> None:
         """Set up the mode (nothing to set up by default)."""
 
     def on_active(self, nav: Navigator) -> Setpoint | None:
@@ -283,15 +288,8 @@ class NavigationMode:
 class HoldMode(NavigationMode):
     """AUTO.LOITER / LOITER: hold where the mode began (or fly to a reposition's point)."""
 
-    def on_activation(
-        self,
-        nav: Navigator,
-        st: VehicleState,
-        armed: bool,
-        needs_setpoints: bool,
-        takeoff_alt: float | None,
-    ) -> None:
-        nav.hold = nav.hold_here(st)
+    def on_activation(self, nav: Navigator, a: Activation) -> None:
+        nav.hold = nav.hold_here(a.st)
 
     def on_active(self, nav: Navigator) -> Setpoint | None:
         return nav.toward(nav.hold)
@@ -300,16 +298,9 @@ class HoldMode(NavigationMode):
 class OffboardMode(NavigationMode):
     """OFFBOARD / GUIDED: the client's setpoints; ArduCopter holds until one comes."""
 
-    def on_activation(
-        self,
-        nav: Navigator,
-        st: VehicleState,
-        armed: bool,
-        needs_setpoints: bool,
-        takeoff_alt: float | None,
-    ) -> None:
-        if not needs_setpoints and not nav.setpoints_fresh():
-            nav.fly(nav.hold_here(st), st.time_s)
+    def on_activation(self, nav: Navigator, a: Activation) -> None:
+        if not a.needs_setpoints and not nav.setpoints_fresh():
+            nav.fly(nav.hold_here(a.st), a.st.time_s)
 
     def on_active(self, nav: Navigator) -> Setpoint | None:
         return nav.toward(nav.sp if nav.sp is not None else nav.hold)
@@ -318,31 +309,17 @@ class OffboardMode(NavigationMode):
 class TakeoffMode(NavigationMode):
     """AUTO.TAKEOFF: climb to the takeoff altitude (the navigator's takeoff, once armed)."""
 
-    def on_activation(
-        self,
-        nav: Navigator,
-        st: VehicleState,
-        armed: bool,
-        needs_setpoints: bool,
-        takeoff_alt: float | None,
-    ) -> None:
-        if armed:
-            nav.start_takeoff(nav.s["takeoff_alt_m"] if takeoff_alt is None else takeoff_alt)
+    def on_activation(self, nav: Navigator, a: Activation) -> None:
+        if a.armed:
+            nav.start_takeoff(nav.s["takeoff_alt_m"] if a.takeoff_alt is None else a.takeoff_alt)
 
 
 class LandMode(NavigationMode):
     """AUTO.LAND / LAND: descend where the mode began."""
 
-    def on_activation(
-        self,
-        nav: Navigator,
-        st: VehicleState,
-        armed: bool,
-        needs_setpoints: bool,
-        takeoff_alt: float | None,
-    ) -> None:
-        x, y, _ = st.position
-        nav.land = (x, y, st.euler[2])
+    def on_activation(self, nav: Navigator, a: Activation) -> None:
+        x, y, _ = a.st.position
+        nav.land = (x, y, a.st.euler[2])
 
     def on_active(self, nav: Navigator) -> Setpoint | None:
         return nav.land_setpoint()
@@ -355,19 +332,12 @@ class ManualMode(LandMode):
 class RtlMode(NavigationMode):
     """AUTO.RTL / RTL: climb, return to home or the nearest rally point, land."""
 
-    def on_activation(
-        self,
-        nav: Navigator,
-        st: VehicleState,
-        armed: bool,
-        needs_setpoints: bool,
-        takeoff_alt: float | None,
-    ) -> None:
+    def on_activation(self, nav: Navigator, a: Activation) -> None:
         nav.rtl_phase = RtlPhase.CLIMB
         home_up = -nav.home_ned[2]
-        nav.rtl_z = max(st.position[2], home_up + nav.s["rtl_alt_m"])
-        x, y, _ = st.position
-        nav.land = (x, y, st.euler[2])
+        nav.rtl_z = max(a.st.position[2], home_up + nav.s["rtl_alt_m"])
+        x, y, _ = a.st.position
+        nav.land = (x, y, a.st.euler[2])
         nav.rtl_dest = nav._rtl_destination(x, y)
 
     def on_active(self, nav: Navigator) -> Setpoint | None:
@@ -379,14 +349,7 @@ class RtlMode(NavigationMode):
 class MissionModeFlight(NavigationMode):
     """AUTO.MISSION / AUTO: the uploaded mission (``mission_flight``), a NAV_LAND landing."""
 
-    def on_activation(
-        self,
-        nav: Navigator,
-        st: VehicleState,
-        armed: bool,
-        needs_setpoints: bool,
-        takeoff_alt: float | None,
-    ) -> None:
+    def on_activation(self, nav: Navigator, a: Activation) -> None:
         if nav.mission is not None:
             nav.mission.enter()
 
