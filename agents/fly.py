@@ -10,9 +10,11 @@ holds the vehicle itself when a stream goes stale, when the vehicle would leave
 the mission area, when its altitude or speed leaves the limits, when time runs
 out, and on SIGINT / SIGTERM (or returns to launch, with a flag).
 
-Progress goes to stdout; errors and warnings to stderr. Exit status: 0 arrived
-(at an operator's point: at that point), 1 refused or failed (a MAVLink or
-vehicle error), 2 bad arguments, a bad policy file or an endpoint that cannot be
+Progress goes to stdout; errors and warnings (the vehicle's own among them) to
+stderr. Exit status: 0 arrived (at an operator's point: at that point), 1 refused or
+failed (a MAVLink or vehicle error, or a failure the vehicle showed in flight: a crash,
+a motor or the GPS unhealthy, the battery critical, the position frozen; see
+``fly_health``), 2 bad arguments, a bad policy file or an endpoint that cannot be
 opened or sends no HEARTBEAT (as ``evaluate``), 3 flown but not arrived (held
 for a limit or a stale stream, or the vehicle left OFFBOARD), 130 / 143
 interrupted by SIGINT / SIGTERM (held).
@@ -43,6 +45,7 @@ from .fly_config import (
     FlyError,
 )
 from .fly_endings import Endings
+from .fly_health import FlightHealth
 from .fly_preflight import Preflight
 from .fly_survivor import HandPoint, SurvivorWatch
 from .mavlink_client import (
@@ -259,6 +262,7 @@ class Flight(Preflight, Endings):
         c.start_offboard(self._velocity(t, 0.0, 0.0, t.yaw))
         self._wait(lambda t: c.in_mode("OFFBOARD"), 3.0, "OFFBOARD")
         self.say(f"fly: in {c.telemetry.mode}, flying the policy")
+        self.health = FlightHealth(c, self._clock, lambda: self.sys_status)
         return self._loop()
 
     def _next_frame(self, sp: VelocitySetpoint | None, after_s: float) -> Telemetry | None:
@@ -289,6 +293,11 @@ class Flight(Preflight, Endings):
                 text = ", ".join(f"{n.name} ({n.why}) for {a:.2f} s" for n, a in stale)
                 self._hold(f"stale telemetry: no {text}")
                 return EXIT_NOT_ARRIVED
+            for line in self.health.news():
+                self.warn(line)
+            failure = self.health.failure(t, sp)
+            if failure is not None:
+                return self.health.stop(failure, self.warn)
             if not c.in_mode("OFFBOARD"):
                 self.say(f"fly: the vehicle left OFFBOARD (now {t.mode}): the agent stops")
                 return EXIT_NOT_ARRIVED

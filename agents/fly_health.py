@@ -1,0 +1,136 @@
+"""What ``fly`` watches on the vehicle while the policy flies: its words and its failures.
+
+The vehicle's warnings (STATUSTEXT of severity WARNING or worse) go to the operator as
+they come, so a failsafe is said when it is taken, not guessed from a mode change. A
+failure the policy cannot fly through ends the flight with exit status 1: the vehicle
+disarmed in the air (a crash), a motor or the GPS reported unhealthy in SYS_STATUS, the
+battery at its critical level (BATTERY_STATUS charge state), or the position frozen
+(LOCAL_POSITION_NED repeating itself while the policy asks for speed: a stuck GPS, which
+no autopilot reports). All but a disarm are answered with LAND: a descent in place needs
+no position, and the vehicle will not fly far on what is left.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+from pymavlink.dialects.v20 import common as mavlink
+
+from .fly_config import EXIT_FAILED
+from .mavlink_client import MavlinkClient, MavlinkError, VelocitySetpoint
+from .telemetry import Telemetry
+
+FROZEN_S = 1.0
+"""Position and velocity repeated exactly this long while commanding speed: frozen."""
+FROZEN_MIN_SPEED_MPS = 1.0
+"""The commanded horizontal speed above which a repeated position cannot be a hover."""
+_WATCHED = {
+    mavlink.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS: "motor outputs",
+    mavlink.MAV_SYS_STATUS_SENSOR_GPS: "GPS",
+}
+_CRITICAL = {
+    mavlink.MAV_BATTERY_CHARGE_STATE_CRITICAL: "critical",
+    mavlink.MAV_BATTERY_CHARGE_STATE_EMERGENCY: "emergency",
+    mavlink.MAV_BATTERY_CHARGE_STATE_FAILED: "failed",
+}
+
+
+@dataclass(frozen=True)
+class VehicleFailure:
+    """Why the flight ends, and whether ``fly`` commands LAND."""
+
+    why: str
+    land: bool = True
+
+
+class FlightHealth:
+    """Watches one vehicle from the moment the policy starts flying."""
+
+    def __init__(
+        self,
+        client: MavlinkClient,
+        clock: Callable[[], float],
+        sys_status: Callable[[], object | None],
+    ) -> None:
+        self.client = client
+        self.clock = clock
+        self.sys_status = sys_status
+        self.texts_seen = client._statustext_count
+        self.charge_state = mavlink.MAV_BATTERY_CHARGE_STATE_UNDEFINED
+        self._position: tuple[float, ...] | None = None
+        self._same_since = clock()
+        self._commanded_since: float | None = None
+        status = sys_status()
+        self.healthy_at_start = 0 if status is None else status.onboard_control_sensors_health
+        client.add_listener(mavlink.MAVLINK_MSG_ID_BATTERY_STATUS, self._battery)
+        client.add_listener(mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED, self._local_position)
+
+    def _battery(self, msg) -> None:
+        if msg._header.srcComponent == self.client.target_component:
+            self.charge_state = msg.charge_state
+
+    def _local_position(self, msg) -> None:
+        if msg._header.srcComponent != self.client.target_component:
+            return
+        now = (msg.x, msg.y, msg.z, msg.vx, msg.vy, msg.vz)
+        if now != self._position:
+            self._position = now
+            self._same_since = self.clock()
+
+    def news(self) -> list[str]:
+        """The vehicle's warnings that came since the last call, one line each."""
+        c = self.client
+        n = min(c._statustext_count - self.texts_seen, len(c.statustexts))
+        self.texts_seen = c._statustext_count
+        if n <= 0:
+            return []
+        return [
+            f"fly: vehicle: {text}"
+            for severity, text in list(c.statustexts)[-n:]
+            if severity <= mavlink.MAV_SEVERITY_WARNING
+        ]
+
+    def failure(self, t: Telemetry, sp: VelocitySetpoint | None) -> VehicleFailure | None:
+        """The failure that ends the flight now, if any (``sp``: the last setpoint sent)."""
+        if not t.armed:
+            return VehicleFailure("the vehicle disarmed in the air (a crash?)", land=False)
+        status = self.sys_status()
+        if status is not None:
+            lost = self.healthy_at_start & ~status.onboard_control_sensors_health
+            names = [name for bit, name in _WATCHED.items() if lost & bit]
+            if names:
+                return VehicleFailure(f"{' and '.join(names)} reported unhealthy (SYS_STATUS)")
+        if self.charge_state in _CRITICAL:
+            return VehicleFailure(
+                f"battery at its {_CRITICAL[self.charge_state]} level "
+                f"({t.battery_remaining:.0%}, BATTERY_STATUS)"
+            )
+        now = self.clock()
+        commanding = sp is not None and (sp.vn * sp.vn + sp.ve * sp.ve) ** 0.5 > (
+            FROZEN_MIN_SPEED_MPS
+        )
+        if not commanding:
+            self._commanded_since = None
+        elif self._commanded_since is None:
+            self._commanded_since = now
+        if commanding and now - max(self._same_since, self._commanded_since) >= FROZEN_S:
+            return VehicleFailure(
+                f"position frozen: LOCAL_POSITION_NED unchanged for {now - self._same_since:.1f} s "
+                f"while the policy asks for {(sp.vn * sp.vn + sp.ve * sp.ve) ** 0.5:.1f} m/s "
+                "(a stuck GPS?)"
+            )
+        return None
+
+    def stop(self, failure: VehicleFailure, say: Callable[[str], None]) -> int:
+        """Say ``failure``, land unless the vehicle is disarmed, and give exit status 1."""
+        c = self.client
+        if not failure.land or not c.telemetry.armed:
+            say(f"fly: {failure.why}: the agent stops (vehicle {c.telemetry.mode})")
+            return EXIT_FAILED
+        try:
+            c.land(wait=False)
+            say(f"fly: {failure.why}: landing in place ({c.telemetry.mode})")
+        except MavlinkError as exc:
+            say(f"fly: {failure.why}: LAND failed: {exc}")
+        return EXIT_FAILED
