@@ -299,7 +299,9 @@ class Flight(Preflight, Endings):
             if failure is not None:
                 return self.health.stop(failure, self.warn)
             if not c.in_mode("OFFBOARD"):
-                self.say(f"fly: the vehicle left OFFBOARD (now {t.mode}): the agent stops")
+                said = self.health.explain(self.warn)
+                said = f"; the vehicle said: {said}" if said else ""
+                self.say(f"fly: the vehicle left OFFBOARD (now {t.mode}{said}): the agent stops")
                 return EXIT_NOT_ARRIVED
             view = self.policy_view(t)
             distance = math.hypot(*view.survivor_offset_ned()[:2])

@@ -12,6 +12,7 @@ no position, and the vehicle will not fly far on what is left.
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -90,6 +91,20 @@ class FlightHealth:
             for severity, text in list(c.statustexts)[-n:]
             if severity <= mavlink.MAV_SEVERITY_WARNING
         ]
+
+    def explain(self, warn: Callable[[str], None], wait_s: float = 0.5) -> str:
+        """After a mode change the agent did not ask for: the vehicle's words about it.
+
+        Relays the warnings that come within ``wait_s`` (a failsafe's STATUSTEXT may
+        trail its HEARTBEAT) and returns the last of them ("" if none)."""
+        end = time.monotonic() + wait_s
+        lines = self.news()
+        while not lines and time.monotonic() < end:
+            self.client.poll(0.05)
+            lines = self.news()
+        for line in lines:
+            warn(line)
+        return lines[-1].removeprefix("fly: vehicle: ") if lines else ""
 
     def failure(self, t: Telemetry, sp: VelocitySetpoint | None) -> VehicleFailure | None:
         """The failure that ends the flight now, if any (``sp``: the last setpoint sent)."""

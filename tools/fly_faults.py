@@ -92,12 +92,10 @@ class Ground:
     def poll(self, timeout_s: float) -> None:
         """Read what arrived within ``timeout_s`` and note the changes."""
         end = time.monotonic() + timeout_s
-        while True:
-            left = end - time.monotonic()
-            msg = self.conn.recv_match(blocking=left > 0, timeout=max(left, 0.0))
-            if msg is None:
-                return
-            self._take(msg)
+        while (left := end - time.monotonic()) > 0:
+            msg = self.conn.recv_match(blocking=True, timeout=left)
+            if msg is not None:
+                self._take(msg)
 
     def _take(self, msg: Any) -> None:
         kind = msg.get_type()
