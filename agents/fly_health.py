@@ -59,6 +59,7 @@ class FlightHealth:
         self.sys_status = sys_status
         self.texts_seen = client._statustext_count
         self.charge_state = mavlink.MAV_BATTERY_CHARGE_STATE_UNDEFINED
+        self.last_said: tuple[float, str] | None = None
         self._position: tuple[float, ...] | None = None
         self._same_since = clock()
         self._commanded_since: float | None = None
@@ -86,25 +87,33 @@ class FlightHealth:
         self.texts_seen = c._statustext_count
         if n <= 0:
             return []
-        return [
-            f"fly: vehicle: {text}"
+        texts = [
+            text
             for severity, text in list(c.statustexts)[-n:]
             if severity <= mavlink.MAV_SEVERITY_WARNING
         ]
+        if texts:
+            self.last_said = (time.monotonic(), texts[-1])
+        return [f"fly: vehicle: {text}" for text in texts]
 
-    def explain(self, warn: Callable[[str], None], wait_s: float = 0.5) -> str:
+    def explain(
+        self, warn: Callable[[str], None], recent_s: float = 1.5, wait_s: float = 0.5
+    ) -> str:
         """After a mode change the agent did not ask for: the vehicle's words about it.
 
-        Relays the warnings that come within ``wait_s`` (a failsafe's STATUSTEXT may
-        trail its HEARTBEAT) and returns the last of them ("" if none)."""
-        end = time.monotonic() + wait_s
+        The last warning relayed within ``recent_s`` before (the HEARTBEAT that shows the
+        new mode comes once a second), or else the first to come within ``wait_s`` after;
+        relays what comes. "" if the vehicle said nothing."""
+        now = time.monotonic()
+        if self.last_said is not None and now - self.last_said[0] <= recent_s:
+            return self.last_said[1]
         lines = self.news()
-        while not lines and time.monotonic() < end:
+        while not lines and time.monotonic() < now + wait_s:
             self.client.poll(0.05)
             lines = self.news()
         for line in lines:
             warn(line)
-        return lines[-1].removeprefix("fly: vehicle: ") if lines else ""
+        return self.last_said[1] if lines else ""
 
     def failure(self, t: Telemetry, sp: VelocitySetpoint | None) -> VehicleFailure | None:
         """The failure that ends the flight now, if any (``sp``: the last setpoint sent)."""
