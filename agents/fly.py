@@ -13,10 +13,10 @@ out, and on SIGINT / SIGTERM (or returns to launch, with a flag).
 Progress goes to stdout; errors and warnings (the vehicle's own among them) to
 stderr. Exit status: 0 arrived (at an operator's point: at that point), 1 refused or
 failed (a MAVLink or vehicle error, or a failure the vehicle showed in flight: a crash,
-a motor or the GPS unhealthy, the battery critical, the position frozen; see
-``fly_health``), 2 bad arguments, a bad policy file or an endpoint that cannot be
-opened or sends no HEARTBEAT (as ``evaluate``), 3 flown but not arrived (held
-for a limit or a stale stream, or the vehicle left OFFBOARD), 130 / 143
+a motor or the GPS unhealthy, the battery critical, the position or the range sensor
+frozen; see ``fly_health``), 2 bad arguments, a bad policy file or an endpoint that
+cannot be opened or sends no HEARTBEAT (as ``evaluate``), 3 flown but not arrived
+(held for a limit or a stale stream, or the vehicle left OFFBOARD), 130 / 143
 interrupted by SIGINT / SIGTERM (held).
 """
 
@@ -297,7 +297,7 @@ class Flight(Preflight, Endings):
                 self.warn(line)
             failure = self.health.failure(t, sp)
             if failure is not None:
-                return self.health.stop(failure, self.warn)
+                return self.health.stop(failure, self.warn, self._hold)
             if not c.in_mode("OFFBOARD"):
                 said = self.health.explain(self.warn)
                 said = f"; the vehicle said: {said}" if said else ""

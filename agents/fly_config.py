@@ -20,6 +20,8 @@ ALTITUDE_TOLERANCE_M = 3.0
 SPEED_TOLERANCE_MPS = 5.0
 STANDOFF_TIME_S = 10.0
 """At most this long (vehicle time) to reach the standoff point before holding."""
+STANDOFF_MISS_M = 2.0
+"""Held farther than the standoff plus this: the operator is warned."""
 ALTITUDE_GAIN = 1.0
 MAX_CLIMB_MPS = 1.5
 RANGE_SENSOR_NEEDED = (

@@ -7,6 +7,7 @@ import signal
 
 from .fly_config import (
     EXIT_ARRIVED,
+    STANDOFF_MISS_M,
     STANDOFF_TIME_S,
 )
 from .mavlink_client import (
@@ -73,6 +74,11 @@ class Endings:
         gap = math.hypot(t.position_ned[0] - sn, t.position_ned[1] - se)
         whom = "the operator's survivor point" if self.hand is not None else "the survivor"
         self.say(f"fly: holding {gap:.1f} m from {whom} ({t.mode})")
+        if gap > self.cfg.standoff_m + STANDOFF_MISS_M:
+            self.warn(
+                f"fly: warning: the standoff of {self.cfg.standoff_m:g} m was not reached; "
+                "the reported position (or the survivor's) may be wrong"
+            )
 
     def _hold(self, why: str) -> None:
         c = self.client

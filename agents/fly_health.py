@@ -4,10 +4,12 @@ The vehicle's warnings (STATUSTEXT of severity WARNING or worse) go to the opera
 they come, so a failsafe is said when it is taken, not guessed from a mode change. A
 failure the policy cannot fly through ends the flight with exit status 1: the vehicle
 disarmed in the air (a crash), a motor or the GPS reported unhealthy in SYS_STATUS, the
-battery at its critical level (BATTERY_STATUS charge state), or the position frozen
+battery at its critical level (BATTERY_STATUS charge state), the position frozen
 (LOCAL_POSITION_NED repeating itself while the policy asks for speed: a stuck GPS, which
-no autopilot reports). All but a disarm are answered with LAND: a descent in place needs
-no position, and the vehicle will not fly far on what is left.
+no autopilot reports) or the range sensor frozen (OBSTACLE_DISTANCE repeating a scan
+that sees something while the vehicle moves). A motor, GPS or battery failure is
+answered with LAND: a descent in place needs no position, and the vehicle will not fly
+far on what is left; a frozen range sensor with a hold, since the position is good.
 """
 
 from __future__ import annotations
@@ -26,6 +28,8 @@ FROZEN_S = 1.0
 """Position and velocity repeated exactly this long while commanding speed: frozen."""
 FROZEN_MIN_SPEED_MPS = 1.0
 """The commanded horizontal speed above which a repeated position cannot be a hover."""
+RECENT_S = 1.5
+"""A vehicle's warning this recent explains what the agent sees now."""
 _WATCHED = {
     mavlink.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS: "motor outputs",
     mavlink.MAV_SYS_STATUS_SENSOR_GPS: "GPS",
@@ -39,10 +43,10 @@ _CRITICAL = {
 
 @dataclass(frozen=True)
 class VehicleFailure:
-    """Why the flight ends, and whether ``fly`` commands LAND."""
+    """Why the flight ends, and what ``fly`` commands: "land", "hold" or "none"."""
 
     why: str
-    land: bool = True
+    action: str = "land"
 
 
 class FlightHealth:
@@ -63,10 +67,15 @@ class FlightHealth:
         self._position: tuple[float, ...] | None = None
         self._same_since = clock()
         self._commanded_since: float | None = None
+        self._scan: tuple[int, ...] | None = None
+        self._scan_since = clock()
+        self._scan_sees = False
+        self._moving_since: float | None = None
         status = sys_status()
         self.healthy_at_start = 0 if status is None else status.onboard_control_sensors_health
         client.add_listener(mavlink.MAVLINK_MSG_ID_BATTERY_STATUS, self._battery)
         client.add_listener(mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED, self._local_position)
+        client.add_listener(mavlink.MAVLINK_MSG_ID_OBSTACLE_DISTANCE, self._obstacle_distance)
 
     def _battery(self, msg) -> None:
         if msg._header.srcComponent == self.client.target_component:
@@ -79,6 +88,17 @@ class FlightHealth:
         if now != self._position:
             self._position = now
             self._same_since = self.clock()
+
+    def _obstacle_distance(self, msg) -> None:
+        scan = tuple(msg.distances)
+        if scan != self._scan:
+            self._scan = scan
+            self._scan_since = self.clock()
+            self._scan_sees = any(d <= msg.max_distance for d in scan)
+
+    def _recent_text(self) -> str:
+        said = self.last_said
+        return said[1] if said is not None and time.monotonic() - said[0] <= RECENT_S else ""
 
     def news(self) -> list[str]:
         """The vehicle's warnings that came since the last call, one line each."""
@@ -96,17 +116,15 @@ class FlightHealth:
             self.last_said = (time.monotonic(), texts[-1])
         return [f"fly: vehicle: {text}" for text in texts]
 
-    def explain(
-        self, warn: Callable[[str], None], recent_s: float = 1.5, wait_s: float = 0.5
-    ) -> str:
+    def explain(self, warn: Callable[[str], None], wait_s: float = 0.5) -> str:
         """After a mode change the agent did not ask for: the vehicle's words about it.
 
-        The last warning relayed within ``recent_s`` before (the HEARTBEAT that shows the
+        The last warning relayed within ``RECENT_S`` before (the HEARTBEAT that shows the
         new mode comes once a second), or else the first to come within ``wait_s`` after;
         relays what comes. "" if the vehicle said nothing."""
         now = time.monotonic()
-        if self.last_said is not None and now - self.last_said[0] <= recent_s:
-            return self.last_said[1]
+        if self._recent_text():
+            return self._recent_text()
         lines = self.news()
         while not lines and time.monotonic() < now + wait_s:
             self.client.poll(0.05)
@@ -118,7 +136,9 @@ class FlightHealth:
     def failure(self, t: Telemetry, sp: VelocitySetpoint | None) -> VehicleFailure | None:
         """The failure that ends the flight now, if any (``sp``: the last setpoint sent)."""
         if not t.armed:
-            return VehicleFailure("the vehicle disarmed in the air (a crash?)", land=False)
+            said = self._recent_text()
+            said = f" (it said: {said})" if said else " (a crash?)"
+            return VehicleFailure(f"the vehicle disarmed in the air{said}", "none")
         status = self.sys_status()
         if status is not None:
             lost = self.healthy_at_start & ~status.onboard_control_sensors_health
@@ -144,13 +164,31 @@ class FlightHealth:
                 f"while the policy asks for {(sp.vn * sp.vn + sp.ve * sp.ve) ** 0.5:.1f} m/s "
                 "(a stuck GPS?)"
             )
+        moving = t.horizontal_speed > FROZEN_MIN_SPEED_MPS
+        if not moving:
+            self._moving_since = None
+        elif self._moving_since is None:
+            self._moving_since = now
+        if moving and self._scan_sees:
+            if now - max(self._scan_since, self._moving_since) >= FROZEN_S:
+                return VehicleFailure(
+                    f"range sensor frozen: OBSTACLE_DISTANCE unchanged for "
+                    f"{now - self._scan_since:.1f} s while moving at "
+                    f"{t.horizontal_speed:.1f} m/s (a stuck lidar?)",
+                    "hold",
+                )
         return None
 
-    def stop(self, failure: VehicleFailure, say: Callable[[str], None]) -> int:
-        """Say ``failure``, land unless the vehicle is disarmed, and give exit status 1."""
+    def stop(
+        self, failure: VehicleFailure, say: Callable[[str], None], hold: Callable[[str], None]
+    ) -> int:
+        """Say ``failure``, land or ``hold(why)`` if the vehicle is still armed; exit 1."""
         c = self.client
-        if not failure.land or not c.telemetry.armed:
-            say(f"fly: {failure.why}: the agent stops (vehicle {c.telemetry.mode})")
+        if failure.action == "none" or not c.telemetry.armed:
+            say(f"fly: {failure.why}: the agent stops")
+            return EXIT_FAILED
+        if failure.action == "hold":
+            hold(failure.why)
             return EXIT_FAILED
         try:
             c.land(wait=False)

@@ -74,6 +74,14 @@ def test_a_critical_battery_stops_the_policy_and_lands(tmp_path):
     assert "AUTO.LAND" in _modes_after_injection(run)
 
 
+def test_a_stuck_lidar_is_caught_as_a_frozen_scan_and_held(tmp_path):
+    run, text = _fly(tmp_path, "lidar_stuck")
+    assert run["fly_exit"] == 1, text
+    assert _said_within(run, "range sensor frozen: OBSTACLE_DISTANCE unchanged for 1.", 3.0), text
+    assert "(a stuck lidar?): holding (AUTO.LOITER)" in text
+    assert run["vehicle_end"] == "holding (AUTO.LOITER)", run["ground_timeline"]
+
+
 def test_a_lost_link_ends_with_the_vehicles_failsafe_named(tmp_path):
     run, text = _fly(tmp_path, "link_loss")
     assert run["fly_exit"] == 3, text

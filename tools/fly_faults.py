@@ -300,6 +300,8 @@ def fly_once(
         out.join()
         ground.close()
     events = _events(log) if log is not None and log.exists() else []
+    own = [(t, line) for t, _, line in out.lines if not line.startswith("fly: vehicle: ")]
+    said_at, final = own[-1] if own else (None, "")
     offboard = out.offboard_at
     return {
         "autopilot": autopilot,
@@ -316,6 +318,10 @@ def fly_once(
         "fly_end_after_inject_s": (
             None if fly_end is None or injected_at is None else round(fly_end - injected_at, 2)
         ),
+        "fly_final_after_inject_s": (
+            None if said_at is None or injected_at is None else round(said_at - injected_at, 2)
+        ),
+        "fly_final_line": final,
         "fly_last_lines": [f"{s}: {line}" for _, s, line in out.lines[-6:]],
         "fly_lines": [f"{t:7.2f} {s}: {line}" for t, s, line in out.lines],
         "vehicle_end": _vehicle_end(ground),
@@ -337,23 +343,25 @@ def failsafe_of(run: dict[str, Any]) -> str:
     return "; ".join(dict.fromkeys(texts)) if texts else "none"
 
 
+def _seconds(value: float | None) -> str:
+    return "-" if value is None else f"{value:.1f}"
+
+
 def markdown(runs: list[dict[str, Any]]) -> str:
     """One row per run, in the order flown."""
     head = (
-        "| autopilot | fault | seed | fly exit | fly's last line | vehicle failsafe | "
-        "vehicle at the end | fly ended after injection (s) | events |\n"
-        "|---|---|---|---|---|---|---|---|---|\n"
+        "| autopilot | fault | seed | fly exit | fly's final line | said after injection (s) "
+        "| process exit after (s) | vehicle failsafe | vehicle at the end | events |\n"
+        "|---|---|---|---|---|---|---|---|---|---|\n"
     )
     rows = []
     for r in runs:
-        last = next((line.split(": ", 1)[1] for line in reversed(r["fly_last_lines"])), "").replace(
-            "|", "/"
-        )
-        after = r["fly_end_after_inject_s"]
+        last = r["fly_final_line"].replace("|", "/")
+        said, ended = r["fly_final_after_inject_s"], r["fly_end_after_inject_s"]
         rows.append(
             f"| {r['autopilot']} | {r['kind']} | {r['seed']} | {r['fly_exit']} | {last} | "
-            f"{failsafe_of(r)} | {r['vehicle_end']} | "
-            f"{'-' if after is None else f'{after:.1f}'} | {', '.join(r['events']) or '-'} |"
+            f"{_seconds(said)} | {_seconds(ended)} | {failsafe_of(r)} | {r['vehicle_end']} | "
+            f"{', '.join(dict.fromkeys(r['events'])) or '-'} |"
         )
     return head + "\n".join(rows) + "\n"
 
