@@ -19,9 +19,9 @@ POLICY = str(ROOT / "tests" / "data" / "flight_policy.pt")
 pytestmark = [pytest.mark.slow, pytest.mark.timeout(300)]
 
 
-def _fly(tmp_path: Path, kind: str) -> tuple[dict, str]:
+def _fly(tmp_path: Path, kind: str, seed: int = 0) -> tuple[dict, str]:
     tool = load_tool("fly_faults")
-    run = tool.fly_once(POLICY, kind, 0, inject_after_s=1.0, watch_after_s=3.0, log_dir=tmp_path)
+    run = tool.fly_once(POLICY, kind, seed, inject_after_s=1.0, watch_after_s=3.0, log_dir=tmp_path)
     assert run["inject_ack"] == "MAV_RESULT_ACCEPTED", run["ground_timeline"]
     return run, "\n".join(run["fly_lines"])
 
@@ -75,7 +75,9 @@ def test_a_critical_battery_stops_the_policy_and_lands(tmp_path):
 
 
 def test_a_stuck_lidar_is_caught_as_a_frozen_scan_and_held(tmp_path):
-    run, text = _fly(tmp_path, "lidar_stuck")
+    # seed 1: cylinders within the lidar's 30 m all along (on seed 0 the scan that
+    # sticks sees nothing, which no check can tell from open ground)
+    run, text = _fly(tmp_path, "lidar_stuck", seed=1)
     assert run["fly_exit"] == 1, text
     assert _said_within(run, "range sensor frozen: OBSTACLE_DISTANCE unchanged for 1.", 3.0), text
     assert "(a stuck lidar?): holding (AUTO.LOITER)" in text
