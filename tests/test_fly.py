@@ -1,7 +1,7 @@
 """``uav-sar-agent fly`` against the simulator as a plain vehicle (no world control), over UDP.
 
 Every flight is two real processes on loopback: ``python -m uav_sar_sim
---no-world-control`` and ``python -m agents.fly.policy_flight``. What the vehicle did is read
+--no-world-control`` and ``python -m agents.fly``. What the vehicle did is read
 from the simulator's own log (its events and mode changes), what the agent did
 from its output.
 """

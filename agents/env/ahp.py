@@ -21,7 +21,8 @@ rows). Entries are integers 1..9 or strings ``"1/2"`` .. ``"1/9"``; a number wit
 scale value (``0.333``) is read as that value. Optional ``cr_limit`` and
 ``cr_override_reason`` raise the CR limit of one matrix.
 
-Run ``python -m agents.env.ahp`` to print the weight table beside the paper's Table I.
+Run ``uav-sar-agent ahp`` (or ``python -m agents.env.ahp_report``) to print the weight
+table beside the paper's Table I.
 """
 
 from __future__ import annotations
@@ -385,9 +386,3 @@ def load_ahp(path: str | os.PathLike[str] | None = None, l4_variant: str = "tabl
         thresholds=ahp.thresholds,
         source=ahp.path,
     )
-
-
-if __name__ == "__main__":
-    from agents.env.ahp_report import main
-
-    raise SystemExit(main())

@@ -1,4 +1,7 @@
-"""The AHP weight table beside Table I: ``uav-sar-agent ahp``, ``python -m agents.env.ahp``."""
+"""The AHP weight table beside Table I.
+
+``uav-sar-agent ahp`` or ``python -m agents.env.ahp_report``.
+"""
 
 from __future__ import annotations
 
@@ -89,7 +92,7 @@ def _print_text(report: dict[str, Any]) -> None:
 def main(argv: Sequence[str] | None = None) -> int:
     """Print the AHP weight table beside Table I; 0 on success, 2 on a bad file."""
     parser = argparse.ArgumentParser(
-        prog="python -m agents.env.ahp",
+        prog="python -m agents.env.ahp_report",
         description="AHP reward weights per state category, beside the paper's Table I.",
         formatter_class=HelpFormatter,
     )
@@ -115,3 +118,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     else:
         _print_text(table)
     return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

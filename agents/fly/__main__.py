@@ -1,5 +1,7 @@
 """``python -m agents.fly POLICY --endpoint ...``: the same as ``uav-sar-agent fly``."""
 
-from agents.fly.policy_flight import main
+import sys
 
-raise SystemExit(main())
+from agents.cli import main
+
+raise SystemExit(main(["fly", *sys.argv[1:]]))

@@ -24,7 +24,6 @@ from __future__ import annotations
 
 import math
 import signal
-import sys
 import time
 from collections.abc import Callable
 
@@ -372,10 +371,3 @@ class Flight(Preflight, Endings):
             f"obstacle {obstacle:5.1f} m  battery {battery:4.0%}  {t.mode}  "
             f"at {an:+6.1f} N {ae:+6.1f} E of the area centre"
         )
-
-
-def main(argv: list[str] | None = None) -> int:
-    """``python -m agents.fly POLICY --endpoint ...`` (the same as ``uav-sar-agent fly``)."""
-    from agents.cli import main as cli_main
-
-    return cli_main(["fly", *(sys.argv[1:] if argv is None else argv)])
