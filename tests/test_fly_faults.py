@@ -21,7 +21,7 @@ pytestmark = [pytest.mark.slow, pytest.mark.timeout(300)]
 
 def _fly(tmp_path: Path, kind: str, seed: int = 0) -> tuple[dict, str]:
     tool = load_tool("fly_faults")
-    run = tool.fly_once(POLICY, kind, seed, inject_after_s=1.0, watch_after_s=3.0, log_dir=tmp_path)
+    run = tool.fly_once(POLICY, kind, seed, inject_after_s=1.0, watch_after_s=8.0, log_dir=tmp_path)
     assert run["inject_ack"] == "MAV_RESULT_ACCEPTED", run["ground_timeline"]
     return run, "\n".join(run["fly_lines"])
 

@@ -62,7 +62,7 @@ class FlightHealth:
         self.client = client
         self.clock = clock
         self.sys_status = sys_status
-        self.texts_seen = client._statustext_count
+        self.texts_seen = client.statustext_count
         self.charge_state = mavlink.MAV_BATTERY_CHARGE_STATE_UNDEFINED
         self.last_said: tuple[float, str] | None = None
         self._position: tuple[float, ...] | None = None
@@ -104,8 +104,8 @@ class FlightHealth:
     def news(self) -> list[str]:
         """The vehicle's warnings that came since the last call, one line each."""
         c = self.client
-        n = min(c._statustext_count - self.texts_seen, len(c.statustexts))
-        self.texts_seen = c._statustext_count
+        n = min(c.statustext_count - self.texts_seen, len(c.statustexts))
+        self.texts_seen = c.statustext_count
         if n <= 0:
             return []
         texts = [

@@ -214,6 +214,11 @@ class MavlinkClient:
         return self.connection.statustexts
 
     @property
+    def statustext_count(self) -> int:
+        """STATUSTEXT lines seen so far (chunks of one line count once)."""
+        return self.connection.statustext_count
+
+    @property
     def telemetry(self) -> Telemetry:
         """A snapshot of the latest telemetry (after reading what is waiting)."""
         return self.connection.telemetry
