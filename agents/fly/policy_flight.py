@@ -32,35 +32,38 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from agents.env.mission_info import load_mission_info
 from agents.env.observation import observation_size, observe
-from agents.fly.fly_area import AreaFrame, policy_ranges
+from agents.fly.fly_area import AreaFrame, area_frame, policy_ranges
 from agents.fly.fly_config import (
+    _UNHEALTHY_IGNORED,
     ALTITUDE_GAIN,
     ALTITUDE_TOLERANCE_M,
+    EXIT_ARRIVED,
     EXIT_FAILED,
     EXIT_NOT_ARRIVED,
     FENCE_DECEL_MPS2,
     MAX_CLIMB_MPS,
     RANGE_SENSOR_NEEDED,
     SPEED_TOLERANCE_MPS,
+    STANDOFF_MISS_M,
+    STANDOFF_TIME_S,
     FlyConfig,
     FlyError,
 )
-from agents.fly.fly_endings import Endings
 from agents.fly.fly_health import FlightHealth
-from agents.fly.fly_preflight import Preflight
 from agents.fly.fly_survivor import HandPoint, SurvivorWatch
 from agents.link.mavlink_client import (
+    ConditionTimeout,
     HeartbeatTimeout,
     MavlinkClient,
     MavlinkError,
     VelocitySetpoint,
 )
 from agents.link.mavlink_modes import Autopilot
-from agents.link.streams import StreamWatch
+from agents.link.streams import StreamNeed, StreamWatch
 from agents.link.vehicle_telemetry import Telemetry
 
 
-class Flight(Preflight, Endings):
+class Flight:
     """One ``fly`` run on one connected client."""
 
     def __init__(
@@ -371,3 +374,255 @@ class Flight(Preflight, Endings):
             f"obstacle {obstacle:5.1f} m  battery {battery:4.0%}  {t.mode}  "
             f"at {an:+6.1f} N {ae:+6.1f} E of the area centre"
         )
+
+    # -- before arming: streams measured, vehicle healthy, area and survivor known --------
+
+    def _needs(self) -> list[StreamNeed]:
+        c = self.info.control_hz
+        stale = self.cfg.stale_s
+        m = mavlink
+        needs = [
+            StreamNeed(m.MAVLINK_MSG_ID_LOCAL_POSITION_NED, 2 * c, 0.8 * c, stale, "position"),
+            StreamNeed(m.MAVLINK_MSG_ID_ATTITUDE, 2 * c, 0.8 * c, stale, "heading"),
+            StreamNeed(
+                m.MAVLINK_MSG_ID_OBSTACLE_DISTANCE,
+                c if self.cfg.obstacle_component is None else 0.0,
+                0.8 * c,
+                stale,
+                "the lidar",
+                self.cfg.obstacle_component,
+            ),
+            StreamNeed(m.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, 5.0, 1.0, None, "home altitude"),
+            StreamNeed(m.MAVLINK_MSG_ID_SYS_STATUS, 2.0, 0.5, None, "health, battery"),
+            StreamNeed(m.MAVLINK_MSG_ID_BATTERY_STATUS, 2.0, 0.0, None, "battery"),
+            StreamNeed(m.MAVLINK_MSG_ID_EXTENDED_SYS_STATE, 2.0, 0.5, None, "landed state"),
+            StreamNeed(m.MAVLINK_MSG_ID_HOME_POSITION, 0.5, 0.0, None, "home"),
+            StreamNeed(m.MAVLINK_MSG_ID_HEARTBEAT, 0.0, 0.5, 3.0, "mode, armed"),
+        ]
+        if self.cfg.survivor_geo is None and self.cfg.survivor_ne is None:
+            needs.append(
+                StreamNeed(
+                    m.MAVLINK_MSG_ID_FOLLOW_TARGET,
+                    0.0,
+                    0.0,
+                    max(2.0, stale),
+                    "the survivor",
+                    self.cfg.survivor_component,
+                )
+            )
+        return needs
+
+    def _wait(
+        self,
+        condition: Callable[[Telemetry], bool],
+        timeout_s: float,
+        what: str,
+        interruptible: bool = True,
+    ) -> Telemetry:
+        """Wait for ``condition`` (or, if ``interruptible``, a signal) for ``timeout_s``
+        on the flight clock.
+
+        In lockstep that is vehicle time (the waits step the clock), with a wall
+        clock backstop; raises ``ConditionTimeout`` naming ``what``.
+        """
+        start = self._clock()
+
+        def stop() -> bool:
+            return interruptible and self.signal_received is not None
+
+        t = self.client.wait_until(
+            lambda t: condition(t) or stop() or self._clock() - start > timeout_s,
+            timeout_s * 10.0 + 10.0,
+            what,
+        )
+        if not condition(t) and not stop():
+            raise ConditionTimeout(
+                f"{what}: not reached within {timeout_s:g} s (mode {t.mode}, armed {t.armed}, "
+                f"landed state {t.landed_state})"
+            )
+        return t
+
+    def _keep_sys_status(self, msg) -> None:
+        if msg._header.srcComponent == self.client.target_component:
+            self.sys_status = msg
+
+    def _check_streams(self, watch: StreamWatch, rates: dict[int, float]) -> None:
+        short = watch.shortfalls(rates)
+        od = mavlink.MAVLINK_MSG_ID_OBSTACLE_DISTANCE
+        for need, _ in short:
+            if need.msg_id == od and watch.counts[od] == 0:
+                raise FlyError(f"no OBSTACLE_DISTANCE from the vehicle: {RANGE_SENSOR_NEEDED}")
+        if short:
+            text = ", ".join(
+                f"{n.name} {r:.1f} Hz (needs {n.min_hz:g} Hz for {n.why})" for n, r in short
+            )
+            raise FlyError(f"telemetry too slow or missing: {text}; not arming")
+
+    def _check_health(self) -> None:
+        t = self.client.telemetry
+        if t.armed:
+            raise FlyError("the vehicle is already armed: fly starts on the ground, disarmed")
+        if t.system_status in (
+            mavlink.MAV_STATE_CRITICAL,
+            mavlink.MAV_STATE_EMERGENCY,
+        ):
+            raise FlyError(f"the vehicle reports system status {t.system_status} (not healthy)")
+        s = self.sys_status
+        if s is not None:
+            bad = (
+                s.onboard_control_sensors_present
+                & s.onboard_control_sensors_enabled
+                & ~s.onboard_control_sensors_health
+                & ~_UNHEALTHY_IGNORED
+            )
+            if bad:
+                names = [
+                    e.name.removeprefix("MAV_SYS_STATUS_").removeprefix("SENSOR_")
+                    for bit, e in mavlink.enums["MAV_SYS_STATUS_SENSOR"].items()
+                    if bit & bad and bit & (bit - 1) == 0
+                ]
+                raise FlyError(f"unhealthy on the vehicle: {', '.join(names)}; not arming")
+        if not t.battery_remaining >= self.cfg.min_battery:
+            raise FlyError(
+                f"battery {t.battery_remaining:.0%} is below the {self.cfg.min_battery:.0%} "
+                "needed to start"
+            )
+
+    def _find_frame(self) -> None:
+        c = self.client
+        try:
+            self._wait(lambda t: math.isfinite(t.origin_lat_deg), 3.0, "GPS_GLOBAL_ORIGIN")
+        except MavlinkError:
+            self._wait(lambda t: math.isfinite(t.home_lat_deg), 3.0, "HOME_POSITION")
+        self.frame = area_frame(
+            c.telemetry, self.info.half_size_m, self.cfg.area_centre, self.info.home[:2]
+        )
+
+    def _find_survivor(self) -> None:
+        cfg, t = self.cfg, self.client.telemetry
+        if cfg.survivor_geo is not None:
+            self.survivor_ne = self.frame.to_local(*cfg.survivor_geo)
+            self.survivor_source = f"--survivor {cfg.survivor_geo[0]:.7f},{cfg.survivor_geo[1]:.7f}"
+        elif cfg.survivor_ne is not None:
+            if not math.isfinite(t.home_position_ned[0]):
+                raise FlyError(
+                    "--survivor-ne is relative to home: the vehicle sent no HOME_POSITION"
+                )
+            self.survivor_ne = (
+                t.home_position_ned[0] + cfg.survivor_ne[0],
+                t.home_position_ned[1] + cfg.survivor_ne[1],
+            )
+            self.survivor_source = f"--survivor-ne {cfg.survivor_ne[0]:g},{cfg.survivor_ne[1]:g}"
+        else:
+            try:
+                self._wait(lambda t: math.isfinite(t.survivor_lat_deg), 3.0, "FOLLOW_TARGET")
+            except MavlinkError:
+                raise FlyError(
+                    f"no survivor: no FOLLOW_TARGET from component {cfg.survivor_component}; "
+                    "give --survivor LAT,LON or --survivor-ne N,E (metres from home)"
+                ) from None
+            self.survivor_source = f"FOLLOW_TARGET (component {cfg.survivor_component})"
+
+    def _survivor(self, t: Telemetry) -> tuple[tuple[float, float], tuple[float, float]]:
+        """Survivor position (local NED) and velocity."""
+        if self.survivor_ne is not None:
+            return self.survivor_ne, (0.0, 0.0)
+        v = t.survivor_velocity_ned
+        return self.frame.to_local(t.survivor_lat_deg, t.survivor_lon_deg), (v[0], v[1])
+
+    def _check_start(self, t: Telemetry) -> None:
+        n, e, _ = t.position_ned
+        if not self.frame.inside(n, e, self.cfg.fence_margin_m):
+            an, ae = self.frame.to_area(n, e)
+            raise FlyError(
+                f"the vehicle is {an:.1f} m N, {ae:.1f} m E of the area centre "
+                f"({self.frame.source}): outside the mission area"
+            )
+        (sn, se), _ = self._survivor(t)
+        if not self.frame.inside(sn, se):
+            raise FlyError("the survivor is outside the mission area")
+
+    # -- the end: the standoff beside the survivor, hold, land or RTL, interrupts ---------
+
+    def _finish(self, t: Telemetry, distance: float, speed: float) -> int:
+        c, how = self.client, self.cfg.finish
+        if self.hand is not None:
+            self.say(self.hand.arrival_line(self._clock(), distance, speed))
+        else:
+            self.say(
+                f"fly: arrived: {distance:.1f} m from the survivor at {speed:.1f} m/s "
+                f"(safe distance {self.info.arrival_radius_m:g} m)"
+            )
+        if how == "land":
+            self.say("fly: landing")
+            c.land(wait=True, timeout_s=120.0)
+            self.say("fly: landed")
+        elif how == "rtl":
+            c.return_to_launch()
+            self.say(f"fly: returning to launch ({c.telemetry.mode})")
+        else:
+            self._standoff(t)
+        return EXIT_ARRIVED
+
+    def _standoff(self, t: Telemetry) -> None:
+        """Fly to ``standoff_m`` from the survivor, on the side the vehicle is (position
+        setpoints that follow the survivor, facing it), then hold."""
+        c = self.client
+        (sn, se), _ = self._survivor(t)
+        n, e, _ = t.position_ned
+        dn, de = n - sn, e - se
+        if math.hypot(dn, de) < 0.1:
+            dn, de = -t.velocity_ned[0], -t.velocity_ned[1]
+        d = math.hypot(dn, de)
+        if d < 1e-6:
+            dn, de, d = 1.0, 0.0, 1.0
+        r = self.cfg.standoff_m
+        un, ue = dn / d, de / d
+        start = self._clock()
+        while self._clock() - start < STANDOFF_TIME_S and self.signal_received is None:
+            (sn, se), _ = self._survivor(t)
+            pn, pe = sn + un * r, se + ue * r
+            near = math.hypot(t.position_ned[0] - pn, t.position_ned[1] - pe) < 0.5
+            if near and t.horizontal_speed < 0.3:
+                break
+            sp = VelocitySetpoint(
+                0.0, 0.0, 0.0, yaw=math.atan2(-ue, -un), north=pn, east=pe, down=-self.altitude
+            )
+            nxt = self._next_frame(sp, t.time_s + self.dt)
+            if nxt is None:
+                break
+            t = nxt
+        self._hold("at the operator's point" if self.hand is not None else "arrived")
+        t = c.telemetry
+        (sn, se), _ = self._survivor(t)
+        gap = math.hypot(t.position_ned[0] - sn, t.position_ned[1] - se)
+        whom = "the operator's survivor point" if self.hand is not None else "the survivor"
+        self.say(f"fly: holding {gap:.1f} m from {whom} ({t.mode})")
+        if gap > self.cfg.standoff_m + STANDOFF_MISS_M:
+            self.warn(
+                f"fly: warning: the standoff of {self.cfg.standoff_m:g} m was not reached; "
+                "the reported position (or the survivor's) may be wrong"
+            )
+
+    def _hold(self, why: str) -> None:
+        c = self.client
+        try:
+            c.hold()
+            self._wait(lambda t: c.in_mode("HOLD"), 3.0, "HOLD", interruptible=False)
+            self.say(f"fly: {why}: holding ({c.telemetry.mode})")
+        except MavlinkError as exc:
+            self.warn(f"fly: {why}: HOLD failed: {exc}")
+
+    def _interrupted(self) -> int:
+        name = signal.Signals(self.signal_received).name
+        if not (self.airborne and self.client.telemetry.armed):
+            self.say(f"fly: {name} before arming: stopped, nothing was flown")
+        elif self.cfg.on_interrupt == "rtl":
+            try:
+                self.client.return_to_launch()
+                self.say(f"fly: {name}: returning to launch ({self.client.telemetry.mode})")
+            except MavlinkError as exc:
+                self.warn(f"fly: {name}: RTL failed: {exc}")
+        else:
+            self._hold(name)
+        return 128 + self.signal_received
