@@ -29,7 +29,6 @@ import argparse
 import json
 import math
 import os
-import platform
 import statistics
 import time
 
@@ -43,6 +42,7 @@ from agents.perception.estimate import SurvivorEstimate
 from agents.perception.geolocate import geolocate
 from agents.search.report import summarise
 from agents.search.search_config import load_search_config
+from sar_common.provenance import machine_info
 from uav_sar_sim.frames import enu_to_ned
 from uav_sar_sim.sim import Simulator
 
@@ -222,17 +222,6 @@ def missions(args) -> dict:
     return out
 
 
-def _cpu() -> str:
-    try:
-        with open("/proc/cpuinfo") as f:
-            for line in f:
-                if line.startswith("model name"):
-                    return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or platform.machine()
-
-
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--mission", default="s2", help="search mission whose world and camera")
@@ -250,7 +239,7 @@ def main(argv: list[str] | None = None) -> int:
     t0 = time.perf_counter()
     out = {
         "mission": args.mission,
-        "cpu": _cpu(),
+        "cpu": machine_info()["cpu"],
         "load_average_at_start": [round(x, 2) for x in os.getloadavg()],
     }
     out.update(detection_table(args))

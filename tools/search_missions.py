@@ -23,31 +23,12 @@ import time
 from pathlib import Path
 
 from agents.learn.evaluate import evaluate, torch_threads
+from agents.learn.failure_analysis import mcnemar_exact
 from agents.learn.policy_io import load_policy
 from agents.search.flight import SearchResult
 from agents.search.report import summarise, wilson
 from agents.search.runner import SearchRunner
-
-
-def mcnemar_p(b: int, c: int) -> float:
-    """Exact two-sided McNemar p-value for ``b`` and ``c`` discordant pairs."""
-    n = b + c
-    if n == 0:
-        return 1.0
-    k = min(b, c)
-    tail = sum(math.comb(n, i) for i in range(k + 1)) / 2.0**n
-    return min(1.0, 2.0 * tail)
-
-
-def _cpu() -> str:
-    try:
-        with open("/proc/cpuinfo") as f:
-            for line in f:
-                if line.startswith("model name"):
-                    return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return "unknown"
+from sar_common.provenance import machine_info
 
 
 def run_search(mission: str, policy: str, seeds: list[int], done: dict, save) -> list[dict]:
@@ -106,7 +87,7 @@ def main(argv: list[str] | None = None) -> int:
     doc.update(
         policy=args.policy,
         seed_base=args.seed_base,
-        cpu=_cpu(),
+        cpu=machine_info()["cpu"],
         load_average_at_start=[round(x, 2) for x in os.getloadavg()],
     )
 
@@ -145,7 +126,7 @@ def main(argv: list[str] | None = None) -> int:
                 "success_ci95": wilson(n_ok, len(rows)),
             },
             "paired": pairs,
-            "mcnemar_p": mcnemar_p(pairs["only_approach"], pairs["only_mission"]),
+            "mcnemar_p": mcnemar_exact(pairs["only_approach"], pairs["only_mission"]),
             "wall_s_per_mission_median": sorted(r["wall_s"] for r in rows)[len(rows) // 2],
         }
         save()
