@@ -7,6 +7,7 @@ data and are read with ``torch.load(weights_only=True)`` (``agents.learn.torch_f
 from __future__ import annotations
 
 import os
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -41,20 +42,35 @@ def load_policy(path: str | os.PathLike[str]) -> tuple[TD3Agent, dict[str, Any]]
     """
     path = Path(path)
     data = load_dict(path, "policy")
+    if "agent" in data and "buffer" in data:  # a training checkpoint
+        return _loaded(path, lambda: _checkpoint_agent(data)), data.get("card", {})
+    if data.get("format") != POLICY_FORMAT:
+        raise FileError(
+            f"{path}: not a policy file (neither a uav-sar-sim policy nor a checkpoint)"
+        )
+    return _loaded(path, lambda: _policy_agent(data)), data.get("card", {})
+
+
+def load_checkpoint_agent(path: str | os.PathLike[str]) -> TD3Agent:
+    """The whole agent of a training checkpoint, critics included.
+
+    For tools that question the critics; a policy file holds the actor alone, so it
+    raises ``FileError`` naming the file, as it does for anything that is not a checkpoint.
+    """
+    path = Path(path)
+    data = load_dict(path, "checkpoint")
+    if not ("agent" in data and "buffer" in data):
+        raise FileError(
+            f"{path}: not a training checkpoint (a policy file holds the actor alone, "
+            "without the critics)"
+        )
+    return _loaded(path, lambda: _checkpoint_agent(data))
+
+
+def _loaded(path: Path, build: Callable[[], TD3Agent]) -> TD3Agent:
+    """``build()``, with a damaged file's error turned into one ``FileError`` naming it."""
     try:
-        if "agent" in data and "buffer" in data:  # a training checkpoint
-            agent_state = data["agent"]
-            agent = _agent(data, agent_state["config"])
-            agent.load_state_dict(agent_state)
-            return agent, data.get("card", {})
-        if data.get("format") != POLICY_FORMAT:
-            raise FileError(
-                f"{path}: not a policy file (neither a uav-sar-sim policy nor a checkpoint)"
-            )
-        agent = _agent(data, data["config"])
-        agent.actor.load_state_dict(data["actor"])
-    except FileError:
-        raise
+        return build()
     except KeyError as exc:
         raise FileError(f"{path}: not a policy file (damaged: no {exc} entry)") from exc
     except RuntimeError as exc:  # load_state_dict: missing, unexpected or misshapen tensors
@@ -63,7 +79,19 @@ def load_policy(path: str | os.PathLike[str]) -> tuple[TD3Agent, dict[str, Any]]
         ) from exc
     except (TypeError, ValueError) as exc:
         raise FileError(f"{path}: not a policy file (damaged: a bad network setting)") from exc
-    return agent, data.get("card", {})
+
+
+def _checkpoint_agent(data: dict[str, Any]) -> TD3Agent:
+    agent_state = data["agent"]
+    agent = _agent(data, agent_state["config"])
+    agent.load_state_dict(agent_state)
+    return agent
+
+
+def _policy_agent(data: dict[str, Any]) -> TD3Agent:
+    agent = _agent(data, data["config"])
+    agent.actor.load_state_dict(data["actor"])
+    return agent
 
 
 def _agent(data: dict[str, Any], config: dict[str, Any]) -> TD3Agent:
