@@ -53,7 +53,7 @@ def fly_episodes(endpoint: str | None = None, seeds: tuple[int, ...] = SEEDS) ->
     """Fly the fixed policy greedily on e2 for ``seeds``; one summary per episode."""
     torch.set_num_threads(1)
     agent, _ = load_policy(FLIGHT_POLICY)
-    env = SarEnv("e2", endpoint=endpoint)
+    env = SarEnv("e2", endpoint=endpoint, periods_per_step=1)  # as the policy was trained
     try:
         return [_summary(env, greedy(agent), seed) for seed in seeds]
     finally:

@@ -327,7 +327,7 @@ def test_simulator_texts_come_from_world_control_only():
     vehicle, gcs = memory_vehicle(seed=4)
     try:
         gcs.reset(seed=4)
-        gcs.step(vehicle.sim.mission.episode.max_steps)
+        gcs.step(vehicle.sim.mission.episode.max_control_steps)
         world = [t for comp, _, t in gcs.texts if comp == 25]
         autopilot = [t for comp, _, t in gcs.texts if comp == 1]
         assert "reset: mission train seed 4" in world

@@ -283,7 +283,7 @@ def test_terminal_rewards_and_one_outcome_per_step() -> None:
     [
         ("energy_ref_w = 160.0", "energy_ref_w = -1", "energy_ref_w"),
         ("arrival_bonus = 50.0", "arival_bonus = 50.0", "arival_bonus"),
-        ("progress_per_m = 0.5", "progress_per_m = -1", "progress_per_m"),
+        ("progress_per_m = 0.1", "progress_per_m = -1", "progress_per_m"),
         ("[terminal]", "[finish]", r"\[terminal\]"),
     ],
 )

@@ -88,6 +88,12 @@ class EpisodeConfig:
     arrival_radius_m: float
     arrival_speed_mps: float
     arrival_height_m: float = float("inf")  # above the ground; a search flies far above
+    periods_per_step: int = 1  # control periods one agent step holds its setpoint for
+
+    @property
+    def max_control_steps(self) -> int:
+        """The episode's length in control periods (``max_steps`` agent steps)."""
+        return self.max_steps * self.periods_per_step
 
 
 @dataclass(frozen=True)
@@ -193,6 +199,7 @@ def load_mission(name_or_path: str | os.PathLike[str]) -> Mission:
             if "arrival_height_m" in data["episode"]
             else float("inf")
         ),
+        periods_per_step=e.integer("periods_per_step", 1, lo=1, hi=1000),
     )
     ho = t["home"]
     home = HomeConfig(

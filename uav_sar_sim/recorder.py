@@ -81,7 +81,7 @@ class EpisodeRecorder:
         self._layout = sim.layout
         self._mission = sim.mission.name
         self._seed = sim.seed
-        self._max_steps = sim.mission.episode.max_steps
+        self._max_steps = sim.mission.episode.max_control_steps
         self._fps = float(sim.mission.sim.control_hz)
         self._uav = [(float(sim.pos[0]), float(sim.pos[1]))]
         sx, sy = sim.survivor.position

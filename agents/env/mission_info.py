@@ -33,6 +33,13 @@ class MissionInfo:
     thresholds: CategoryThresholds
     home: tuple[float, float, float] = (0.0, 0.0, 0.0)
     """Latitude, longitude (deg) and altitude AMSL (m) of the mission frame's origin."""
+    periods_per_step: int = 1
+    """Control periods one agent step holds its setpoint for ([episode] periods_per_step)."""
+
+    @property
+    def step_s(self) -> float:
+        """The agent's decision period, s."""
+        return self.periods_per_step / self.control_hz
 
 
 def mission_path(name_or_path: str | os.PathLike[str]) -> Path:
@@ -66,6 +73,11 @@ def load_mission_info(name_or_path: str | os.PathLike[str]) -> MissionInfo:
         )
     except (TypeError, ValueError) as exc:
         raise ConfigError(f"{path}: [reward] thresholds: {exc}") from None
+    periods = data.get("episode", {}).get("periods_per_step", 1)
+    if isinstance(periods, bool) or not isinstance(periods, int) or not 1 <= periods <= 1000:
+        raise ConfigError(
+            f"{path}: [episode] periods_per_step: expected an integer in [1, 1000], got {periods!r}"
+        )
     return MissionInfo(
         name=str(get("mission", "name")),
         path=path,
@@ -86,4 +98,5 @@ def load_mission_info(name_or_path: str | os.PathLike[str]) -> MissionInfo:
             float(get("home", "lon_deg")),
             float(get("home", "alt_m")),
         ),
+        periods_per_step=periods,
     )

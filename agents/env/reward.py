@@ -140,6 +140,35 @@ class RewardTerms:
         }
 
 
+def combine_periods(periods: Sequence[RewardTerms]) -> RewardTerms:
+    """One agent step's terms from its control periods' (a step held over several).
+
+    The objectives and their weighted sum are means over the periods, so each stays in
+    [-1, 0] a step whatever the step's length; the progress potential's differences add
+    up to its difference over the step; the terminal reward is the last period's (the
+    only one that can end the episode). One period is returned as it is.
+    """
+    if not periods:
+        raise ValueError("a step has at least one control period")
+    if len(periods) == 1:
+        return periods[0]
+    n = len(periods)
+    last = periods[-1]
+    weighted = sum(p.total - p.shaping - p.terminal for p in periods) / n
+    shaping = sum(p.shaping for p in periods)
+    return RewardTerms(
+        label=last.label,
+        weights=last.weights,
+        time=sum(p.time for p in periods) / n,
+        energy=sum(p.energy for p in periods) / n,
+        obstacle=sum(p.obstacle for p in periods) / n,
+        human=sum(p.human for p in periods) / n,
+        shaping=shaping,
+        terminal=last.terminal,
+        total=weighted + shaping + last.terminal,
+    )
+
+
 class Reward:
     """Eq. 2 with weights from AHP (``ahp``) or fixed equal weights (``ahp=None``)."""
 

@@ -15,6 +15,13 @@ Action (paper section III-A): ``u1`` in [-1, 1] is the ratio of speed to the
 maximum speed along the commanded heading (negative flies backwards, 0 stops);
 ``u2`` in [-1, 1] steers, turning the commanded heading by up to ``max_turn_deg``
 from the current heading. The vehicle holds the mission altitude.
+
+One step holds its setpoint for the mission's ``periods_per_step`` control periods
+(``[episode]``; 5, i.e. 0.5 s, in the paper's worlds), sending it every period as an
+autopilot wants it streamed, and ends early at the period an episode ends in. Its
+reward is the mean over those periods of eq. 2's weighted objectives (each still in
+[-1, 0]), plus the progress potential's difference over the step and the terminal
+reward (docs/ENVIRONMENT.md, "Decision period").
 """
 
 from __future__ import annotations
@@ -31,7 +38,13 @@ from agents.env.mission_info import MissionInfo, load_mission_info
 from agents.env.observation import lidar_ranges, observation_size, observe, survivor_offset
 from agents.env.outcome import Outcome, classify
 from agents.env.picture import lidar_hits, top_down
-from agents.env.reward import Reward, StepOutcome, load_reward_config
+from agents.env.reward import (
+    Reward,
+    RewardTerms,
+    StepOutcome,
+    combine_periods,
+    load_reward_config,
+)
 from agents.link.links import DEFAULT_LINK, open_link
 from agents.link.mavlink_client import MavlinkClient, VelocitySetpoint
 from agents.sim.sim_world import SimWorldControl
@@ -55,6 +68,7 @@ class SarEnv(gym.Env):
         max_turn_deg: float = 45.0,
         render_mode: str | None = None,
         link: str = DEFAULT_LINK,
+        periods_per_step: int | None = None,
     ) -> None:
         """``drone_profile`` is the survivor's profile (missions/humans.toml) instead
         of the mission's; ``link`` the registered in-memory link used without an
@@ -65,6 +79,13 @@ class SarEnv(gym.Env):
         if not 0.0 < max_turn_deg <= 180.0:
             raise ValueError(f"max_turn_deg must be in (0, 180], got {max_turn_deg}")
         self.info: MissionInfo = load_mission_info(mission)
+        if periods_per_step is None:
+            periods_per_step = self.info.periods_per_step
+        if isinstance(periods_per_step, bool) or not isinstance(periods_per_step, int):
+            raise ValueError(f"periods_per_step must be an integer, got {periods_per_step!r}")
+        if periods_per_step < 1:
+            raise ValueError(f"periods_per_step must be at least 1, got {periods_per_step}")
+        self.periods_per_step = periods_per_step
         self.frame = MissionFrame(*self.info.home)
         self.mission = mission
         self.render_mode = render_mode
@@ -116,6 +137,7 @@ class SarEnv(gym.Env):
         self.world.pop_events()
         self._tel = tel
         self._steps = 0
+        self._periods = 0
         self._ranges = lidar_ranges(tel, self.info)
         self._distance = math.hypot(*survivor_offset(tel))
         self._path_m = 0.0
@@ -154,11 +176,57 @@ class SarEnv(gym.Env):
             yaw=yaw,
             down=-info_m.altitude_m,
         )
-        tel = self.frame.convert(self.client.step(sp))
-        events = [ev.name for ev in self.world.pop_events()]
-        self._tel = tel
-        self._steps += 1
         dt = 1.0 / info_m.control_hz
+        events: list[str] = []
+        periods: list[RewardTerms] = []
+        ending = None
+        for _ in range(self.periods_per_step):
+            tel = self.frame.convert(self.client.step(sp))
+            new = [ev.name for ev in self.world.pop_events()]
+            events.extend(new)
+            terms, ending = self._period(prev, tel, new, dt)
+            periods.append(terms)
+            prev = tel
+            if self.render_mode is not None:
+                self._draw(tel)
+            if ending is not None:
+                break
+        terms = combine_periods(periods)
+        self._steps += 1
+        ranges = self._ranges
+        distance = self._distance
+        terminated = ending is not None
+        truncated = not terminated and self._steps >= info_m.max_steps
+        if truncated:
+            ending = Outcome.STEP_LIMIT
+        info = {
+            "events": events,
+            "outcome": ending,
+            "terms": terms.as_dict(),
+            "label": terms.label,
+            "is_success": ending is Outcome.ARRIVAL,
+            "collision": ending is Outcome.COLLISION,
+            "human_failure": ending is Outcome.HUMAN_FAILURE,
+            "out_of_area": ending is Outcome.OUT_OF_AREA,
+            "battery_empty": ending is Outcome.BATTERY_EMPTY,
+            "survivor_distance_m": distance,
+            "path_length_m": self._path_m,
+            "energy_j": self._energy_j,
+            "flight_time_s": self._periods * dt,
+            "discomfort_events": self._discomfort,
+            "flee_events": self._flees,
+            "position_ned": tel.position_ned,
+            "survivor_position_ned": tel.survivor_position_ned,
+        }
+        return observe(tel, info_m, ranges), float(terms.total), terminated, truncated, info
+
+    def _period(
+        self, prev: Any, tel: Any, events: list[str], dt: float
+    ) -> tuple[RewardTerms, Outcome | None]:
+        """One control period's reward terms and ending, its bookkeeping done."""
+        info_m = self.info
+        self._tel = tel
+        self._periods += 1
         ranges = lidar_ranges(tel, info_m)
         self._ranges = ranges
         distance = math.hypot(*survivor_offset(tel))
@@ -189,32 +257,7 @@ class SarEnv(gym.Env):
         self._discomfort += sum(e in DISCOMFORT_EVENTS for e in events)
         self._flees += events.count("fleeing")
         self._distance = distance
-        if self.render_mode is not None:
-            self._draw(tel)
-        terminated = ending is not None
-        truncated = not terminated and self._steps >= info_m.max_steps
-        if truncated:
-            ending = Outcome.STEP_LIMIT
-        info = {
-            "events": events,
-            "outcome": ending,
-            "terms": terms.as_dict(),
-            "label": terms.label,
-            "is_success": outcome.arrived,
-            "collision": outcome.collided,
-            "human_failure": outcome.human_failed,
-            "out_of_area": outcome.out_of_area,
-            "battery_empty": outcome.battery_empty,
-            "survivor_distance_m": distance,
-            "path_length_m": self._path_m,
-            "energy_j": self._energy_j,
-            "flight_time_s": self._steps * dt,
-            "discomfort_events": self._discomfort,
-            "flee_events": self._flees,
-            "position_ned": tel.position_ned,
-            "survivor_position_ned": tel.survivor_position_ned,
-        }
-        return observe(tel, info_m, ranges), float(terms.total), terminated, truncated, info
+        return terms, ending
 
     @property
     def label(self) -> int:

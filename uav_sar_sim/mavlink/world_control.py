@@ -288,7 +288,7 @@ class WorldControl:
             severity = _SEVERITY.get(ev.kind, mavlink.MAV_SEVERITY_INFO)
             text = f"{ev.kind.value}: {ev.detail}" if ev.detail else ev.kind.value
             self.statustext(severity, text, self.component)
-        max_steps = self.sim.mission.episode.max_steps
+        max_steps = self.sim.mission.episode.max_control_steps
         if control_step >= max_steps and not self._step_limit_reported:
             self._step_limit_reported = True
             self._named_value("step_limit", control_step, self.sim.time_s)
@@ -334,7 +334,7 @@ class WorldControl:
         t = sim.time_s
         self._named_value("seed", sim.seed, t)
         self._named_value("step", sim.control_step, t)
-        self._named_value("max_steps", sim.mission.episode.max_steps, t)
+        self._named_value("max_steps", sim.mission.episode.max_control_steps, t)
         self._named_value("paused", int(self.episodes.paused), t)
         self.statustext(
             mavlink.MAV_SEVERITY_INFO,
