@@ -62,9 +62,10 @@ def _evaluate(args: argparse.Namespace) -> int:
     if args.endpoint is not None:
         check_endpoint(args.endpoint)  # before torch loads, so a bad endpoint is said at once
     from agents.learn.evaluate import evaluate, format_fault_table, format_table, write_results
-    from agents.learn.policy_io import load_policy
+    from agents.learn.policy_io import card_periods, load_policy
 
     agent, card = load_policy(args.policy)
+    periods = card_periods(card)
     missions = [m.strip() for m in args.missions.split(",") if m.strip()]
 
     def run(faults: str | None) -> dict:
@@ -80,6 +81,7 @@ def _evaluate(args: argparse.Namespace) -> int:
             per_episode=args.per_episode,
             faults=faults,
             workers=args.workers,
+            periods_per_step=periods,
         )
 
     if args.faults is None:

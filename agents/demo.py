@@ -76,22 +76,23 @@ def wait_ready(sim: SimProcess, log: Path, timeout_s: float) -> None:
 
 
 def _load_agent(policy: Path):
-    from agents.learn.policy_io import load_policy
+    from agents.learn.policy_io import card_periods, load_policy
 
     if not policy.is_file():
         hint = " (the package ships none yet; pass --policy)" if policy == DEFAULT_POLICY else ""
         raise DemoError(f"no policy file at {policy}{hint}")
     try:
-        agent, _ = load_policy(policy)
+        agent, card = load_policy(policy)
+        periods = card_periods(card)
     except (ValueError, OSError) as exc:
         raise DemoError(str(exc)) from exc
-    return agent
+    return agent, periods
 
 
-def _fly(args: argparse.Namespace, agent, endpoint: str) -> dict[str, Any]:
+def _fly(args: argparse.Namespace, agent, periods: int, endpoint: str) -> dict[str, Any]:
     from agents.env.sar_env import SarEnv
 
-    env = SarEnv(args.mission, endpoint=endpoint, ahp=False)
+    env = SarEnv(args.mission, endpoint=endpoint, ahp=False, periods_per_step=periods)
     try:
         n = int(env.observation_space.shape[0])
         if agent.obs_dim != n:
@@ -203,7 +204,7 @@ def run_demo(args: argparse.Namespace) -> int:
     """Start the simulator, fly the episodes, stop it, report; raises DemoError."""
     if args.search:
         return run_search_demo(args)
-    agent = _load_agent(Path(args.policy))
+    agent, periods = _load_agent(Path(args.policy))
     out = Path(args.out).expanduser().resolve()
     prepare_out(out)
     sim, log = _simulator(args, out, [] if args.no_arrival_video else ["--record-arrival-video"])
@@ -217,7 +218,7 @@ def run_demo(args: argparse.Namespace) -> int:
         )
         wait_ready(sim, log, args.start_timeout)
         try:
-            res = _fly(args, agent, sim.client_endpoint)
+            res = _fly(args, agent, periods, sim.client_endpoint)
         except (MavlinkError, TimeoutError, OSError, ValueError) as exc:
             raise DemoError(f"flying over {sim.client_endpoint}: {exc}\n{_log_tail(log)}") from exc
     finally:

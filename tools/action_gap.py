@@ -33,6 +33,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--mission", default="e1", help="world to fly")
     ap.add_argument("--episodes", type=int, default=30, help="episodes on the fixed seeds")
     ap.add_argument("--points", type=int, default=9, help="grid points per action dimension")
+    ap.add_argument(
+        "--periods-per-step",
+        type=int,
+        default=None,
+        help="control periods an action is held, as trained (default: the mission's)",
+    )
     ap.add_argument("--out", type=Path, default=None, help="write the JSON here too")
     args = ap.parse_args(argv)
     if args.episodes < 1:
@@ -42,7 +48,9 @@ def main(argv: list[str] | None = None) -> int:
     t0 = time.perf_counter()
     try:
         agent = load_checkpoint_agent(args.checkpoint)
-        rows = critic_gaps(agent, args.mission, args.episodes, args.points)
+        rows = critic_gaps(
+            agent, args.mission, args.episodes, args.points, periods_per_step=args.periods_per_step
+        )
     except (FileError, ConfigError, ValueError) as exc:
         print(f"action_gap.py: {exc}", file=sys.stderr)
         return 2

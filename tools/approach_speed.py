@@ -16,15 +16,15 @@ import numpy as np
 
 from agents.env.sar_env import SarEnv
 from agents.learn.evaluate import EVAL_SEED_BASE
-from agents.learn.policy_io import load_policy
+from agents.learn.policy_io import card_periods, load_policy
 from agents.learn.rollout import Episode, Transition, fly_episodes, greedy
 from sar_common.cli_help import HelpFormatter
 
 
 def peak_speeds(policy: str, mission: str, episodes: int, range_m: float) -> np.ndarray:
     """Each episode's highest horizontal speed (m/s) while within ``range_m`` of the survivor."""
-    agent, _ = load_policy(policy)
-    env = SarEnv(mission, ahp=False)
+    agent, card = load_policy(policy)
+    env = SarEnv(mission, ahp=False, periods_per_step=card_periods(card))
     vmax = env.info.max_speed_mps
     peaks: list[float] = []
 

@@ -17,7 +17,7 @@ import time
 from pathlib import Path
 
 from agents.learn.failure_analysis import paired_success, summarise_world, trace_episodes
-from agents.learn.policy_io import load_policy
+from agents.learn.policy_io import card_periods, load_policy
 from agents.learn.torch_files import FileError
 from sar_common.config import ConfigError
 from sar_common.provenance import machine_info
@@ -30,7 +30,9 @@ def run(policy: str, missions: list[str], episodes: int) -> dict:
     rows = {}
     for mission in missions:
         t0 = time.perf_counter()
-        rows[mission] = trace_episodes(agent, mission, episodes)
+        rows[mission] = trace_episodes(
+            agent, mission, episodes, periods_per_step=card_periods(card)
+        )
         out["worlds"][mission] = {
             "summary": summarise_world(rows[mission]),
             "wall_s": round(time.perf_counter() - t0, 1),

@@ -20,7 +20,7 @@ from agents.env.ahp import load_ahp
 from agents.env.reward import EQUAL_WEIGHTS
 from agents.env.sar_env import SarEnv
 from agents.learn.evaluate import EVAL_SEED_BASE
-from agents.learn.policy_io import load_policy
+from agents.learn.policy_io import card_periods, load_policy
 from agents.learn.rollout import Episode, Transition, fly_episodes, greedy
 from sar_common.cli_help import HelpFormatter
 
@@ -29,9 +29,9 @@ OBJECTIVES = ("r_time", "r_energy", "r_obstacle", "r_human")
 
 def episode_terms(policy: str, mission: str, episodes: int) -> dict[str, np.ndarray]:
     """Per episode: the sum of every reward term, and of the objectives under both weightings."""
-    agent, _ = load_policy(policy)
+    agent, card = load_policy(policy)
     table = load_ahp().table
-    env = SarEnv(mission, ahp=False)
+    env = SarEnv(mission, ahp=False, periods_per_step=card_periods(card))
     reward = env.reward_fn
     keys = (*OBJECTIVES, "r_shaping", "r_terminal", "reward", "equal", "ahp", "steps")
     sums = {k: np.zeros(episodes) for k in keys}

@@ -66,8 +66,10 @@ def critic_gaps(
     episodes: int,
     points: int = 9,
     seed_base: int = EVAL_SEED_BASE,
+    periods_per_step: int | None = None,
 ) -> list[dict[str, Any]]:
-    """One row per greedy episode on seeds ``seed_base ..``: its outcome and Q1's medians."""
+    """One row per greedy episode on seeds ``seed_base ..``: its outcome and Q1's medians
+    (each action held ``periods_per_step`` control periods, as trained; None: the mission's)."""
     if episodes < 1:
         raise ValueError(f"episodes must be at least 1, got {episodes}")
     grid = ActionGrid(agent, points)
@@ -81,7 +83,7 @@ def critic_gaps(
 
     ended: list[Episode] = []
     with torch_threads(1):
-        env = SarEnv(mission, ahp=False)
+        env = SarEnv(mission, ahp=False, periods_per_step=periods_per_step)
         try:
             rollout(
                 env,

@@ -130,6 +130,7 @@ def evaluate(
     per_episode: bool = False,
     faults: str | None = None,
     workers: int = 1,
+    periods_per_step: int | None = None,
 ) -> dict[str, dict[str, Any]]:
     """Metrics per mission; ``progress`` shows a bar per mission on stderr.
 
@@ -149,6 +150,9 @@ def evaluate(
     its own simulator and a copy of the actor on one torch thread. A mission's episodes
     depend on nothing another mission does, so they are the same as in one process; the
     results come back in ``missions`` order.
+
+    ``periods_per_step`` is the control periods one action is held for, as the policy
+    was trained (``policy_io.card_periods``); None takes each mission's.
     """
     if threads < 1:
         raise ValueError(f"threads must be at least 1, got {threads}")
@@ -157,7 +161,7 @@ def evaluate(
     if workers > 1 and endpoint is not None:
         raise ValueError("workers > 1 needs the in-process simulator, not an endpoint")
     jobs = [
-        (m, episodes, seed_base, drone_profile, endpoint, progress, k, faults)
+        (m, episodes, seed_base, drone_profile, endpoint, progress, k, faults, periods_per_step)
         for k, m in enumerate(missions)
     ]
     if workers == 1 or len(missions) < 2:
@@ -220,6 +224,7 @@ def _mission_rows(
     progress: bool,
     position: int,
     faults: str | None,
+    periods_per_step: int | None = None,
 ) -> list[dict[str, Any]]:
     """One mission's episode rows, flown with ``act`` on one torch thread; under
     ``faults`` each row also says whether the fault came and the first failsafe taken."""
@@ -233,7 +238,13 @@ def _mission_rows(
             bar.update(1)
 
     with torch_threads(1):
-        env = SarEnv(mission, endpoint=endpoint, ahp=False, drone_profile=drone_profile)
+        env = SarEnv(
+            mission,
+            endpoint=endpoint,
+            ahp=False,
+            drone_profile=drone_profile,
+            periods_per_step=periods_per_step,
+        )
         try:
             if faults is not None:
                 env.world.set_faults(faults)

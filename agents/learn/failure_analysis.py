@@ -49,9 +49,14 @@ class _Trace:
 
 
 def trace_episodes(
-    agent: TD3Agent, mission: str, episodes: int, seed_base: int = EVAL_SEED_BASE
+    agent: TD3Agent,
+    mission: str,
+    episodes: int,
+    seed_base: int = EVAL_SEED_BASE,
+    periods_per_step: int | None = None,
 ) -> list[dict[str, Any]]:
-    """One row per episode of the greedy policy on seeds seed_base .. seed_base + episodes - 1."""
+    """One row per episode of the greedy policy on seeds seed_base .. seed_base + episodes - 1,
+    each action held ``periods_per_step`` control periods (None: the mission's)."""
     traces: list[_Trace] = []
 
     def on_start(ep: Episode) -> None:
@@ -62,7 +67,7 @@ def trace_episodes(
 
     ended: list[Episode] = []
     with torch_threads(1):
-        env = SarEnv(mission, ahp=False)
+        env = SarEnv(mission, ahp=False, periods_per_step=periods_per_step)
         try:
             rollout(
                 env,

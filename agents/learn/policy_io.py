@@ -51,6 +51,16 @@ def load_policy(path: str | os.PathLike[str]) -> tuple[TD3Agent, dict[str, Any]]
     return _loaded(path, lambda: _policy_agent(data)), data.get("card", {})
 
 
+def card_periods(card: dict[str, Any]) -> int:
+    """The control periods per action the policy was trained with (its card's
+    ``periods_per_step``); 1 for a card written before the field, when every policy acted
+    each control period."""
+    periods = card.get("periods_per_step", 1)
+    if isinstance(periods, bool) or not isinstance(periods, int) or periods < 1:
+        raise FileError(f"policy card: periods_per_step must be an integer >= 1, got {periods!r}")
+    return periods
+
+
 def load_checkpoint_agent(path: str | os.PathLike[str]) -> TD3Agent:
     """The whole agent of a training checkpoint, critics included.
 

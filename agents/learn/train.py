@@ -207,6 +207,7 @@ def _loop(
     card = {
         "algorithm": cfg.algo,
         "mission": cfg.mission,
+        "periods_per_step": env.periods_per_step,
         "seed": cfg.seed,
         "steps": state.step,
         "episodes": state.episode,

@@ -129,7 +129,7 @@ def run_cell(spec: CellSpec) -> dict[str, Any]:
 
 def _run(spec: CellSpec, node: str) -> dict[str, Any]:
     from agents.learn.evaluate import EVAL_SEED_BASE, evaluate
-    from agents.learn.policy_io import load_policy
+    from agents.learn.policy_io import card_periods, load_policy
 
     folder = spec.folder
     trained = _train(spec)
@@ -145,6 +145,7 @@ def _run(spec: CellSpec, node: str) -> dict[str, Any]:
         progress=False,
         threads=spec.threads,
         workers=spec.eval_workers,
+        periods_per_step=card_periods(card),
     )
     eval_wall = time.perf_counter() - t0
     print(f"{now()} done", flush=True)

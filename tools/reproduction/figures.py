@@ -86,7 +86,7 @@ def fig8_paths(
 
     from agents.env.sar_env import WORLD_SEEDS, SarEnv
     from agents.learn.evaluate import run_episodes
-    from agents.learn.policy_io import load_policy
+    from agents.learn.policy_io import card_periods, load_policy
     from uav_sar_sim.layout import generate_layout
     from uav_sar_sim.mission import load_mission
 
@@ -97,8 +97,8 @@ def fig8_paths(
         if not policy.exists():
             print(f"report: fig. 8 skips {algo}: no {display_path(policy)}", file=sys.stderr)
             continue
-        agent, _ = load_policy(policy)
-        env = SarEnv(mission, ahp=False)
+        agent, card = load_policy(policy)
+        env = SarEnv(mission, ahp=False, periods_per_step=card_periods(card))
         try:
             res = run_episodes(env, agent, 1, seed_base=world_seed, record_paths=True)
             mission_path = env.info.path
