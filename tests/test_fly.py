@@ -39,13 +39,13 @@ ENV = {
 }
 
 
-def _fly_process(*args: str) -> subprocess.Popen:
+def _fly_process(*args: str, policy: str = POLICY) -> subprocess.Popen:
     return subprocess.Popen(
         [
             sys.executable,
             "-m",
             "agents.fly",
-            POLICY,
+            policy,
             "--endpoint",
             "udpin:127.0.0.1:0",
             *args,
@@ -71,10 +71,15 @@ def _port(fly: subprocess.Popen) -> tuple[int, list[str]]:
 
 @contextmanager
 def _flight(
-    tmp_path: Path, seed: int, autopilot: str, sim_args: tuple[str, ...], fly_args: tuple[str, ...]
+    tmp_path: Path,
+    seed: int,
+    autopilot: str,
+    sim_args: tuple[str, ...],
+    fly_args: tuple[str, ...],
+    policy: str = POLICY,
 ) -> Iterator[tuple[subprocess.Popen, list[str], Path]]:
     """fly and a simulator (lockstep unless ``--realtime`` is in ``sim_args``) that sends to it."""
-    fly = _fly_process(*fly_args)
+    fly = _fly_process(*fly_args, policy=policy)
     log = tmp_path / f"sim_{autopilot}_{seed}.log"
     try:
         port, lines = _port(fly)
@@ -147,6 +152,24 @@ def test_fly_reaches_the_survivor_without_world_control(tmp_path, autopilot, see
     # the survivor ran from the vehicle (px4 seed 4 does) exactly when fly said it moved
     assert ("survivor_fleeing" in events) == ("fly: the survivor is moving" in text), text
     assert "without world control" in log.read_text()
+
+
+@pytest.mark.timeout(120)
+def test_fly_holds_each_action_for_the_periods_on_the_policy_card(tmp_path):
+    """A policy trained acting every 0.5 s is flown so; the fixed one (no field) every 0.1 s."""
+    from agents.learn.policy_io import load_policy, save_policy
+
+    agent, card = load_policy(POLICY)
+    held = save_policy(agent, tmp_path / "held.pt", {**card, "periods_per_step": 5})
+    fly_args = ("--lockstep", "--max-time", "20")
+    with _flight(tmp_path, 0, "px4", (), fly_args, policy=str(held)) as (fly, lines, _):
+        code = _finish(fly, lines)
+    text = "\n".join(lines)
+    assert "flying the policy (an action every 0.5 s, the setpoint every 0.1 s)" in text, text
+    assert code in (0, 3), text
+    with _flight(tmp_path, 0, "px4", (), ("--lockstep", "--max-time", "2")) as (fly, lines, _):
+        _finish(fly, lines)
+    assert "(an action every 0.1 s, the setpoint every 0.1 s)" in "\n".join(lines)
 
 
 @pytest.mark.timeout(60)

@@ -102,6 +102,8 @@ class Flight:
         if not self.max_time > 0.0:
             raise ValueError(f"--max-time must be positive, got {self.max_time:g}")
         self.max_turn = math.radians(cfg.max_turn_deg)
+        self.periods = 1
+        """Control periods each action is held for, as the policy was trained (its card)."""
         self.signal_received: int | None = None
         self.client: MavlinkClient | None = None
         self.frame: AreaFrame | None = None
@@ -115,9 +117,12 @@ class Flight:
     def _load_policy(self) -> None:
         """The policy, once the endpoint is open (so a busy port is said at once, not after
         torch has loaded); ValueError when it does not fit the mission."""
-        from agents.learn.policy_io import load_policy
+        from agents.learn.policy_io import card_periods, load_policy
 
-        self.agent, _ = load_policy(self.cfg.policy)
+        self.agent, card = load_policy(self.cfg.policy)
+        self.periods = card_periods(card)
+        if self.cfg.max_time_s is None:
+            self.max_time = self.info.max_steps * self.periods * self.dt
         n = observation_size(self.info)
         if self.agent.obs_dim != n:
             raise ValueError(
@@ -263,7 +268,10 @@ class Flight:
         t = c.telemetry
         c.start_offboard(self._velocity(t, 0.0, 0.0, t.yaw))
         self._wait(lambda t: c.in_mode("OFFBOARD"), 3.0, "OFFBOARD")
-        self.say(f"fly: in {c.telemetry.mode}, flying the policy")
+        self.say(
+            f"fly: in {c.telemetry.mode}, flying the policy (an action every "
+            f"{self.periods * self.dt:g} s, the setpoint every {self.dt:g} s)"
+        )
         self.health = FlightHealth(c, self._clock, lambda: self.sys_status)
         return self._loop()
 
@@ -287,6 +295,7 @@ class Flight:
         start = t.time_s
         next_report = self._clock()
         sp = None
+        held = 0
         while True:
             if self.signal_received is not None:
                 return None
@@ -320,8 +329,10 @@ class Flight:
             if why:
                 self._hold(why)
                 return EXIT_NOT_ARRIVED
-            obs = observe(view, info, ranges)
-            sp = self.setpoint(t, self.agent.act(obs, explore=False))
+            if sp is None or held == 0:  # a new action; between, the setpoint streams on
+                obs = observe(view, info, ranges)
+                sp = self.setpoint(t, self.agent.act(obs, explore=False))
+            held = (held + 1) % self.periods
             nxt = self._next_frame(sp, t.time_s + self.dt)
             if nxt is not None:
                 t = nxt
