@@ -131,7 +131,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--steps",
         type=int,
         default=300_000,
-        help="environment steps in total (0.1 s each; 300k is about an hour here)",
+        help="agent steps in total (0.5 s each in the paper's worlds; 100k take about 40 min here)",
     )
     t.add_argument(
         "--max-episodes", type=int, default=0, help="stop after this many episodes (0: no limit)"
