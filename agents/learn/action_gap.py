@@ -29,9 +29,9 @@ from typing import Any
 import numpy as np
 import torch
 
-from agents.env.sar_env import SarEnv
-from agents.learn.evaluate import EVAL_SEED_BASE, torch_threads
-from agents.learn.rollout import Episode, Transition, greedy, rollout
+from agents.learn.evaluate import EVAL_SEED_BASE
+from agents.learn.failure_analysis import greedy_episodes
+from agents.learn.rollout import Episode, Transition
 from agents.learn.td3 import TD3Agent
 
 
@@ -81,20 +81,9 @@ def critic_gaps(
     def on_step(ep: Episode, t: Transition) -> None:
         per_episode[-1].append(grid.measure(t.obs, t.action))
 
-    ended: list[Episode] = []
-    with torch_threads(1):
-        env = SarEnv(mission, ahp=False, periods_per_step=periods_per_step)
-        try:
-            rollout(
-                env,
-                greedy(agent),
-                range(seed_base, seed_base + episodes),
-                on_start=on_start,
-                on_step=on_step,
-                on_episode=ended.append,
-            )
-        finally:
-            env.close()
+    ended = greedy_episodes(
+        agent, mission, range(seed_base, seed_base + episodes), periods_per_step, on_start, on_step
+    )
     rows = []
     for ep, steps in zip(ended, per_episode, strict=True):
         gaps, values, shortfalls = (np.asarray(col) for col in zip(*steps, strict=True))

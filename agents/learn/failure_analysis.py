@@ -11,6 +11,7 @@ on the same seeds (E1 and E2 share their layouts), episode by episode.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Iterable
 from typing import Any
 
 import numpy as np
@@ -48,6 +49,33 @@ class _Trace:
         self.last = a
 
 
+def greedy_episodes(
+    agent: TD3Agent,
+    mission: str,
+    seeds: Iterable[int],
+    periods_per_step: int | None,
+    on_start: Callable[[Episode], None],
+    on_step: Callable[[Episode, Transition], None],
+) -> list[Episode]:
+    """The greedy policy's episodes on ``seeds`` in a fresh environment, on one torch thread,
+    with the callbacks of ``rollout``."""
+    ended: list[Episode] = []
+    with torch_threads(1):
+        env = SarEnv(mission, ahp=False, periods_per_step=periods_per_step)
+        try:
+            rollout(
+                env,
+                greedy(agent),
+                seeds,
+                on_start=on_start,
+                on_step=on_step,
+                on_episode=ended.append,
+            )
+        finally:
+            env.close()
+    return ended
+
+
 def trace_episodes(
     agent: TD3Agent,
     mission: str,
@@ -65,20 +93,9 @@ def trace_episodes(
     def on_step(ep: Episode, t: Transition) -> None:
         traces[-1].add(t)
 
-    ended: list[Episode] = []
-    with torch_threads(1):
-        env = SarEnv(mission, ahp=False, periods_per_step=periods_per_step)
-        try:
-            rollout(
-                env,
-                greedy(agent),
-                range(seed_base, seed_base + episodes),
-                on_start=on_start,
-                on_step=on_step,
-                on_episode=ended.append,
-            )
-        finally:
-            env.close()
+    ended = greedy_episodes(
+        agent, mission, range(seed_base, seed_base + episodes), periods_per_step, on_start, on_step
+    )
     rows = []
     for ep, tr in zip(ended, traces, strict=True):
         info = ep.info
