@@ -168,6 +168,61 @@ def test_act_random_before_learning_starts_then_policy() -> None:
     assert agent.act(np.zeros((3, OBS)), explore=False).shape == (3, ACT)
 
 
+def _act_as_forward(agent: TD3Agent, obs: np.ndarray) -> np.ndarray:
+    """What `TD3Agent.act(obs, explore=False)` computed before `Actor.infer`: the module
+    call under inference mode, clipped to the bounds."""
+    with torch.inference_mode():
+        a = agent.actor(torch.from_numpy(obs.reshape(-1, agent.obs_dim))).numpy()
+    a = np.clip(a, agent._low_np, agent._high_np).astype(np.float32)
+    return a[0] if obs.ndim == 1 else a
+
+
+def _observations(n: int, dim: int, seed: int) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    obs = rng.uniform(-1.0, 1.0, (n, dim)).astype(np.float32)
+    obs[: n // 4] *= 50.0  # saturating the tanh, clipped at the bounds
+    obs[n // 4 : n // 2] = np.round(obs[n // 4 : n // 2])  # exact zeros and ones
+    return obs
+
+
+def test_act_equals_the_module_forward_bit_for_bit_for_the_shipped_policy() -> None:
+    from agents.learn.policy_io import load_policy
+
+    agent, _ = load_policy(Path(__file__).resolve().parents[1] / "agents/policies/ahp_td3.pt")
+    obs = _observations(1000, agent.obs_dim, seed=1)
+    for o in obs:
+        assert agent.act(o, explore=False).tobytes() == _act_as_forward(agent, o).tobytes()
+    assert (
+        agent.act(obs[:64], explore=False).tobytes() == _act_as_forward(agent, obs[:64]).tobytes()
+    )
+
+
+@pytest.mark.parametrize("activation", ["relu", "tanh", "elu"])
+def test_act_follows_the_parameters_through_updates_and_loads(activation: str) -> None:
+    agent = TD3Agent(OBS, LOW, HIGH, small(activation=activation, policy_update_frequency=1), 3)
+    buf = filled(agent)
+    obs = _observations(300, OBS, seed=2)
+
+    def same() -> bool:
+        return all(
+            agent.act(o, explore=False).tobytes() == _act_as_forward(agent, o).tobytes()
+            for o in obs
+        )
+
+    assert same()
+    before = agent.act(obs[0], explore=False)
+    for _ in range(5):
+        agent.update(buf)
+    assert not np.array_equal(before, agent.act(obs[0], explore=False))  # the actor moved
+    assert same()
+    other = TD3Agent(OBS, LOW, HIGH, small(activation=activation), seed=9)
+    agent.actor.load_state_dict(other.actor.state_dict())
+    assert same()
+    agent.actor.load_state_dict(other.actor.state_dict(), assign=True)
+    assert same()
+    assert agent.act(obs[0], explore=False).tobytes() == _act_as_forward(other, obs[0]).tobytes()
+
+
 # TD3 mechanics
 
 

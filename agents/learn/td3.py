@@ -34,6 +34,7 @@ from typing import Any, NamedTuple
 import numpy as np
 import torch
 from torch import nn
+from torch.nn import functional as F
 
 from agents.learn.algorithm_config import AlgorithmConfig
 from agents.learn.replay import Batch, ReplayBuffer
@@ -83,6 +84,24 @@ class Actor(nn.Module):
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
         return torch.tanh(self.net(obs)) * self.scale + self.bias
+
+    def infer(self, obs: torch.Tensor) -> torch.Tensor:
+        """`forward` for acting, without autograd and without the module-call machinery.
+
+        The same torch ops in the same order on the same shapes (`F.linear` on each layer's
+        weights, the activation modules' own `forward`, then tanh, scale, bias), so the same
+        result bit for bit. The weights are detached on each call (views of the parameters'
+        storage, so always the current values): no graph is recorded and no grad mode is
+        entered. On a batch of one this takes about half the time of ``forward`` under
+        ``torch.inference_mode()`` (docs/TRAINING.md, Evaluation time).
+        """
+        h = obs
+        for m in self.net:
+            if type(m) is nn.Linear:
+                h = F.linear(h, m.weight.detach(), m.bias.detach())
+            else:
+                h = m.forward(h)
+        return torch.tanh(h) * self.scale + self.bias
 
 
 class Critics(nn.Module):
@@ -267,8 +286,7 @@ class TD3Agent:
         if explore and self.env_steps < self.config.learning_starts:
             a = self.np_rng.uniform(self._low_np, self._high_np, size=(n, self.action_dim))
         else:
-            with torch.inference_mode():
-                a = self.actor(torch.from_numpy(obs.reshape(n, -1))).numpy()
+            a = self.actor.infer(torch.from_numpy(obs.reshape(n, -1))).numpy()
             if explore:
                 noise = self.np_rng.normal(0.0, self.config.exploration_noise, a.shape)
                 a = a + noise * self._scale_np
