@@ -130,9 +130,19 @@ def test_progress_telescopes_over_real_episodes(env: SarEnv) -> None:
     assert steps == 40 and info["outcome"] is None
 
 
+def test_actions_beyond_the_box_fly_as_its_edge(env: SarEnv) -> None:
+    acts = np.random.default_rng(1).uniform(-1, 1, (30, 2))
+    acts[::3] = np.sign(acts[::3])
+    acts[::4, 1] = -0.0
+    wide = acts * np.where(np.abs(acts) == 1.0, 7.0, 1.0)
+    assert np.abs(wide).max() == 7.0
+    edge = _rollout(env, 8, acts)
+    assert edge.tobytes() == _rollout(env, 8, wide).tobytes()
+
+
 def test_bad_actions_are_refused(env: SarEnv) -> None:
     env.reset(seed=1)
-    for bad in ([np.nan, 0.0], [0.0], [[1.0, 2.0, 3.0]]):
+    for bad in ([np.nan, 0.0], [0.0, np.inf], [0.0], [[1.0, 2.0, 3.0]]):
         with pytest.raises(ValueError, match="action"):
             env.step(np.array(bad, dtype=float))
     with pytest.raises(ValueError, match="render_mode"):

@@ -117,6 +117,13 @@ def categorize(
     ``obstacle_near_m``. Scalars give an ``int``; arrays (broadcast together) give an integer
     array of labels, for labelling whole batches.
     """
+    if type(min_obstacle_m) is float and type(survivor_range_m) is float:
+        # one state, as every environment step asks: the same rule without numpy
+        if math.isnan(min_obstacle_m) or math.isnan(survivor_range_m):
+            raise ValueError("categorize: distances must not be NaN")
+        if min_obstacle_m < thresholds.obstacle_near_m:
+            return 1 if survivor_range_m < thresholds.survivor_near_m else 3
+        return 2 if survivor_range_m < thresholds.survivor_near_m else 0
     obstacle = np.asarray(min_obstacle_m, dtype=float)
     survivor = np.asarray(survivor_range_m, dtype=float)
     if np.isnan(obstacle).any() or np.isnan(survivor).any():

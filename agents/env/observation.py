@@ -43,10 +43,13 @@ def observation_size(info: MissionInfo) -> int:
 
 def lidar_ranges(tel: Telemetry, info: MissionInfo) -> np.ndarray:
     """Beam ranges in metres, nothing-seen and unknown beams at the lidar's range."""
-    r = np.asarray(tel.lidar_ranges_m, dtype=np.float64)
+    r = np.array(tel.lidar_ranges_m, dtype=np.float64)
     if r.size != info.lidar_beams:
         return np.full(info.lidar_beams, info.lidar_range_m)
-    return np.where(np.isfinite(r), np.minimum(r, info.lidar_range_m), info.lidar_range_m)
+    # the minimum first, in place: inf becomes the range, NaN and -inf stay not finite
+    np.minimum(r, info.lidar_range_m, out=r)
+    r[~np.isfinite(r)] = info.lidar_range_m
+    return r
 
 
 def survivor_offset(tel: Telemetry) -> tuple[float, float]:
@@ -71,30 +74,31 @@ def observe(tel: Telemetry, info: MissionInfo, ranges: np.ndarray | None = None)
     fwd, right = c * dn + s * de, -s * dn + c * de
     svn, sve, _ = tel.survivor_velocity_ned
     battery = tel.battery_remaining
-    head = np.array(
-        [
-            n / hx,
-            e / hy,
-            vn / vmax,
-            ve / vmax,
-            s,
-            c,
-            1.0 if math.isnan(battery) else battery,
-            svn / SURVIVOR_SPEED_SCALE_MPS,
-            sve / SURVIVOR_SPEED_SCALE_MPS,
-            tel.survivor_position_ned[0] / hx,
-            tel.survivor_position_ned[1] / hy,
-            fwd / side,
-            right / side,
-            math.hypot(dn, de) / diag,
-            fwd / NEAR_FIELD_M,
-            right / NEAR_FIELD_M,
-            (c * vn + s * ve) / vmax,
-            (-s * vn + c * ve) / vmax,
-        ]
-    )
     if ranges is None:
         ranges = lidar_ranges(tel, info)
-    obs = np.concatenate([head, ranges / info.lidar_range_m])
-    np.nan_to_num(obs, copy=False, nan=0.0)
-    return np.clip(obs, -1.0, 1.0).astype(np.float32)
+    obs = np.empty(BASE_SIZE + ranges.size)
+    obs[:BASE_SIZE] = (
+        n / hx,
+        e / hy,
+        vn / vmax,
+        ve / vmax,
+        s,
+        c,
+        1.0 if math.isnan(battery) else battery,
+        svn / SURVIVOR_SPEED_SCALE_MPS,
+        sve / SURVIVOR_SPEED_SCALE_MPS,
+        tel.survivor_position_ned[0] / hx,
+        tel.survivor_position_ned[1] / hy,
+        fwd / side,
+        right / side,
+        math.hypot(dn, de) / diag,
+        fwd / NEAR_FIELD_M,
+        right / NEAR_FIELD_M,
+        (c * vn + s * ve) / vmax,
+        (-s * vn + c * ve) / vmax,
+    )
+    np.divide(ranges, info.lidar_range_m, out=obs[BASE_SIZE:])
+    # NaN (nothing known) reads 0; +-inf is clipped to +-1 like any large value
+    obs[np.isnan(obs)] = 0.0
+    np.clip(obs, -1.0, 1.0, out=obs)
+    return obs.astype(np.float32)

@@ -138,14 +138,19 @@ class SarEnv(gym.Env):
         if self._tel is None:
             raise RuntimeError("call reset() before step()")
         a = np.asarray(action, dtype=np.float64).reshape(-1)
-        if a.shape != (2,) or not np.all(np.isfinite(a)):
+        if a.shape != (2,):
             raise ValueError(f"action must be 2 finite numbers, got {action!r}")
-        a = np.clip(a, -1.0, 1.0)
+        # as Python floats: the same IEEE arithmetic as numpy's float64, without its overhead
+        a0, a1 = a.tolist()
+        if not (math.isfinite(a0) and math.isfinite(a1)):
+            raise ValueError(f"action must be 2 finite numbers, got {action!r}")
+        a0 = -1.0 if a0 < -1.0 else 1.0 if a0 > 1.0 else a0
+        a1 = -1.0 if a1 < -1.0 else 1.0 if a1 > 1.0 else a1
         prev = self._tel
         info_m = self.info
-        speed = info_m.max_speed_mps * a[0]
+        speed = info_m.max_speed_mps * a0
         yaw = math.atan2(
-            math.sin(prev.yaw + a[1] * self.max_turn), math.cos(prev.yaw + a[1] * self.max_turn)
+            math.sin(prev.yaw + a1 * self.max_turn), math.cos(prev.yaw + a1 * self.max_turn)
         )
         sp = VelocitySetpoint(
             speed * math.cos(yaw),
