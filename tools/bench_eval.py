@@ -12,7 +12,8 @@ that make up an episode:
 
 - ``policy``: `TD3Agent.act`, the actor on one torch thread;
 - ``simulator_step``: `Simulator.step` (physics, controller, lidar, survivor) in a step;
-- ``mavlink_vehicle``: the rest of `MavlinkClient.step`: encoding the setpoint, the
+- ``mavlink_vehicle``: the rest of `MavlinkClient.step` (its `FrameStepper.step`,
+  wrapped before the clients are built, which bind it): encoding the setpoint, the
   vehicle's MAVLink handling and autopilot, the telemetry frame and its decoding;
 - ``env``: the rest of `SarEnv.step` (reward, observation, events, bookkeeping);
 - ``reset``: `SarEnv.reset` (the world built for the next seed, the vehicle airborne);
@@ -26,6 +27,15 @@ the ones flown here, `same_episodes_as_reference`), else estimated as the measur
 per episode times 200.
 
     python tools/bench_eval.py --episodes 200 --rounds 3
+
+``--compare TREE [TREE ...]`` times exported source trees of other commits against each
+other instead (``git archive COMMIT | tar -x -C TREE``): each round runs this benchmark
+(``--workers 1 --rounds 1``) on every tree's code in a fresh process (``PYTHONPATH`` the
+tree, run from it), the trees one after another, so that load from other processes falls
+on all alike; it reports each tree's median CPU us per step and stages, the ratios to the
+first tree, and whether every tree flew the first tree's episodes.
+
+    python tools/bench_eval.py --episodes 3 --rounds 3 --compare /tmp/old /tmp/new
 """
 
 from __future__ import annotations
@@ -36,6 +46,8 @@ import json
 import os
 import platform
 import statistics
+import subprocess
+import sys
 import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
@@ -46,7 +58,7 @@ from agents.env.sar_env import SarEnv
 from agents.learn.evaluate import EVAL_SEED_BASE, evaluate
 from agents.learn.policy_io import load_policy
 from agents.learn.td3 import TD3Agent
-from agents.link.mavlink_client import MavlinkClient
+from agents.link.lockstep import FrameStepper
 from sar_common.cli_help import HelpFormatter
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -86,7 +98,7 @@ def stage_clock() -> Iterator[StageClock]:
         clock.wrap(TD3Agent, "act", "act"),
         clock.wrap(SarEnv, "step", "env_step"),
         clock.wrap(SarEnv, "reset", "env_reset"),
-        clock.wrap(MavlinkClient, "step", "client_step"),
+        clock.wrap(FrameStepper, "step", "client_step"),
         clock.wrap(Simulator, "step", "sim_step"),
     ]
     original_reset = SarEnv.reset
@@ -149,6 +161,60 @@ def run(agent: TD3Agent, missions: list[str], episodes: int, workers: int) -> di
     return out
 
 
+def compare(trees: list[Path], args: argparse.Namespace) -> dict[str, Any]:
+    """Each tree's own sequential benchmark, the trees alternating round by round."""
+    runs: dict[str, list[dict[str, Any]]] = {str(t): [] for t in trees}
+    rows: dict[str, list[Any]] = {str(t): [] for t in trees}
+    for _ in range(args.rounds):
+        for tree in trees:
+            command = [
+                sys.executable,
+                str(Path(__file__).resolve()),
+                "--workers",
+                "1",
+                "--rounds",
+                "1",
+            ]
+            command += ["--episodes", str(args.episodes), "--missions", *args.missions]
+            command += ["--policy", str(Path(args.policy).resolve()), "--rows"]
+            env = {**os.environ, "PYTHONPATH": str(tree)}
+            done = subprocess.run(command, cwd=tree, env=env, capture_output=True, text=True)
+            if done.returncode not in (0, 1) or not done.stdout.strip():
+                raise SystemExit(f"{tree}: bench_eval failed ({done.returncode}): {done.stderr}")
+            out = json.loads(done.stdout)
+            rows[str(tree)].append(out.pop("rows"))
+            runs[str(tree)].append(out)
+    first = rows[str(trees[0])][0]
+    per_tree: dict[str, Any] = {}
+    for tree, outs in runs.items():
+        per_tree[tree] = {
+            "cpu_us_per_step": statistics.median(o["sequential_cpu_us_per_step"] for o in outs),
+            "raw_cpu_us_per_step": [o["sequential_cpu_us_per_step"] for o in outs],
+            "stages_us_per_step": {
+                k: round(statistics.median(o["stages_us_per_step"][k] for o in outs), 1)
+                for k in outs[0]["stages_us_per_step"]
+            },
+            "cell_cpu_s_total": statistics.median(o["cell_cpu_s_total"] for o in outs),
+            "projected_cell_wall_s_2_free_cores": statistics.median(
+                o["projected_cell_wall_s"]["2_free_cores"] for o in outs
+            ),
+            "same_episodes_as_first_tree": all(r == first for r in rows[tree]),
+        }
+    base = per_tree[str(trees[0])]["cpu_us_per_step"]
+    for v in per_tree.values():
+        v["ratio_to_first_tree"] = round(v["cpu_us_per_step"] / base, 3)
+    return {
+        "policy": os.path.relpath(args.policy, ROOT),
+        "missions": args.missions,
+        "episodes": args.episodes * len(args.missions),
+        "steps": runs[str(trees[0])][0]["steps"],
+        "rounds": args.rounds,
+        "cpu": platform.processor() or platform.machine(),
+        "cpus": os.cpu_count(),
+        "trees": per_tree,
+    }
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0], formatter_class=HelpFormatter)
     ap.add_argument(
@@ -165,9 +231,34 @@ def main(argv: list[str] | None = None) -> int:
         default=None,
         help="per-episode evaluation JSON of this policy and code, to scale to a cell by steps",
     )
+    ap.add_argument(
+        "--compare",
+        nargs="+",
+        type=Path,
+        default=None,
+        metavar="TREE",
+        help="exported source trees to time against each other (see above)",
+    )
+    ap.add_argument(
+        "--rows", action="store_true", help="add the episode rows to the JSON (for --compare)"
+    )
     args = ap.parse_args(argv)
     if args.episodes < 1 or args.rounds < 1 or min(args.workers) < 1:
         ap.error("--episodes, --rounds and --workers must be at least 1")
+    if args.compare:
+        missing = [str(t) for t in args.compare if not (t / "agents" / "__init__.py").is_file()]
+        if missing:
+            ap.error(
+                f"--compare: not a source tree of this project (no agents/): {', '.join(missing)}"
+            )
+        if len({t.resolve() for t in args.compare}) < len(args.compare):
+            ap.error("--compare: a tree is named twice")
+        load_start = os.getloadavg()[0]
+        out = compare([t.resolve() for t in args.compare], args)
+        out["load_avg_start"] = load_start
+        out["load_avg_end"] = os.getloadavg()[0]
+        print(json.dumps(out, indent=2))
+        return 0 if all(t["same_episodes_as_first_tree"] for t in out["trees"].values()) else 1
     agent, _ = load_policy(args.policy)
     n = args.episodes * len(args.missions)
     walls: dict[int, list[float]] = {w: [] for w in args.workers}
@@ -231,6 +322,8 @@ def main(argv: list[str] | None = None) -> int:
             for k in stage_runs[0]
         }
     out["load_avg_end"] = os.getloadavg()[0]
+    if args.rows:
+        out["rows"] = first
     print(json.dumps(out, indent=2))
     return 0 if identical else 1
 
