@@ -32,8 +32,9 @@ per episode times 200.
 other instead (``git archive COMMIT | tar -x -C TREE``): each round runs this benchmark
 (``--workers 1 --rounds 1``) on every tree's code in a fresh process (``PYTHONPATH`` the
 tree, run from it), the trees one after another, so that load from other processes falls
-on all alike; it reports each tree's median CPU us per step and stages, the ratios to the
-first tree, and whether every tree flew the first tree's episodes.
+on all alike; it reports each tree's median CPU us per step and stages, its ratio to the
+first tree (of the medians, and the median of the rounds' paired ratios), and whether
+every tree flew the first tree's episodes.
 
     python tools/bench_eval.py --episodes 3 --rounds 3 --compare /tmp/old /tmp/new
 """
@@ -201,8 +202,13 @@ def compare(trees: list[Path], args: argparse.Namespace) -> dict[str, Any]:
             "same_episodes_as_first_tree": all(r == first for r in rows[tree]),
         }
     base = per_tree[str(trees[0])]["cpu_us_per_step"]
+    base_runs = per_tree[str(trees[0])]["raw_cpu_us_per_step"]
     for v in per_tree.values():
         v["ratio_to_first_tree"] = round(v["cpu_us_per_step"] / base, 3)
+        # each round's ratio to the first tree's in the same round: load shared by both
+        paired = [x / b for x, b in zip(v["raw_cpu_us_per_step"], base_runs, strict=True)]
+        v["paired_ratios_to_first_tree"] = [round(r, 3) for r in paired]
+        v["median_paired_ratio_to_first_tree"] = round(statistics.median(paired), 3)
     return {
         "policy": os.path.relpath(args.policy, ROOT),
         "missions": args.missions,
