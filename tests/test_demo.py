@@ -72,7 +72,8 @@ def test_recording_simulator_over_udp_writes_pictures_and_video(tmp_path: Path) 
     sim.start()
     steps = (23, 11)
     try:
-        env = SarEnv("e2", endpoint=sim.client_endpoint, ahp=False)
+        # one frame a control period: the fixed policy acts every period, as it was trained
+        env = SarEnv("e2", endpoint=sim.client_endpoint, ahp=False, periods_per_step=1)
         try:
             for k, n in enumerate(steps):
                 obs, _ = env.reset(seed=500 + k)

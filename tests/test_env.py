@@ -126,7 +126,7 @@ def test_progress_telescopes_over_real_episodes(env: SarEnv) -> None:
     ):
         total, phi0, info, steps = _progress_sum(env, seed, actions)
         phi_t = env.reward_fn.potential(info["survivor_distance_m"])
-        assert phi0 < -20.0 * env.reward_fn.cfg.progress_per_m  # starts beyond 20 m
+        assert phi0 < -20.0 * env.reward_fn.progress_per_m  # starts beyond 20 m
         assert total == pytest.approx(phi_t - phi0, abs=1e-6)
     assert steps == 40 and info["outcome"] is None
 

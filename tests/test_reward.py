@@ -127,7 +127,7 @@ def test_ahp_weights_change_a_step_by_a_share_of_its_reward() -> None:
 
 def test_progress_is_a_potential_difference_at_one_weight() -> None:
     r = Reward(CFG, THR)
-    k = CFG.progress_per_m
+    k = r.progress_per_m
     assert r.potential(80.0) == pytest.approx(-k * (80.0 - r.arrival_radius_m))
     assert r.potential(2.0) == 0.0  # inside the arrival radius: nothing more to gain
     closer = r(dataclasses.replace(BASE, previous_survivor_distance_m=82.2))
@@ -283,7 +283,7 @@ def test_terminal_rewards_and_one_outcome_per_step() -> None:
     [
         ("energy_ref_w = 160.0", "energy_ref_w = -1", "energy_ref_w"),
         ("arrival_bonus = 50.0", "arival_bonus = 50.0", "arival_bonus"),
-        ("progress_per_m = 0.1", "progress_per_m = -1", "progress_per_m"),
+        ("progress_per_full_step = 1.1", "progress_per_full_step = -1", "progress_per_full_step"),
         ("[terminal]", "[finish]", r"\[terminal\]"),
     ],
 )

@@ -10,7 +10,7 @@ import pytest
 
 from agents.demo import DEFAULT_POLICY
 from agents.env.sar_env import SarEnv
-from agents.learn.policy_io import load_policy
+from agents.learn.policy_io import card_periods, load_policy
 from agents.learn.rollout import fly_episodes, greedy
 
 
@@ -21,7 +21,7 @@ def test_shipped_policy_has_a_card_and_flies_e2() -> None:
     assert Path(DEFAULT_POLICY).stat().st_size < 4 * 2**20
     agent, inner = load_policy(DEFAULT_POLICY)
     assert inner["steps"] == card["training"]["steps"]
-    env = SarEnv("e2", ahp=False)
+    env = SarEnv("e2", ahp=False, periods_per_step=card_periods(inner))
     try:
         assert agent.obs_dim == env.observation_space.shape[0]
         (ep,) = fly_episodes(env, greedy(agent), [card["evaluation"]["seed_base"]])

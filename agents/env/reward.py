@@ -43,7 +43,7 @@ class RewardConfig:
     comfort_range_m: float
     comfort_time_to_contact_s: float
     speed_excess_ref_mps: float
-    progress_per_m: float
+    progress_per_full_step: float
     arrival_bonus: float
     collision_penalty: float
     human_failure_penalty: float
@@ -179,9 +179,17 @@ class Reward:
         ahp: AHPWeights | None = None,
         human_factors: bool = True,
         arrival_radius_m: float = 3.5,
+        full_step_m: float = 2.2,
     ) -> None:
-        """``arrival_radius_m``: the mission's; progress counts down to it, not inside it."""
+        """``arrival_radius_m``: the mission's; progress counts down to it, not inside it.
+        ``full_step_m``: the metres one agent step covers at full speed (max speed times the
+        step's length; 22 m/s for 0.1 s by default); the potential is scaled so that such a
+        step straight at the survivor earns ``progress_per_full_step`` whatever the step's
+        length."""
+        if not full_step_m > 0.0:
+            raise ValueError(f"full_step_m must be positive, got {full_step_m}")
         self.cfg = config
+        self.progress_per_m = config.progress_per_full_step / full_step_m
         self.arrival_radius_m = arrival_radius_m
         self.thresholds = thresholds
         self.ahp = ahp
@@ -193,7 +201,7 @@ class Reward:
 
     def potential(self, survivor_distance_m: float) -> float:
         """Phi(s) = -progress_per_m * (distance beyond the arrival radius), m."""
-        return -self.cfg.progress_per_m * max(survivor_distance_m - self.arrival_radius_m, 0.0)
+        return -self.progress_per_m * max(survivor_distance_m - self.arrival_radius_m, 0.0)
 
     def shaping(self, o: StepOutcome) -> float:
         """F = Phi(s') - Phi(s): the metres gained toward the survivor this step, weighted.

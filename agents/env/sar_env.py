@@ -98,6 +98,7 @@ class SarEnv(gym.Env):
             weights,
             self.info.human_factors,
             self.info.arrival_radius_m,
+            full_step_m=self.info.max_speed_mps * self.periods_per_step / self.info.control_hz,
         )
         if endpoint is None:
             port = open_link(link, mission=str(self.info.path), human_profile=drone_profile, seed=0)
