@@ -59,6 +59,20 @@ def train_config(out: Path, steps: int, **kw: Any) -> TrainConfig:
     return TrainConfig(**base)
 
 
+def untrained_agent(mission: str = "e1", hidden: tuple[int, ...] = (8, 8)) -> Any:
+    """A small untrained TD3 agent for ``mission``'s spaces (agent side imported when called)."""
+    from agents.env.sar_env import SarEnv
+    from agents.learn.algorithm_config import load_algorithm_config
+    from agents.learn.td3 import TD3Agent
+
+    env = SarEnv(mission, ahp=False)
+    try:
+        cfg = dataclasses.replace(load_algorithm_config("td3"), hidden_sizes=hidden)
+        return TD3Agent.from_spaces(env.observation_space, env.action_space, cfg)
+    finally:
+        env.close()
+
+
 @pytest.fixture
 def root() -> Path:
     return ROOT

@@ -2,19 +2,17 @@
 
 from __future__ import annotations
 
-import dataclasses
 from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import untrained_agent
 
 from agents.env.mission_info import load_mission_info
 from agents.env.reward import RewardTerms, combine_periods
 from agents.env.sar_env import SarEnv
-from agents.learn.algorithm_config import load_algorithm_config
 from agents.learn.evaluate import evaluate
 from agents.learn.policy_io import card_periods
-from agents.learn.td3 import TD3Agent
 from agents.learn.torch_files import FileError
 from sar_common.config import ConfigError
 from uav_sar_sim.mission import load_mission
@@ -127,13 +125,7 @@ def test_a_policy_is_flown_with_the_periods_it_was_trained_with() -> None:
     for bad in (0, 2.5, "5", True):
         with pytest.raises(FileError, match="periods_per_step"):
             card_periods({"periods_per_step": bad})
-    env = SarEnv("e1", ahp=False)
-    agent = TD3Agent.from_spaces(
-        env.observation_space,
-        env.action_space,
-        dataclasses.replace(load_algorithm_config("td3"), hidden_sizes=(8, 8)),
-    )
-    env.close()
+    agent = untrained_agent()
     for periods in (1, 5):
         rows = evaluate(agent, ["e1"], 1, per_episode=True, periods_per_step=periods)
         (row,) = rows["e1"]["episodes"]

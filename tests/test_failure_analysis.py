@@ -2,21 +2,18 @@
 
 from __future__ import annotations
 
-import dataclasses
 import math
 
 import numpy as np
 import pytest
+from conftest import untrained_agent
 
-from agents.env.sar_env import SarEnv
-from agents.learn.algorithm_config import load_algorithm_config
 from agents.learn.failure_analysis import (
     mcnemar_exact,
     paired_success,
     summarise_world,
     trace_episodes,
 )
-from agents.learn.td3 import TD3Agent
 
 
 @pytest.mark.parametrize(
@@ -47,13 +44,7 @@ def test_paired_success_counts_each_seed_once_and_only_shared_seeds() -> None:
 
 
 def test_traces_of_real_episodes_add_up() -> None:
-    env = SarEnv("e1", ahp=False)
-    agent = TD3Agent.from_spaces(
-        env.observation_space,
-        env.action_space,
-        dataclasses.replace(load_algorithm_config("td3"), hidden_sizes=(8, 8)),
-    )
-    env.close()
+    agent = untrained_agent()
     rows = trace_episodes(agent, "e1", 3)
     assert [r["seed"] for r in rows] == [1_000_000, 1_000_001, 1_000_002]
     for r in rows:
