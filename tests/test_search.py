@@ -81,6 +81,46 @@ def test_a_whole_mission_finds_the_survivor_and_hands_over_to_the_approach():
     assert res.outcome in ("arrival", "approach_limit", "beside_estimate", "collision")
 
 
+@pytest.mark.slow
+def test_the_approach_acts_at_the_policys_decision_period():
+    """A policy trained to act every 5 control periods is flown so after the handover: one
+    action every 0.5 s of simulated time (the setpoint streaming between), at most
+    ``approach_steps`` of them, and the arrival test still every period."""
+    import dataclasses
+
+    from agents.search.runner import SearchRunner
+
+    runner = SearchRunner("s1", POLICY, say=lambda line: None)
+    flight, policy = runner.flight, runner.flight.agent
+    flight.periods = 5
+    flight.cfg = dataclasses.replace(flight.cfg, approach_steps=12)
+    seen: list = []
+    acted: list[float] = []
+
+    class Recording:
+        obs_dim = policy.obs_dim
+
+        def act(self, obs, explore):
+            acted.append(seen[-1].tel.time_s)
+            return policy.act(obs, explore=explore)
+
+    flight.agent = Recording()
+    try:
+        res = runner.episode(0, observer=seen.append)
+    finally:
+        runner.close()
+    approach = [v.tel.time_s for v in seen if v.phase == "approach"]
+    assert res.handover_time_s > 0 and len(acted) >= 2
+    assert np.allclose(np.diff(acted), 5 * flight.dt, atol=1e-6)
+    # the first action comes in the period the descent ends, the phase a view shows is the
+    # one it began in
+    assert len(acted) <= 12 and approach[0] - acted[0] == pytest.approx(flight.dt)
+    if res.outcome == "approach_limit":  # the 13th action is refused, 0.5 s after the 12th
+        assert len(acted) == 12 and approach[-1] - acted[-1] == pytest.approx(5 * flight.dt)
+    with pytest.raises(ValueError, match="periods must be a positive integer"):
+        type(flight)(None, None, None, None, None, None, periods=0)
+
+
 def test_the_search_video_shows_the_map_and_the_camera(tmp_path):
     import cv2
 

@@ -112,8 +112,14 @@ class SearchFlight:
         reader: VideoReader,
         convert: Callable[[Telemetry], Telemetry] = lambda t: t,
         events: Callable[[], list[str]] = list,
+        periods: int = 1,
     ) -> None:
+        if isinstance(periods, bool) or not isinstance(periods, int) or periods < 1:
+            raise ValueError(f"periods must be a positive integer, got {periods!r}")
         self.client = client
+        self.periods = periods
+        """Control periods each approach action is held for, as the policy was trained (its
+        card's ``periods_per_step``); the setpoint streams every period between actions."""
         self.info = info
         self.cfg = cfg
         self.agent = agent
@@ -192,7 +198,7 @@ class SearchFlight:
         estimate = SurvivorEstimate(cfg.min_fixes, cfg.max_sigma_m)
         poses: deque = deque(maxlen=64)
         self.reader.read()  # frames of an earlier episode
-        phase, wp, approach_steps, close_in_s = "climb", 0, 0, 0.0
+        phase, wp, approach_steps, held, close_in_s = "climb", 0, 0, 0, 0.0
         sites: list[tuple[float, float]] = []
         site, settled_s, last = launch, math.inf, None
         survey_alt, approach_alt = -cfg.altitude_m, -info.altitude_m
@@ -262,13 +268,18 @@ class SearchFlight:
                 if abs(tel.position_ned[2] - approach_alt) < ALTITUDE_TOLERANCE_M:
                     phase = "approach"
             if phase == "approach":
-                sp, arrived = self._approach(tel, best)
-                approach_steps += 1
+                arrived = self._beside(tel, best)
                 if arrived:
+                    sp = VelocitySetpoint(0.0, 0.0, vd=math.nan, yaw=tel.yaw, down=approach_alt)
                     phase = "close_in"
-                elif approach_steps > cfg.approach_steps:
-                    res.outcome = "approach_limit"
-                    break
+                elif held == 0:  # a new action; between, the last setpoint streams on
+                    if approach_steps == cfg.approach_steps:
+                        res.outcome = "approach_limit"
+                        break
+                    sp = self._approach(tel, best)
+                    approach_steps += 1
+                if not arrived:
+                    held = (held + 1) % self.periods
             if phase == "close_in":
                 sn, se = best.mean
                 pn, pe, _ = tel.position_ned
@@ -312,29 +323,33 @@ class SearchFlight:
                 out.append((float(n), float(e)))
         return out
 
-    def _approach(self, tel: Telemetry, best: Track) -> tuple[VelocitySetpoint, bool]:
-        """One step of the trained policy toward the estimate; and whether the estimate
-        says the vehicle has arrived (inside the safe distance, slow)."""
+    def _beside(self, tel: Telemetry, best: Track) -> bool:
+        """Whether the estimate says the vehicle has arrived (inside the safe distance, slow),
+        as the environment tests it, every control period."""
+        info = self.info
+        dn = float(best.mean[0]) - tel.position_ned[0]
+        de = float(best.mean[1]) - tel.position_ned[1]
+        return (
+            math.hypot(dn, de) <= info.arrival_radius_m
+            and tel.horizontal_speed < info.arrival_speed_mps
+        )
+
+    def _approach(self, tel: Telemetry, best: Track) -> VelocitySetpoint:
+        """The trained policy's setpoint toward the estimate: its observation is the one it
+        was trained on, with the survivor at the estimate."""
         info = self.info
         view = tel.copy()
         view.survivor_position_ned = (float(best.mean[0]), float(best.mean[1]), 0.0)
         view.survivor_velocity_ned = (0.0, 0.0, 0.0)
-        dn = view.survivor_position_ned[0] - tel.position_ned[0]
-        de = view.survivor_position_ned[1] - tel.position_ned[1]
-        if math.hypot(dn, de) <= info.arrival_radius_m and tel.horizontal_speed < (
-            info.arrival_speed_mps
-        ):
-            return VelocitySetpoint(0.0, 0.0, vd=math.nan, yaw=tel.yaw, down=-info.altitude_m), True
         ranges = lidar_ranges(tel, info)
         a = np.clip(self.agent.act(observe(view, info, ranges), explore=False), -1.0, 1.0)
         speed = info.max_speed_mps * float(a[0])
         yaw = tel.yaw + float(a[1]) * self.max_turn
         yaw = math.atan2(math.sin(yaw), math.cos(yaw))
-        sp = VelocitySetpoint(
+        return VelocitySetpoint(
             speed * math.cos(yaw),
             speed * math.sin(yaw),
             vd=math.nan,
             yaw=yaw,
             down=-info.altitude_m,
         )
-        return sp, False

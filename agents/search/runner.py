@@ -41,7 +41,7 @@ class SearchRunner:
         link: str = DEFAULT_LINK,
         say: Callable[[str], None] = print,
     ) -> None:
-        from agents.learn.policy_io import load_policy
+        from agents.learn.policy_io import card_periods, load_policy
 
         self.info = load_mission_info(mission)
         self.cfg = load_search_config(mission)
@@ -87,6 +87,7 @@ class SearchRunner:
             self.reader,
             convert=self.frame.convert,
             events=lambda: [ev.name for ev in self.world.pop_events()] if self.world else [],
+            periods=card_periods(self.card),
         )
         say(
             f"search: mission {self.info.name}, camera {self.flight.camera.width}x"

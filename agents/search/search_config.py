@@ -38,7 +38,7 @@ class SearchConfig:
     min_fixes: int  # detections fused before the estimate is confident
     max_sigma_m: float  # and its one-sigma radius at most this
     max_time_s: float  # the whole mission, from the reset
-    approach_steps: int  # control periods the approach policy may fly (as in training)
+    approach_steps: int  # actions the approach policy may take (its training's step limit)
     target_height_m: float  # the plane detections are intersected with
     descent: str  # "near": beside the estimate where the camera sees clear ground; "launch"
     descent_standoff_m: float  # how far from the estimate the vehicle descends ("near")
