@@ -104,6 +104,10 @@ def test_run_report_and_skip(tmp_path: Path, capsys) -> None:
     cell = json.loads(cell_path.read_text())
     assert (cell["steps"], cell["episodes"], cell["seed_base"]) == (1100, 1, 1_000_000)
     assert set(cell["results"]) == {"e1", "e2", "e3"}
+    for m, column in cell["eval_episodes"].items():  # each episode, for the paired tests
+        assert column["seed"] == [1_000_000] and len(column["outcome"]) == 1
+        assert float(column["success"][0]) == cell["results"][m]["success_rate"]
+        assert "episodes" not in cell["results"][m]
     assert len(cell["git"]["commit"]) == 40 and isinstance(cell["git"]["dirty"], bool)
     assert bool(cell["git"].get("changed")) == cell["git"]["dirty"]  # which files, when dirty
     assert cell["train_session_wall_s"] > 0 and cell["eval_wall_s"] > 0
@@ -125,6 +129,7 @@ def test_run_report_and_skip(tmp_path: Path, capsys) -> None:
     assert "## Learning speed (Fig. 7)" in table
     assert data["targets"][1]["success"] is None  # no AHP-TD3 cells in this run
     assert data["cells"]["td3_s0"]["run_dir"] == str(runs.resolve() / "td3_s0")
+    assert "eval_episodes" not in data["cells"]["td3_s0"]  # in the cells' files only
     _assert_picture(results / "fig7_curves.png")
     _assert_picture(results / "fig8_paths_e2.png")
     capsys.readouterr()

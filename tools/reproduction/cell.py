@@ -146,8 +146,10 @@ def _run(spec: CellSpec, node: str) -> dict[str, Any]:
         threads=spec.threads,
         workers=spec.eval_workers,
         periods_per_step=card_periods(card),
+        per_episode=True,
     )
     eval_wall = time.perf_counter() - t0
+    rows = {m: results[m].pop("episodes") for m in results}
     print(f"{now()} done", flush=True)
     return {
         "algo": spec.algo,
@@ -170,4 +172,12 @@ def _run(spec: CellSpec, node: str) -> dict[str, Any]:
         "cost": {"peak_rss_mb": peak_rss_mb(), "run_dir_mb": round(folder_bytes(folder) / 2**20)},
         "finished": now(),
         "results": results,
+        "eval_episodes": {m: episode_columns(r) for m, r in rows.items()},
     }
+
+
+def episode_columns(rows: list[dict[str, Any]]) -> dict[str, list[Any]]:
+    """Evaluation episode rows as one list per field (compact in JSON), in seed order: what
+    the report's bootstrap and paired tests resample and pair."""
+    rows = sorted(rows, key=lambda r: r["seed"])
+    return {key: [r[key] for r in rows] for key in (rows[0] if rows else {})}

@@ -167,7 +167,10 @@ def cmd_report(args: argparse.Namespace) -> int:
     agg = aggregate(cells)
     speed = learning_speed(cells, runs, args.window)
     shipped = {
-        cell_name(a, s): {**c, "run_dir": display_path(run_dir(c, runs))}
+        cell_name(a, s): {
+            **{k: v for k, v in c.items() if k != "eval_episodes"},
+            "run_dir": display_path(run_dir(c, runs)),
+        }
         for (a, s), c in sorted(cells.items())
     }
     table = {
