@@ -28,3 +28,22 @@ def test_card_records_the_evaluation_thread_count(tmp_path: Path) -> None:
     assert card["evaluation"]["threads"] == 1
     assert card["evaluation"]["results"]["e2"] == rates
     assert card["train_config"]["threads"] == shipped["train_config"]["threads"]
+
+
+def test_the_command_carries_the_stopping_rule() -> None:
+    train = {"algo": "td3", "mission": "train", "seed": 1, "steps": 1_500_000, "threads": 1}
+    plain = sp.train_command(train)
+    assert plain.endswith("--steps 1500000 --threads 1") and "plateau" not in plain
+    ruled = sp.train_command(
+        {
+            **train,
+            "max_episodes": 5000,
+            "plateau_window_steps": 100_000,
+            "plateau_min_gain": 0.02,
+            "plateau_min_steps": 300_000,
+        }
+    )
+    assert ruled == (
+        f"{plain} --max-episodes 5000 --plateau-window 100000 --plateau-min-gain 0.02 "
+        "--plateau-min-steps 300000"
+    )

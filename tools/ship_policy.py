@@ -28,6 +28,24 @@ POLICIES = REPO / "agents" / "policies"
 SUMMARY_KEYS = ("success_rate", "collision_rate", "human_failure_rate", "mean_reward")
 
 
+def train_command(train: dict[str, Any]) -> str:
+    """The ``uav-sar-agent train`` command of a run's settings, with its stopping rule
+    (episode budget, plateau) when it had one."""
+    words = [
+        f"uav-sar-agent train --algo {train['algo']} --mission {train['mission']}",
+        f"--seed {train['seed']} --steps {train['steps']} --threads {train['threads']}",
+    ]
+    if train.get("max_episodes"):
+        words.append(f"--max-episodes {train['max_episodes']}")
+    if train.get("plateau_window_steps"):
+        words.append(
+            f"--plateau-window {train['plateau_window_steps']} "
+            f"--plateau-min-gain {train['plateau_min_gain']:g} "
+            f"--plateau-min-steps {train['plateau_min_steps']}"
+        )
+    return " ".join(words)
+
+
 def _commit() -> str:
     try:
         out = subprocess.run(
@@ -52,10 +70,7 @@ def build_card(run: Path, cell: Path | None) -> dict[str, Any]:
             f"{config['algorithm']['activation']}, {config['algorithm']['output_activation']}), "
             "uav-sar-sim policy format 1"
         ),
-        "command": (
-            f"uav-sar-agent train --algo {train['algo']} --mission {train['mission']} "
-            f"--seed {train['seed']} --steps {train['steps']} --threads {train['threads']}"
-        ),
+        "command": train_command(train),
         "training": train_card,
         "train_config": train,
         "algorithm": config["algorithm"],
