@@ -13,6 +13,7 @@ from agents.learn.evaluate import EVAL_SEED_BASE
 
 from .cell import CellSpec
 from .figures import fig7_curves, fig8_paths
+from .paired import bootstrap_meta
 from .progress import Board
 from .ray_backend import check_address
 from .scheduler import make_backend, other_commit, run_grid, summary
@@ -36,10 +37,18 @@ from .store import (
     write_json,
     write_text,
 )
-from .tables import PAPER_TABLE3, aggregate, load_cells, profiles_markdown, table3_markdown, targets
+from .tables import (
+    PAPER_TABLE3,
+    aggregate,
+    load_cells,
+    profiles_markdown,
+    table3_markdown,
+    table3_tests,
+)
 
 # What of a shipped table3.json a report must not drop: section -> how deep to compare.
 TABLE3_DEPTH = {"cells": 1, "aggregate": 1, "learning_speed": 2, "fig7": 2, "fig8": 2}
+TABLE3_DEPTH |= {"e2_vs_e1": 0, "paired": 0, "ablation": 1}
 
 
 def _folder(given: str | None, default: Path) -> Path:
@@ -165,6 +174,7 @@ def cmd_report(args: argparse.Namespace) -> int:
     missing = [cell_name(a, s) for a, s in expected if (a, s) not in cells]
     print(f"report: {len(cells)} cells, {len(missing)} missing of the {len(expected)} expected")
     agg = aggregate(cells)
+    tests = table3_tests(cells, agg)
     speed = learning_speed(cells, runs, args.window)
     shipped = {
         cell_name(a, s): {
@@ -175,7 +185,7 @@ def cmd_report(args: argparse.Namespace) -> int:
     }
     table = {
         "aggregate": agg,
-        "targets": targets(agg),
+        **tests,
         "learning_speed": speed,
         "paper": PAPER_TABLE3,
         "cells": shipped,
@@ -199,7 +209,7 @@ def cmd_report(args: argparse.Namespace) -> int:
         if drawn["fig8"]
         else f"not drawn: no seed-{args.fig8_policy_seed} policies",
     }
-    markdown = table3_markdown(agg, cells, missing, figures, speed)
+    markdown = table3_markdown(agg, cells, missing, figures, speed, tests)
     old = read_json(out / "table3.json") or {}
     lost = [
         x
@@ -219,7 +229,9 @@ def cmd_report(args: argparse.Namespace) -> int:
         "missions": list(MISSIONS),
         "seed_base": EVAL_SEED_BASE,
         "confidence": 0.95,
-        "interval": "Student t half-width over seeds",
+        "interval": "two-stage bootstrap over seeds and episodes (meta.bootstrap); "
+        "aggregate's half_width: Student t over seeds",
+        "bootstrap": bootstrap_meta(),
         "cells_from": display_path(_folder(args.cells, SHIPPED / "cells")),
     }
     write_text(out / "table3.md", markdown)

@@ -1,4 +1,4 @@
-"""Table III: cells aggregated over seeds, the targets, and the Markdown tables."""
+"""Table III: cells aggregated over seeds and episodes, the targets, and the Markdown tables."""
 
 from __future__ import annotations
 
@@ -10,8 +10,19 @@ from typing import Any
 
 from agents.learn.evaluate import EVAL_SEED_BASE, METRICS
 
+from .paired import (
+    EPISODES_ONLY,
+    SEEDS_ONLY,
+    ablation,
+    ablation_markdown,
+    e2_against_e1,
+    e2_e1_markdown,
+    intervals,
+    paired_markdown,
+    paired_tests,
+)
 from .speed import learning_speed_markdown
-from .stats import fmt, mean_ci
+from .stats import BOOTSTRAP_DRAWS, fmt, fmt_interval, mean_ci
 from .store import MISSIONS, NAMES, algo_order, cell_name, now, num, read_json
 
 TABLE_METRICS = (
@@ -53,7 +64,8 @@ def load_cells(cells_dir: Path) -> dict[tuple[str, int], dict[str, Any]]:
 
 
 def aggregate(cells: dict[tuple[str, int], dict[str, Any]]) -> dict[str, Any]:
-    """Per algorithm, mission and metric: mean, half-width, n and the per-seed values."""
+    """Per algorithm, mission and metric: mean, Student t half-width, n and the per-seed
+    values; Table III's metrics also their ``interval`` (``paired.intervals``)."""
     out: dict[str, Any] = {}
     for algo in algo_order({a for a, _ in cells}):
         mine = sorted((s, c) for (a, s), c in cells.items() if a == algo)
@@ -64,6 +76,8 @@ def aggregate(cells: dict[tuple[str, int], dict[str, Any]]) -> dict[str, Any]:
                 values = [num(c["results"].get(mission, {}).get(metric)) for _, c in mine]
                 mean, half, n = mean_ci(values)
                 per[metric] = {"mean": mean, "half_width": half, "n": n, "values": values}
+            for metric, interval in intervals(cells, algo, mission).items():
+                per[metric]["interval"] = interval
             out[algo]["missions"][mission] = per
         out[algo]["steps"] = sorted({c["steps"] for _, c in mine})
         out[algo]["episodes"] = sorted({c["episodes"] for _, c in mine})
@@ -71,23 +85,34 @@ def aggregate(cells: dict[tuple[str, int], dict[str, Any]]) -> dict[str, Any]:
 
 
 def targets(
-    agg: dict[str, Any], algo: str = "ahp_td3", rivals: Sequence[str] = ("td3", "ddpg")
+    agg: dict[str, Any],
+    tests: list[dict[str, Any]] | None = None,
+    algo: str = "ahp_td3",
+    rivals: Sequence[str] = ("td3", "ddpg"),
 ) -> list[dict[str, Any]]:
     """Per world, ``algo``'s success rate against each rival's and the paper's.
 
-    ``ahead`` compares means; ``separated`` holds when ``algo``'s 95 % interval lies
-    wholly above the rival's, and is None (undecided) while either has fewer than two
-    seeds. ``at_or_above_paper`` compares the mean with the paper's Table III value.
+    ``ahead`` compares means; ``separated`` holds when ``algo``'s 95 % interval (the
+    two-stage bootstrap, or Student t over seeds for cells without episodes) lies wholly
+    above the rival's, and is None (undecided) while either has no interval; ``paired``
+    is the paired test of ``tests`` (``paired.paired_tests``) for the world and rival.
+    ``at_or_above_paper`` compares the mean with the paper's Table III value.
     """
 
-    def interval(name: str, mission: str) -> dict[str, float] | None:
+    def interval(name: str, mission: str) -> dict[str, Any] | None:
         v = agg.get(name, {}).get("missions", {}).get(mission, {}).get("success_rate")
         if v is None or not math.isfinite(v["mean"]):
             return None
-        half = v["half_width"]
-        lo, hi = (v["mean"] - half, v["mean"] + half) if math.isfinite(half) else (math.nan,) * 2
-        return {"mean": v["mean"], "low": lo, "high": hi, "n": v["n"]}
+        i = v.get("interval", {})
+        return {
+            "mean": v["mean"],
+            "low": i.get("low", math.nan),
+            "high": i.get("high", math.nan),
+            "n": v["n"],
+            "method": i.get("method"),
+        }
 
+    paired = {(t["mission"], t["rival"]): t for t in tests or []}
     out = []
     for mission in MISSIONS:
         mine = interval(algo, mission)
@@ -100,19 +125,29 @@ def targets(
             verdict: dict[str, Any] = {"success": theirs, "ahead": None, "separated": None}
             if mine is not None and theirs is not None:
                 verdict["ahead"] = mine["mean"] > theirs["mean"]
-                if min(mine["n"], theirs["n"]) >= 2:
+                if all(math.isfinite(x) for x in (mine["low"], theirs["high"])):
                     verdict["separated"] = mine["low"] > theirs["high"]
+            test = paired.get((mission, rival))
+            verdict["paired"] = (
+                None
+                if test is None or test["difference"] is None
+                else {
+                    **test["difference"],
+                    "mcnemar_exact_p": test["mcnemar_exact_p"],
+                    "pairs": test["pairs"],
+                }
+            )
             row["rivals"][rival] = verdict
         out.append(row)
     return out
 
 
-def _interval_text(v: dict[str, float] | None) -> str:
+def _interval_text(v: dict[str, Any] | None) -> str:
     if v is None:
         return "–"
-    if not math.isfinite(v["low"]):
-        return f"{100 * v['mean']:.1f} (n = {v['n']})"
-    return f"{100 * v['mean']:.1f} [{100 * v['low']:.1f}, {100 * v['high']:.1f}] (n = {v['n']})"
+    text = fmt_interval(v["mean"], v["low"], v["high"], 100.0)
+    note = "; 1 seed: episodes only" if v.get("method") == EPISODES_ONLY else ""
+    return f"{text} (n = {v['n']}{note})"
 
 
 def _verdict_text(verdict: dict[str, Any]) -> str:
@@ -120,12 +155,18 @@ def _verdict_text(verdict: dict[str, Any]) -> str:
         return "–"
     word = "ahead" if verdict["ahead"] else "behind"
     if verdict["separated"] is None:
-        return f"{word}; intervals undecided (fewer than 2 seeds)"
-    return f"{word}; intervals {'apart' if verdict['separated'] else 'overlap'}"
+        text = f"{word}; intervals undecided (no interval)"
+    else:
+        text = f"{word}; intervals {'apart' if verdict['separated'] else 'overlap'}"
+    paired = verdict.get("paired")
+    if paired:
+        diff = fmt_interval(paired["mean"], paired["low"], paired["high"], 100.0, signed=True)
+        text += f"; paired {diff} points, p = {paired['mcnemar_exact_p']:.2g}"
+    return text
 
 
 def targets_markdown(rows: list[dict[str, Any]]) -> list[str]:
-    """The issue's targets as a table: who leads, whether the 95 % intervals separate."""
+    """The targets as a table: who leads, whether the 95 % intervals separate, the paired p."""
     if not rows:
         return []
     algo = rows[0]["algo"]
@@ -137,9 +178,9 @@ def targets_markdown(rows: list[dict[str, Any]]) -> list[str]:
         "## Against the targets",
         "",
         f"{NAMES.get(algo, algo)}'s success rate should lead every rival's with 95 % intervals",
-        "that do not overlap, and reach the paper's. Intervals are over training seeds; from",
-        "few seeds they are wide (t = 12.7 for two, 4.3 for three) and are not clipped to",
-        "0-100 %.",
+        "that do not overlap ('apart'), and reach the paper's. The intervals are the two-stage",
+        "bootstrap of Table III (Student t over seeds where cells lack episodes); the paired",
+        "difference and McNemar p are those of the paired tests below.",
         "",
         "| " + " | ".join(head) + " |",
         "|---|" + "---|" * (len(head) - 1),
@@ -155,52 +196,93 @@ def targets_markdown(rows: list[dict[str, Any]]) -> list[str]:
     return lines + [""]
 
 
+def _method_text(interval: dict[str, Any]) -> str:
+    if interval["method"] != SEEDS_ONLY:
+        return interval["method"]
+    seeds = ", ".join(name.rsplit("_s", 1)[1] for name in interval["lacking"])
+    return f"{SEEDS_ONLY}; no episode rows: seed {seeds}"
+
+
+def table3_worlds_markdown(agg: dict[str, Any]) -> list[str]:
+    """Table III per world: each algorithm's success, collision and reward as mean [95 %
+    interval], the paper's number beside each, and how the interval was made."""
+    head = ["Algorithm", "seeds"]
+    for _, label, _ in TABLE_METRICS:
+        head += [label, "paper"]
+    head.append("interval")
+    lines = []
+    for mission in MISSIONS:
+        lines += [f"### {mission.upper()}", "", "| " + " | ".join(head) + " |"]
+        lines.append("|---|---:|" + "---:|" * (len(head) - 3) + "---|")
+        for algo, a in agg.items():
+            per = a["missions"][mission]
+            row = [f"{NAMES.get(algo, algo)} (`{algo}`)", str(len(a["seeds"]))]
+            for metric, _, scale in TABLE_METRICS:
+                i = per[metric].get("interval")
+                text = "–" if i is None else fmt_interval(i["mean"], i["low"], i["high"], scale)
+                row.append(text)
+                paper = PAPER_TABLE3.get(algo, {}).get(metric, {}).get(mission)
+                row.append("–" if paper is None else f"{scale * paper:.1f}")
+            i = per["success_rate"].get("interval")
+            row.append("–" if i is None else _method_text(i))
+            lines.append("| " + " | ".join(row) + " |")
+        lines.append("")
+    return lines
+
+
+def table3_tests(
+    cells: dict[tuple[str, int], dict[str, Any]], agg: dict[str, Any]
+) -> dict[str, Any]:
+    """The paired tests, E2 against E1, the ablation, and the targets that use them."""
+    paired = paired_tests(cells)
+    return {
+        "targets": targets(agg, paired),
+        "paired": paired,
+        "e2_vs_e1": e2_against_e1(cells, list(agg)),
+        "ablation": ablation(cells),
+    }
+
+
 def table3_markdown(
     agg: dict[str, Any],
     cells: dict[tuple[str, int], dict[str, Any]],
     missing: list[str],
     figures: dict[str, str | None],
     speed: dict[str, Any] | None = None,
+    tests: dict[str, Any] | None = None,
 ) -> str:
-    """The Markdown report: aggregated table, paper numbers, targets, learning speed, cells."""
-    head = ["Algorithm", "n"] + [
-        f"{m.upper()} {label}" for m in MISSIONS for _, label, _ in TABLE_METRICS
-    ]
+    """The Markdown report: Table III per world beside the paper's numbers, the targets,
+    the paired tests, E2 against E1, the ablation, learning speed, the cells."""
+    tests = tests if tests is not None else table3_tests(cells, agg)
     lines = [
         "# Table III reproduction",
         "",
         f"Written by `python tools/reproduce.py report` at {now()}.",
-        "Each entry: mean ± 95 % confidence half-width over training seeds (Student t, n − 1",
-        "degrees of freedom; no half-width for n = 1). Rates in %; reward is the mean evaluation",
-        "return (equal objective weights for every algorithm). Evaluation worlds use fixed seeds",
-        f"from {EVAL_SEED_BASE:,}.",
+        "Each entry: mean over training seeds [95 % interval], the paper's value beside it.",
+        "The interval is a two-stage percentile bootstrap: training seeds drawn with",
+        "replacement, then each drawn seed's evaluation episodes with replacement (seeds are",
+        f"the unit of replication, episodes the noise within one; {BOOTSTRAP_DRAWS:,} draws, a",
+        "fixed random seed). With one seed it is over that seed's episodes only; for an",
+        "algorithm with cells written without their episodes it is Student t over seeds",
+        "(column 'interval'; not clipped to 0-100 %). Rates in %; reward is the mean",
+        "evaluation return (equal objective weights for every algorithm), whose scale is not",
+        f"the paper's. Evaluation worlds use fixed seeds from {EVAL_SEED_BASE:,}, the same",
+        "for every cell.",
         "",
-        "| " + " | ".join(head) + " |",
-        "|---|---:|" + "---:|" * (len(head) - 2),
+        *table3_worlds_markdown(agg),
     ]
-    for algo, a in agg.items():
-        row = [f"{NAMES.get(algo, algo)} (`{algo}`)", str(len(a["seeds"]))]
-        for mission in MISSIONS:
-            for metric, _, scale in TABLE_METRICS:
-                v = a["missions"][mission][metric]
-                row.append(fmt(v["mean"], v["half_width"], scale))
-        lines.append("| " + " | ".join(row) + " |")
-    for algo, numbers in PAPER_TABLE3.items():
-        row = [f"{NAMES.get(algo, algo)} (paper)", "–"]
-        for mission in MISSIONS:
-            for metric, _, scale in TABLE_METRICS:
-                v = numbers.get(metric, {}).get(mission)
-                row.append("–" if v is None else f"{scale * v:.1f}")
-        lines.append("| " + " | ".join(row) + " |")
     mixed = [a for a, v in agg.items() if len(v["steps"]) > 1 or len(v["episodes"]) > 1]
-    lines += ["", "Training steps per cell: " + _set_text(c["steps"] for c in cells.values())]
+    lines += ["Training steps per cell: " + _set_text(c["steps"] for c in cells.values())]
     lines += ["Evaluation episodes per world: " + _set_text(c["episodes"] for c in cells.values())]
     if mixed:
         lines += ["", f"**Warning**: cells of {', '.join(mixed)} differ in steps or episodes."]
-    lines += ["", *targets_markdown(targets(agg))]
+    lines += ["", *targets_markdown(tests["targets"])]
+    lines += paired_markdown(tests["paired"])
+    lines += e2_e1_markdown(tests["e2_vs_e1"])
+    lines += ablation_markdown(tests["ablation"])
     lines += learning_speed_markdown(speed) if speed else []
     lines += ["## Cells", ""]
-    head = ["cell", "steps", "episodes"]
+    head = ["cell", "steps", "episodes", "episode rows"]
     head += [f"{m.upper()} {label}" for m in MISSIONS for _, label, _ in TABLE_METRICS]
     head += ["train s", "eval s", "commit"]
     lines += ["| " + " | ".join(head) + " |", "|---|" + "---:|" * (len(head) - 2) + "---|"]
@@ -208,6 +290,7 @@ def table3_markdown(
         cells.items(), key=lambda kv: (algo_order(agg).index(kv[0][0]), kv[0][1])
     ):
         row = [cell_name(algo, seed), str(c["steps"]), str(c["episodes"])]
+        row.append("yes" if c.get("eval_episodes") else "no")
         for mission in MISSIONS:
             for metric, _, scale in TABLE_METRICS:
                 row.append(fmt(num(c["results"].get(mission, {}).get(metric)), math.nan, scale))

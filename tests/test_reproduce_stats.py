@@ -1,0 +1,257 @@
+"""Table III's statistics: the two-stage bootstrap, the paired tests, the ablation, the
+fallback for cells without episodes. The cells are built here with known per-episode
+outcomes: they are the report's input data."""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Sequence
+
+import numpy as np
+import pytest
+
+from reproduction import paired, stats, store, tables
+
+BASE = 1_000_000
+
+
+def _cell(
+    algo: str,
+    seed: int,
+    success: Sequence[bool] | dict[str, Sequence[bool]],
+    first_seed: int = BASE,
+    episodes: bool = True,
+) -> dict:
+    """A cell whose episode k on every world (or on each world of a dict) succeeded or
+    collided as ``success`` says; reward 10 for a success, -5 for a collision."""
+    per = success if isinstance(success, dict) else dict.fromkeys(store.MISSIONS, success)
+    rows, results = {}, {}
+    for m, ok in per.items():
+        ok = [bool(x) for x in ok]
+        rows[m] = {
+            "seed": [first_seed + k for k in range(len(ok))],
+            "outcome": ["arrival" if x else "collision" for x in ok],
+            "success": ok,
+            "collision": [not x for x in ok],
+            "reward": [10.0 if x else -5.0 for x in ok],
+            "steps": [100] * len(ok),
+        }
+        rate = float(np.mean(ok))
+        results[m] = {
+            "success_rate": rate,
+            "collision_rate": 1.0 - rate,
+            "mean_reward": 15.0 * rate - 5.0,
+        }
+    cell = {"algo": algo, "seed": seed, "steps": 10, "episodes": len(ok), "results": results}
+    if episodes:
+        cell["eval_episodes"] = rows
+    return cell
+
+
+def _first(n: int, successes: int) -> list[bool]:
+    return [k < successes for k in range(n)]
+
+
+def _grid(rates: dict[str, Sequence[float]], n: int = 100) -> dict:
+    """Cells whose first ``rate * n`` episodes succeed (so that a higher rate's successes
+    include a lower one's, episode by episode)."""
+    return {
+        (a, s): _cell(a, s, _first(n, round(r * n)))
+        for a, values in rates.items()
+        for s, r in enumerate(values)
+    }
+
+
+def test_bootstrap_is_reproducible_and_contains_the_estimate() -> None:
+    rng = np.random.default_rng(3)
+    groups = [np.c_[rng.random(150) < p, rng.normal(40.0, 9.0, 150)] for p in (0.6, 0.7, 0.85)]
+    a, b = stats.hierarchical_bootstrap(groups), stats.hierarchical_bootstrap(groups)
+    assert a.shape == (stats.BOOTSTRAP_DRAWS, 2) and a.tobytes() == b.tobytes()
+    point = stats.two_stage_mean(groups)
+    low, high = stats.percentile_interval(a)
+    assert np.all(low < point) and np.all(point < high)
+    assert point[0] == pytest.approx((0.6 + 0.7 + 0.85) / 3, abs=0.05)
+
+    cells = _grid({"td3": [0.6, 0.7, 0.8]})
+    first = json.dumps(store.plain(tables.aggregate(cells)))
+    assert json.dumps(store.plain(tables.aggregate(cells))) == first
+    v = paired.intervals(cells, "td3", "e2")["success_rate"]
+    assert v["low"] < v["mean"] < v["high"] and v["mean"] == pytest.approx(0.7)
+    assert v["method"] == paired.BOTH_EPISODES and v["episodes"] == 300
+
+
+def test_the_interval_shrinks_as_episodes_grow() -> None:
+    def width(n: int, seeds: int) -> float:
+        cells = {("td3", s): _cell("td3", s, [k % 10 < 7 for k in range(n)]) for s in range(seeds)}
+        v = paired.intervals(cells, "td3", "e1")["success_rate"]
+        return v["high"] - v["low"]
+
+    for seeds in (1, 3):
+        narrow, wide = width(800, seeds), width(50, seeds)
+        assert 3.0 < wide / narrow < 5.0  # 1 / sqrt(n): sqrt(16) = 4
+    # one seed of 400 episodes at 70 %: the binomial interval's half-width 1.96 sqrt(pq / n)
+    assert width(400, 1) / 2 == pytest.approx(1.96 * math.sqrt(0.21 / 400), abs=0.005)
+
+
+def test_one_seed_is_the_episode_bootstrap_of_that_seed() -> None:
+    x = np.c_[np.arange(120) % 3 == 0, np.linspace(-5.0, 30.0, 120)]
+    assert np.array_equal(stats.hierarchical_bootstrap([x]), stats.episode_bootstrap(x))
+    cells = {("ddpg", 4): _cell("ddpg", 4, [k % 3 == 0 for k in range(120)])}
+    v = paired.intervals(cells, "ddpg", "e3")["success_rate"]
+    low, high = stats.percentile_interval(stats.episode_bootstrap(x[:, 0]))
+    assert (v["low"], v["high"]) == (low[0], high[0]) and v["method"] == paired.EPISODES_ONLY
+    md = "\n".join(tables.targets_markdown(tables.targets(tables.aggregate(cells), None, "ddpg")))
+    assert "1 seed: episodes only" in md
+
+
+def test_ragged_groups_weigh_each_seed_equally() -> None:
+    groups = [np.ones(10), np.zeros(200)]
+    assert stats.two_stage_mean(groups)[0] == 0.5
+    reps = stats.hierarchical_bootstrap(groups)
+    # both seeds constant: a replicate is 0, 0.5 or 1 by the seeds drawn (1/4, 1/2, 1/4)
+    assert set(np.unique(reps)) == {0.0, 0.5, 1.0}
+    assert np.mean(reps == 0.5) == pytest.approx(0.5, abs=0.02)
+
+
+def test_paired_test_finds_40_discordant_pairs_all_one_way() -> None:
+    # AHP-TD3 succeeds on the first 70 of 100 episodes of each seed, TD3 on the first 50;
+    # over two seeds that is 40 pairs where only AHP-TD3 succeeded, none the other way
+    cells = _grid({"ahp_td3": [0.7, 0.7], "td3": [0.5, 0.5]})
+    t = paired.paired_difference(cells, ("ahp_td3", "e1"), ("td3", "e1"))
+    assert (t["only_first_succeeded"], t["only_second_succeeded"]) == (40, 0)
+    assert t["mcnemar_exact_p"] < 1e-6 and t["mcnemar_exact_p"] == pytest.approx(2 * 0.5**40)
+    assert t["pairs"] == 200 and t["seeds"] == [0, 1]
+    d = t["difference"]
+    assert d["mean"] == pytest.approx(0.2) and 0.0 < d["low"] <= d["mean"] <= d["high"]
+    assert (t["first"]["success"], t["second"]["success"]) == (0.7, 0.5)
+
+
+def test_paired_test_finds_nothing_in_balanced_discordance() -> None:
+    # 20 episodes only the first succeeds in, 20 only the second: p = 1, 0 in the interval
+    a = [k < 50 for k in range(100)]
+    b = [k < 30 or 50 <= k < 70 for k in range(100)]
+    cells = {("ahp_td3", 0): _cell("ahp_td3", 0, a), ("td3", 0): _cell("td3", 0, b)}
+    t = paired.paired_difference(cells, ("ahp_td3", "e2"), ("td3", "e2"))
+    assert (t["only_first_succeeded"], t["only_second_succeeded"]) == (20, 20)
+    assert t["mcnemar_exact_p"] == 1.0
+    assert t["difference"]["mean"] == 0.0 and t["difference"]["low"] < 0 < t["difference"]["high"]
+
+
+def test_mcnemar_is_the_binomial_tail() -> None:
+    # 3 against 12 discordant pairs: 2 * P(X <= 3), X ~ Binomial(15, 1/2)
+    tail = (1 + 15 + 105 + 455) / 2**15
+    a = [k < 3 for k in range(30)]
+    b = [3 <= k < 15 for k in range(30)]
+    cells = {("ahp_td3", 0): _cell("ahp_td3", 0, a), ("ddpg", 0): _cell("ddpg", 0, b)}
+    t = paired.paired_difference(cells, ("ahp_td3", "e3"), ("ddpg", "e3"))
+    assert (t["only_first_succeeded"], t["only_second_succeeded"]) == (3, 12)
+    assert t["mcnemar_exact_p"] == 2 * tail == 0.03515625
+
+
+def test_pairs_are_the_common_training_and_world_seeds() -> None:
+    # success by the world seed's parity on both sides: paired by seed, nothing differs;
+    # paired by position (B's episodes start 51 seeds later) every pair would
+    parity = [(BASE + k) % 2 == 0 for k in range(100)]
+    later = [(BASE + 51 + k) % 2 == 0 for k in range(100)]
+    cells = {
+        ("ahp_td3", 0): _cell("ahp_td3", 0, parity),
+        ("ahp_td3", 2): _cell("ahp_td3", 2, parity),
+        ("td3", 0): _cell("td3", 0, later, first_seed=BASE + 51),
+        ("td3", 3): _cell("td3", 3, parity),
+    }
+    t = paired.paired_difference(cells, ("ahp_td3", "e1"), ("td3", "e1"))
+    assert t["seeds"] == [0] and t["pairs"] == 49  # world seeds BASE + 51 .. BASE + 99
+    assert t["one_side_only"] == ["ahp_td3_s2", "td3_s3"]
+    assert (t["only_first_succeeded"], t["only_second_succeeded"]) == (0, 0)
+    assert t["difference"]["mean"] == 0.0 and t["mcnemar_exact_p"] == 1.0
+    md = "\n".join(paired.paired_markdown(paired.paired_tests(cells)))
+    assert "| E1 | TD3 |" in md and "49 (1 seeds) | ahp_td3_s2, td3_s3 |" in md
+
+
+def test_e2_against_e1_pairs_each_cell_with_itself() -> None:
+    # the survivor ends 10 of E1's 60 successes per seed in E2
+    per = {"e1": _first(100, 60), "e2": _first(100, 50), "e3": _first(100, 5)}
+    cells = {("td3", s): _cell("td3", s, per) for s in range(3)}
+    (t,) = paired.e2_against_e1(cells, ["td3"])
+    assert t["algo"] == "td3" and t["pairs"] == 300
+    assert (t["only_first_succeeded"], t["only_second_succeeded"]) == (0, 30)
+    assert t["difference"]["mean"] == pytest.approx(-0.1) and t["difference"]["high"] < 0
+    assert t["mcnemar_exact_p"] == pytest.approx(2 * 0.5**30)
+    md = "\n".join(paired.e2_e1_markdown([t]))
+    assert "| TD3 (`td3`) | 50.0 | 60.0 | -10.0 [" in md and "| 0 / 30 |" in md
+
+
+def test_ablation_effects_on_constructed_cells() -> None:
+    cells = _grid(
+        {"td3": [0.5, 0.5], "td3_ahp": [0.7, 0.7], "td3_ser": [0.6, 0.6], "ahp_td3": [0.9, 0.9]}
+    )
+    table = paired.ablation(cells)
+    assert set(table) == set(store.MISSIONS)
+    e2 = table["e2"]
+    assert {a: v["mean"] for a, v in e2["success"].items()} == pytest.approx(
+        {"td3": 0.5, "td3_ser": 0.6, "td3_ahp": 0.7, "ahp_td3": 0.9}
+    )
+    effects = {(e["factor"], e["held"]): e for e in e2["effects"]}
+    expect = {
+        ("AHP", "without SER"): ("td3_ahp", "td3", 0.2),
+        ("AHP", "with SER"): ("ahp_td3", "td3_ser", 0.3),
+        ("SER", "without AHP"): ("td3_ser", "td3", 0.1),
+        ("SER", "with AHP"): ("ahp_td3", "td3_ahp", 0.2),
+    }
+    for key, (on, off, size) in expect.items():
+        e = effects[key]
+        assert (e["with"], e["without"]) == (on, off)
+        assert e["difference"]["mean"] == pytest.approx(size)
+        assert e["difference"]["low"] > 0 and e["only_second_succeeded"] == 0
+        assert e["only_first_succeeded"] == round(size * 200)
+
+    del cells[("td3_ser", 0)], cells[("td3_ser", 1)]
+    table = paired.ablation(cells)
+    assert table["e1"]["success"]["td3_ser"] is None
+    gone = [e for e in table["e1"]["effects"] if "td3_ser" in (e["with"], e["without"])]
+    assert len(gone) == 2 and all(e["difference"] is None and e["pairs"] == 0 for e in gone)
+    md = "\n".join(paired.ablation_markdown(table))
+    assert "| – (`td3_ser`) |" in md and "| 90.0 [" in md
+    assert "| E1 | SER: `td3_ser` − `td3` | without AHP | – | 0 / 0 | – | 0 (0 seeds) |" in md
+
+
+def test_cells_without_episodes_fall_back_and_are_named() -> None:
+    cells = _grid({"ahp_td3": [0.8, 0.9], "td3": [0.6, 0.7]})
+    cells[("ahp_td3", 1)] = _cell("ahp_td3", 1, _first(100, 90), episodes=False)
+    agg = tables.aggregate(cells)
+    v = agg["ahp_td3"]["missions"]["e1"]["success_rate"]
+    i = v["interval"]
+    assert i["method"] == paired.SEEDS_ONLY and i["lacking"] == ["ahp_td3_s1"]
+    assert i["low"] == pytest.approx(v["mean"] - v["half_width"])  # Student t over 2 seeds
+    assert agg["td3"]["missions"]["e1"]["success_rate"]["interval"]["method"] == (
+        paired.BOTH_EPISODES
+    )
+    tests = tables.table3_tests(cells, agg)
+    t = tests["paired"][0]
+    assert (t["mission"], t["rival"], t["seeds"], t["pairs"]) == ("e1", "td3", [0], 100)
+    assert t["lacking"] == ["ahp_td3_s1"]
+    md = tables.table3_markdown(agg, cells, [], {}, None, tests)
+    assert "seeds only (Student t); no episode rows: seed 1 |" in md
+    assert "| ahp_td3_s1 | 10 | 100 | no |" in md and "| td3_s1 | 10 | 100 | yes |" in md
+    json.dumps(store.plain(tests), allow_nan=False)
+    # the first grid's cells (no episodes at all) still make the whole report
+    old = {k: {**c, "eval_episodes": None} for k, c in cells.items()}
+    agg = tables.aggregate(old)
+    md = tables.table3_markdown(agg, old, [], {})
+    assert "## Paired tests" in md and "## Ablation" in md and "0 (0 seeds)" in md
+
+
+def test_malformed_episode_columns_name_the_cell_and_field() -> None:
+    cell = _cell("td3", 0, _first(10, 5))
+    cell["eval_episodes"]["e2"]["reward"] = cell["eval_episodes"]["e2"]["reward"][:9]
+    with pytest.raises(ValueError, match=r"td3_s0: eval_episodes\.e2\.reward has 9 entries"):
+        paired.cell_episodes(cell, "e2", "td3_s0")
+    del cell["eval_episodes"]["e1"]["collision"]
+    with pytest.raises(ValueError, match=r"td3_s0: eval_episodes\.e1 has no column 'collision'"):
+        paired.cell_episodes(cell, "e1", "td3_s0")
+    cell["eval_episodes"]["e3"]["seed"][1] = BASE
+    with pytest.raises(ValueError, match=r"eval_episodes\.e3\.seed repeats"):
+        paired.cell_episodes(cell, "e3", "td3_s0")
+    with pytest.raises(ValueError, match="at least one group"):
+        stats.hierarchical_bootstrap([])
