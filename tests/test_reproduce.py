@@ -70,6 +70,7 @@ def test_targets_verdicts() -> None:
         "success": None,
         "ahead": None,
         "separated": None,
+        "paired": None,
     }
 
     agg = tables.aggregate(_fake_cells({"ahp_td3": [0.5, 0.6], "td3": [0.9, 0.91]}))

@@ -4,6 +4,7 @@ outcomes: they are the report's input data."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 from collections.abc import Sequence
@@ -11,7 +12,8 @@ from collections.abc import Sequence
 import numpy as np
 import pytest
 
-from reproduction import paired, stats, store, tables
+from reproduction import figures, paired, stats, store, tables
+from uav_sar_sim.survivor import load_profiles
 
 BASE = 1_000_000
 
@@ -255,3 +257,19 @@ def test_malformed_episode_columns_name_the_cell_and_field() -> None:
         paired.cell_episodes(cell, "e3", "td3_s0")
     with pytest.raises(ValueError, match="at least one group"):
         stats.hierarchical_bootstrap([])
+
+
+def test_fig8_rings_come_from_the_survivor_profile() -> None:
+    survey = load_profiles()["survey"]
+    assert figures.survivor_rings(survey) == {
+        2.0: "unsafe",
+        3.5: "safe",
+        20.0: "drift limit, fast-approach range",
+    }
+    wider = dataclasses.replace(survey, safe_proximity_m=5.0, failure_range_m=15.0)
+    assert figures.survivor_rings(wider) == {
+        2.0: "unsafe",
+        5.0: "safe",
+        15.0: "fast-approach range",
+        20.0: "drift limit",
+    }

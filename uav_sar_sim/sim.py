@@ -46,7 +46,9 @@ def _body_rates(rot: tuple[float, ...], ang: tuple[float, float, float]) -> tupl
     )
 
 
-def _profile_for(mission: Mission) -> HumanProfile:
+def mission_profile(mission: Mission) -> HumanProfile:
+    """The survivor profile the mission's ``[human] profile`` names, from the missions
+    folder's humans.toml; ConfigError naming the file when it is not there."""
     path = missions_dir() / "humans.toml"
     profiles = load_profiles(path)
     name = mission.human.profile
@@ -92,7 +94,7 @@ class Simulator:
             af, mission.uav.max_speed_mps, outer_ratio=self._outer_every
         )
         self.battery = Battery(af)
-        self.profile = _profile_for(mission)
+        self.profile = mission_profile(mission)
         self.survivor = Survivor(
             self.profile, enabled=mission.human.enabled, clearance_m=SURVIVOR_RADIUS_M
         )

@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 import sys
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -13,6 +13,9 @@ from .plotting import save_figure
 from .speed import read_episodes
 from .stats import moving_average
 from .store import NAMES, algo_order, display_path, run_dir
+
+if TYPE_CHECKING:
+    from uav_sar_sim.human_profile import HumanProfile
 
 
 def fig7_curves(
@@ -77,7 +80,9 @@ def fig8_paths(
     policy_seed: int,
     mission: str = "e2",
 ) -> dict[str, Any] | None:
-    """Fig. 8: each algorithm's ``policy_seed`` policy flown once on one world, paths overlaid."""
+    """Fig. 8: each algorithm's ``policy_seed`` policy flown once on one world, paths overlaid,
+    with the survivor's comfort and failure rings (from the mission's survivor profile)
+    around where they stood and a mark where each flight left them."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -89,6 +94,7 @@ def fig8_paths(
     from agents.learn.policy_io import card_periods, load_policy
     from uav_sar_sim.layout import generate_layout
     from uav_sar_sim.mission import load_mission
+    from uav_sar_sim.sim import mission_profile
 
     flown: dict[str, dict[str, Any]] = {}
     mission_path = None
@@ -117,16 +123,19 @@ def fig8_paths(
         }
     if mission_path is None:
         return None
-    layout = generate_layout(load_mission(mission_path), world_seed % WORLD_SEEDS)
+    world = load_mission(mission_path)
+    layout = generate_layout(world, world_seed % WORLD_SEEDS)
+    rings = survivor_rings(mission_profile(world))
     fig, ax = plt.subplots(figsize=(8, 8.4))
     xmin, xmax, ymin, ymax = layout.area
     ax.add_patch(Rectangle((xmin, ymin), xmax - xmin, ymax - ymin, fill=False, ec="0.4"))
     for x, y, r in layout.cylinders:
         ax.add_patch(Circle((x, y), r, color="0.6"))
     sx, sy = layout.survivor
-    for ring in (2.0, 3.5, 20.0):
-        ax.add_patch(Circle((sx, sy), ring, fill=False, ec="tab:blue", ls=":", lw=0.8))
-    ax.plot(sx, sy, "o", color="tab:blue", ms=8, label="survivor (rings 2 / 3.5 / 20 m)")
+    for radius in rings:
+        ax.add_patch(Circle((sx, sy), radius, fill=False, ec="tab:blue", ls=":", lw=0.8))
+    names = " / ".join(f"{what} {r:g}" for r, what in rings.items())
+    ax.plot(sx, sy, "o", color="tab:blue", ms=8, label=f"survivor (rings: {names} m)")
     ax.plot(*layout.start, "s", color="red", ms=8, label="UAV start")
     ax.arrow(
         *layout.start, 6 * math.cos(layout.start_yaw), 6 * math.sin(layout.start_yaw),
@@ -146,12 +155,16 @@ def fig8_paths(
         ax.plot(uav[-1, 0], uav[-1, 1], "o", color=colour, ms=5)
         if len(hum) > 1:
             ax.plot(hum[:, 0], hum[:, 1], color=colour, lw=1, ls="--", alpha=0.8)
+        if len(hum):
+            ax.plot(*hum[-1], "X", color=colour, mec="k", mew=0.5, ms=8)
+            f["survivor_end_m"] = [round(float(v), 2) for v in hum[-1]]
     ax.set_aspect("equal")
     ax.set_xlim(xmin - 5, xmax + 5)
     ax.set_ylim(ymin - 5, ymax + 5)
     ax.set(xlabel="east, m", ylabel="north, m")
     ax.set_title(
-        f"{mission.upper()} world seed {world_seed}: seed-{policy_seed} policies (dashed: survivor)"
+        f"{mission.upper()} world seed {world_seed}: seed-{policy_seed} policies "
+        "(dashed: survivor, X: where they ended)"
     )
     ax.legend(loc="upper left", fontsize=8, framealpha=0.85)
     save_figure(fig, out, 110)
@@ -159,5 +172,21 @@ def fig8_paths(
         "mission": mission,
         "world_seed": world_seed,
         "policy_seed": policy_seed,
+        "survivor_rings_m": {what: r for r, what in rings.items()},
         "algos": {a: {k: v for k, v in f.items() if k != "_path"} for a, f in flown.items()},
     }
+
+
+def survivor_rings(profile: HumanProfile) -> dict[float, str]:
+    """Fig. 8's rings around the survivor, radius to name: the unsafe and safe proximity
+    (nominal: a profile with ``proximity_scale`` widens them with the UAV's speed) and the
+    failure rules' ranges (drift, and a fast approach within); one name per radius."""
+    rings: dict[float, list[str]] = {}
+    for radius, what in (
+        (profile.unsafe_proximity_m, "unsafe"),
+        (profile.safe_proximity_m, "safe"),
+        (profile.failure_drift_m, "drift limit"),
+        (profile.failure_range_m, "fast-approach range"),
+    ):
+        rings.setdefault(radius, []).append(what)
+    return {r: ", ".join(names) for r, names in sorted(rings.items())}
