@@ -116,15 +116,22 @@ def test_run_report_and_skip(tmp_path: Path, capsys) -> None:
 
     assert cli.main(["report", *common, "--cells", str(results / "cells"), "--window", "2"]) == 0
     table = (results / "table3.md").read_text()
-    row = next(line for line in table.splitlines() if line.startswith("| TD3 (`td3`)"))
-    assert row.count("±") == 9 and "| 2 |" in row
+    rows = [line for line in table.splitlines() if line.startswith("| TD3 (`td3`) | 2 |")]
+    assert len(rows) == 3  # one per world: mean [interval] over both seeds' episodes
+    assert all(r.count(" [") == 3 and r.endswith("| seeds and episodes |") for r in rows)
     assert "AHP-TD3 (paper)" in table and "92.7" in table and "- ahp_td3_s2" in table
     assert "## Against the targets" in table
+    assert all(f"## {h}" in table for h in ("Paired tests", "E2 against E1", "Ablation"))
     data = json.loads((results / "table3.json").read_text())
     e2 = data["aggregate"]["td3"]["missions"]["e2"]["success_rate"]
     assert e2["n"] == 2 and len(e2["values"]) == 2
     assert set(data["cells"]) == {"td3_s0", "td3_s1"} and "ddpg_s0" in data["missing"]
     assert data["fig8"]["algos"]["td3"]["steps"] > 0
+    assert data["fig8"]["survivor_rings_m"]["safe"] == 3.5
+    assert data["meta"]["bootstrap"]["draws"] == 10_000
+    (e2e1,) = data["e2_vs_e1"]  # each seed's one E2 episode against its E1 episode
+    assert (e2e1["algo"], e2e1["pairs"], e2e1["seeds"]) == ("td3", 2, [0, 1])
+    assert all(t["pairs"] == 0 for t in data["paired"])  # no AHP-TD3 cells to pair with
     assert [t["mission"] for t in data["targets"]] == ["e1", "e2", "e3"]
     assert set(data["learning_speed"]["algos"]["td3"]["runs"]) == {"0", "1"}
     assert "## Learning speed (Fig. 7)" in table

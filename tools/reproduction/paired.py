@@ -203,14 +203,20 @@ def e2_against_e1(cells: Cells, algos: Sequence[str]) -> list[dict[str, Any]]:
     return [{"algo": a, **paired_difference(cells, (a, "e2"), (a, "e1"))} for a in algos]
 
 
-def ablation(cells: Cells) -> dict[str, Any]:
+def ablation(
+    cells: Cells, success: dict[tuple[str, str], dict[str, Any] | None] | None = None
+) -> dict[str, Any]:
     """Per world: the 2 x 2 of TD3 with and without the AHP reward and SER (success with
     its interval, None for an algorithm without cells), and each factor's effect with the
-    other held, paired by episode."""
+    other held, paired by episode. ``success``: the success intervals by (algorithm,
+    world) where already made (``intervals``), else they are made here."""
+    made = success or {}
     out = {}
     for mission in MISSIONS:
-        success = {
-            a: intervals(cells, a, mission).get("success_rate")
+        grid = {
+            a: made[(a, mission)]
+            if (a, mission) in made
+            else intervals(cells, a, mission).get("success_rate")
             for _, row in ABLATION_GRID
             for a in row
         }
@@ -219,7 +225,7 @@ def ablation(cells: Cells) -> dict[str, Any]:
             | paired_difference(cells, (on, mission), (off, mission))
             for factor, held, on, off in EFFECTS
         ]
-        out[mission] = {"success": success, "effects": effects}
+        out[mission] = {"success": grid, "effects": effects}
     return out
 
 

@@ -239,7 +239,14 @@ def table3_tests(
         "targets": targets(agg, paired),
         "paired": paired,
         "e2_vs_e1": e2_against_e1(cells, list(agg)),
-        "ablation": ablation(cells),
+        "ablation": ablation(
+            cells,
+            {
+                (a, m): v["missions"][m]["success_rate"].get("interval")
+                for a, v in agg.items()
+                for m in MISSIONS
+            },
+        ),
     }
 
 
