@@ -13,6 +13,8 @@ import numpy as np
 import pytest
 
 from reproduction import figures, paired, stats, store, tables
+from uav_sar_sim.layout import generate_layout
+from uav_sar_sim.mission import load_mission
 from uav_sar_sim.survivor import load_profiles
 
 BASE = 1_000_000
@@ -169,6 +171,15 @@ def test_pairs_are_the_common_training_and_world_seeds() -> None:
     assert t["difference"]["mean"] == 0.0 and t["mcnemar_exact_p"] == 1.0
     md = "\n".join(paired.paired_markdown(paired.paired_tests(cells)))
     assert "| E1 | TD3 |" in md and "49 (1 seeds) | ahp_td3_s2, td3_s3 |" in md
+
+
+def test_e1_and_e2_share_every_evaluation_layout() -> None:
+    """What pairing E2's episodes with E1's rests on: the same cylinders, start, survivor
+    and battery from each of the 200 evaluation seeds (E3's survivor stands elsewhere)."""
+    e1, e2, e3 = (load_mission(m) for m in store.MISSIONS)
+    seeds = range(BASE, BASE + 200)
+    assert all(generate_layout(e1, s) == generate_layout(e2, s) for s in seeds)
+    assert not any(generate_layout(e1, s) == generate_layout(e3, s) for s in seeds)
 
 
 def test_e2_against_e1_pairs_each_cell_with_itself() -> None:

@@ -1,6 +1,8 @@
 """The paper's experiments in this simulator: Table III, Fig. 7, Fig. 8, drone profiles.
 
-``stats`` (intervals, moving means), ``store`` (files, provenance, where results may be
+``stats`` (intervals: Student t, the two-stage bootstrap; moving means), ``paired``
+(Table III's intervals over seeds and episodes, the tests paired by episode seed, the
+ablation), ``store`` (files, provenance, where results may be
 written), ``tables`` (aggregation and the Markdown tables), ``speed`` (learning speed
 from training logs), ``figures`` (Fig. 7 and Fig. 8), ``plotting`` (writes a figure, for
 them and the other tools' plots), ``runner`` (the ``run``, ``report`` and ``profiles``
