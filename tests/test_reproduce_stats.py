@@ -80,6 +80,12 @@ def test_bootstrap_is_reproducible_and_contains_the_estimate() -> None:
     cells = _grid({"td3": [0.6, 0.7, 0.8]})
     first = json.dumps(store.plain(tables.aggregate(cells)))
     assert json.dumps(store.plain(tables.aggregate(cells))) == first
+
+    def report() -> list[str]:  # all but the line with the time it was written
+        md = tables.table3_markdown(tables.aggregate(cells), cells, [], {})
+        return [line for line in md.splitlines() if not line.startswith("Written by")]
+
+    assert report() == report()
     v = paired.intervals(cells, "td3", "e2")["success_rate"]
     assert v["low"] < v["mean"] < v["high"] and v["mean"] == pytest.approx(0.7)
     assert v["method"] == paired.BOTH_EPISODES and v["episodes"] == 300
