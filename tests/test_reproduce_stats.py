@@ -8,11 +8,12 @@ import dataclasses
 import json
 import math
 from collections.abc import Sequence
+from pathlib import Path
 
 import numpy as np
 import pytest
 
-from reproduction import figures, paired, stats, store, tables
+from reproduction import cli, figures, paired, stats, store, tables
 from uav_sar_sim.layout import generate_layout
 from uav_sar_sim.mission import load_mission
 from uav_sar_sim.survivor import load_profiles
@@ -290,3 +291,31 @@ def test_fig8_rings_come_from_the_survivor_profile() -> None:
         15.0: "fast-approach range",
         20.0: "drift limit",
     }
+
+
+def test_the_report_command_writes_the_statistics(tmp_path: Path, capsys) -> None:
+    """``reproduce.py report`` over cells of both kinds: every table in table3.md, every
+    number in table3.json, the episodes themselves left in the cells' files."""
+    cells = _grid({"ahp_td3": [0.7, 0.7], "td3": [0.5, 0.5], "td3_ser": [0.6]})
+    cells[("ddpg", 0)] = _cell("ddpg", 0, _first(100, 20), episodes=False)
+    for (algo, seed), cell in cells.items():
+        store.write_json(tmp_path / "cells" / f"{store.cell_name(algo, seed)}.json", cell)
+    out = tmp_path / "out"
+    args = ["report", "--cells", str(tmp_path / "cells"), "--out", str(out)]
+    assert cli.main([*args, "--runs", str(tmp_path / "runs"), "--seeds", "0,1"]) == 0
+    capsys.readouterr()
+    md = (out / "table3.md").read_text()
+    for section in ("Against the targets", "Paired tests", "E2 against E1", "Ablation"):
+        assert f"\n## {section}\n" in md
+    assert "| DDPG (`ddpg`) | 1 | 20.0 | 79.3 |" in md  # one seed, no episodes: no interval
+    assert "| TD3 + SER (`td3_ser`) | 1 | 60.0 [" in md and "1 seed: episodes only" in md
+    data = json.loads((out / "table3.json").read_text())
+    assert data["meta"]["bootstrap"]["draws"] == stats.BOOTSTRAP_DRAWS
+    vs_td3 = next(t for t in data["paired"] if (t["mission"], t["rival"]) == ("e1", "td3"))
+    assert (vs_td3["only_first_succeeded"], vs_td3["only_second_succeeded"]) == (40, 0)
+    vs_ddpg = next(t for t in data["paired"] if t["rival"] == "ddpg")
+    assert vs_ddpg["pairs"] == 0 and vs_ddpg["lacking"] == ["ddpg_s0"]
+    target = data["targets"][0]["rivals"]["td3"]
+    assert target["separated"] is True and target["paired"]["mcnemar_exact_p"] < 1e-6
+    assert data["ablation"]["e3"]["success"]["td3_ahp"] is None
+    assert "eval_episodes" not in data["cells"]["td3_s0"]
