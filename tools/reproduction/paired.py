@@ -263,9 +263,10 @@ def _excluded_text(test: dict[str, Any]) -> str:
     return ", ".join(names) if names else "none"
 
 
-def _test_cells(test: dict[str, Any]) -> list[str]:
-    """Difference, discordant pairs, p, pairs and the cells left out, as table cells."""
-    return [
+def _test_cells(test: dict[str, Any], rates: bool = True) -> list[str]:
+    """Both sides' success (when ``rates``), the difference, discordant pairs, p, pairs
+    and the cells left out, as table cells."""
+    return [_rate_text(test["first"]), _rate_text(test["second"])] * rates + [
         _difference_text(test),
         f"{test['only_first_succeeded']} / {test['only_second_succeeded']}",
         _p_text(test["mcnemar_exact_p"]),
@@ -300,11 +301,7 @@ def paired_markdown(tests: list[dict[str, Any]]) -> list[str]:
     algo = _name(tests[0]["first"]["algo"])
     head = ["World", "rival", f"{algo} success %", "rival success %"]
     head += _test_head(f"{algo} − rival", algo, "rival")
-    rows = [
-        [t["mission"].upper(), _name(t["rival"]), _rate_text(t["first"]), _rate_text(t["second"])]
-        + _test_cells(t)
-        for t in tests
-    ]
+    rows = [[t["mission"].upper(), _name(t["rival"]), *_test_cells(t)] for t in tests]
     return [
         "## Paired tests",
         "",
@@ -325,11 +322,7 @@ def e2_e1_markdown(tests: list[dict[str, Any]]) -> list[str]:
     if not tests:
         return []
     head = ["Algorithm", "E2 success %", "E1 success %", *_test_head("E2 − E1", "E2", "E1")]
-    rows = [
-        [f"{_name(t['algo'])} (`{t['algo']}`)", _rate_text(t["first"]), _rate_text(t["second"])]
-        + _test_cells(t)
-        for t in tests
-    ]
+    rows = [[f"{_name(t['algo'])} (`{t['algo']}`)", *_test_cells(t)] for t in tests]
     return [
         "## E2 against E1",
         "",
@@ -361,7 +354,7 @@ def ablation_markdown(table: dict[str, Any]) -> list[str]:
     head = ["World", "effect", "held", *_test_head("with − without", "with", "without")]
     rows = [
         [mission.upper(), f"{e['factor']}: `{e['with']}` − `{e['without']}`", e["held"]]
-        + _test_cells(e)
+        + _test_cells(e, rates=False)
         for mission, per in table.items()
         for e in per["effects"]
     ]
