@@ -116,10 +116,10 @@ def test_run_report_and_skip(tmp_path: Path, capsys) -> None:
 
     assert cli.main(["report", *common, "--cells", str(results / "cells"), "--window", "2"]) == 0
     table = (results / "table3.md").read_text()
-    rows = [line for line in table.splitlines() if line.startswith("| TD3 (`td3`) | 2 |")]
+    rows = [line for line in table.splitlines() if line.endswith("| seeds and episodes |")]
     assert len(rows) == 3  # one per world: mean [interval] over both seeds' episodes
-    assert all(r.count(" [") == 3 and r.endswith("| seeds and episodes |") for r in rows)
-    assert "AHP-TD3 (paper)" in table and "92.7" in table and "- ahp_td3_s2" in table
+    assert all(r.startswith("| TD3 (`td3`) | 2 |") and r.count(" [") == 3 for r in rows)
+    assert "| AHP-TD3 (`ahp_td3`) | 0 | – | 92.7 |" in table and "- ahp_td3_s2" in table
     assert "## Against the targets" in table
     assert all(f"## {h}" in table for h in ("Paired tests", "E2 against E1", "Ablation"))
     data = json.loads((results / "table3.json").read_text())

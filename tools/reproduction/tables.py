@@ -205,7 +205,8 @@ def _method_text(interval: dict[str, Any]) -> str:
 
 def table3_worlds_markdown(agg: dict[str, Any]) -> list[str]:
     """Table III per world: each algorithm's success, collision and reward as mean [95 %
-    interval], the paper's number beside each, and how the interval was made."""
+    interval], the paper's number beside each, and how the interval was made; the paper's
+    algorithms without cells too, with their numbers only."""
     head = ["Algorithm", "seeds"]
     for _, label, _ in TABLE_METRICS:
         head += [label, "paper"]
@@ -214,17 +215,18 @@ def table3_worlds_markdown(agg: dict[str, Any]) -> list[str]:
     for mission in MISSIONS:
         lines += [f"### {mission.upper()}", "", "| " + " | ".join(head) + " |"]
         lines.append("|---|---:|" + "---:|" * (len(head) - 3) + "---|")
-        for algo, a in agg.items():
+        for algo in algo_order(set(agg) | set(PAPER_TABLE3)):
+            a = agg.get(algo, {"seeds": [], "missions": {mission: {}}})
             per = a["missions"][mission]
             row = [f"{NAMES.get(algo, algo)} (`{algo}`)", str(len(a["seeds"]))]
             for metric, _, scale in TABLE_METRICS:
-                i = per[metric].get("interval")
+                i = per.get(metric, {}).get("interval")
                 text = "–" if i is None else fmt_interval(i["mean"], i["low"], i["high"], scale)
                 row.append(text)
                 paper = PAPER_TABLE3.get(algo, {}).get(metric, {}).get(mission)
                 row.append("–" if paper is None else f"{scale * paper:.1f}")
-            i = per["success_rate"].get("interval")
-            row.append("–" if i is None else _method_text(i))
+            i = per.get("success_rate", {}).get("interval")
+            row.append("no cells" if i is None else _method_text(i))
             lines.append("| " + " | ".join(row) + " |")
         lines.append("")
     return lines
