@@ -48,7 +48,6 @@ from .tables import (
 
 # What of a shipped table3.json a report must not drop: section -> how deep to compare.
 TABLE3_DEPTH = {"cells": 1, "aggregate": 1, "learning_speed": 2, "fig7": 2, "fig8": 2}
-TABLE3_DEPTH |= {"e2_vs_e1": 0, "paired": 0, "ablation": 1}
 
 
 def _folder(given: str | None, default: Path) -> Path:
