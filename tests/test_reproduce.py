@@ -126,7 +126,9 @@ def test_run_report_and_skip(tmp_path: Path, capsys) -> None:
     e2 = data["aggregate"]["td3"]["missions"]["e2"]["success_rate"]
     assert e2["n"] == 2 and len(e2["values"]) == 2
     assert set(data["cells"]) == {"td3_s0", "td3_s1"} and "ddpg_s0" in data["missing"]
-    assert data["fig8"]["algos"]["td3"]["steps"] > 0
+    flown = data["fig8"]["algos"]["td3"]
+    assert flown["steps"] > 0  # each step is five 0.1 s periods; the last may end early
+    assert (flown["steps"] - 1) * 0.5 < flown["flight_time_s"] <= flown["steps"] * 0.5 + 1e-9
     assert data["fig8"]["survivor_rings_m"]["safe"] == 3.5
     assert data["meta"]["bootstrap"]["draws"] == 10_000
     (e2e1,) = data["e2_vs_e1"]  # each seed's one E2 episode against its E1 episode

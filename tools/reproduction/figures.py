@@ -108,7 +108,6 @@ def fig8_paths(
         try:
             res = run_episodes(env, agent, 1, seed_base=world_seed, record_paths=True)
             mission_path = env.info.path
-            dt_s = 1.0 / env.info.control_hz
         finally:
             env.close()
         row = res["episodes"][0]
@@ -118,7 +117,7 @@ def fig8_paths(
             "reward": row["reward"],
             "path_length_m": row["path_length_m"],
             "steps": len(res["paths"][0]),
-            "flight_time_s": len(res["paths"][0]) * dt_s,
+            "flight_time_s": row["flight_time_s"],  # the steps' control periods, not steps
             "_path": res["paths"][0],
         }
     if mission_path is None:

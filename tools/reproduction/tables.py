@@ -281,7 +281,17 @@ def table3_markdown(
         *table3_worlds_markdown(agg),
     ]
     mixed = [a for a, v in agg.items() if len(v["steps"]) > 1 or len(v["episodes"]) > 1]
-    lines += ["Training steps per cell: " + _set_text(c["steps"] for c in cells.values())]
+    lines += [
+        "Training steps per cell (the budget): " + _set_text(c["steps"] for c in cells.values())
+    ]
+    trained = [
+        f"{cell_name(a, s)} {c['card']['steps']:,} steps, {c['card']['episodes']} episodes"
+        + (f" ({c['card']['stopped_by']})" if c["card"].get("stopped_by") else "")
+        for (a, s), c in sorted(cells.items())
+        if isinstance(c.get("card"), dict) and "steps" in c["card"] and "episodes" in c["card"]
+    ]
+    if trained:
+        lines += ["Trained, and what stopped it: " + "; ".join(trained)]
     lines += ["Evaluation episodes per world: " + _set_text(c["episodes"] for c in cells.values())]
     if mixed:
         lines += ["", f"**Warning**: cells of {', '.join(mixed)} differ in steps or episodes."]
