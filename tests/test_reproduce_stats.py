@@ -277,6 +277,19 @@ def test_malformed_episode_columns_name_the_cell_and_field() -> None:
         stats.hierarchical_bootstrap([])
 
 
+def test_cells_folder_leaves_out_other_json_and_names_broken_files(tmp_path: Path, capsys) -> None:
+    cell = _cell("td3", 0, _first(4, 3))
+    (tmp_path / "td3_s0.json").write_text(json.dumps(cell))
+    (tmp_path / "failure_modes_td3_s0.json").write_text(json.dumps({"missions": {}}))
+    (tmp_path / "ddpg_s0.json").write_text('{"algo": "ddpg", "seed": 0, "resu')
+    cells = tables.load_cells(tmp_path)
+    assert list(cells) == [("td3", 0)] and cells[("td3", 0)]["results"] == cell["results"]
+    err = capsys.readouterr().err.splitlines()
+    assert len(err) == 2, err
+    assert "ddpg_s0.json" in err[0] and "unreadable" in err[0]
+    assert "1 JSON file(s)" in err[1] and "failure_modes_td3_s0.json" in err[1]
+
+
 def test_fig8_rings_come_from_the_survivor_profile() -> None:
     survey = load_profiles()["survey"]
     assert figures.survivor_rings(survey) == {

@@ -52,14 +52,26 @@ PAPER_TABLE3: dict[str, dict[str, dict[str, float]]] = {
 
 
 def load_cells(cells_dir: Path) -> dict[tuple[str, int], dict[str, Any]]:
-    """Every readable cell JSON in ``cells_dir``, by (algorithm, seed)."""
+    """Every readable cell JSON in ``cells_dir``, by (algorithm, seed).
+
+    Other JSON beside the cells (a cell's failure modes, say) is left out and named in one
+    line; a file that is not JSON at all is named as unreadable."""
     cells = {}
+    others: list[str] = []
     for path in sorted(cells_dir.glob("*.json")):
         cell = read_json(path)
-        if cell is None or "algo" not in cell or "results" not in cell:
-            print(f"report: ignoring unreadable {path}", file=sys.stderr)
-            continue
-        cells[(cell["algo"], int(cell["seed"]))] = cell
+        if cell is None:
+            print(f"report: ignoring unreadable {path} (not a JSON object)", file=sys.stderr)
+        elif "algo" not in cell or "results" not in cell or "seed" not in cell:
+            others.append(path.name)
+        else:
+            cells[(cell["algo"], int(cell["seed"]))] = cell
+    if others:
+        print(
+            f"report: {len(others)} JSON file(s) in {cells_dir} are not cell records, left out: "
+            + ", ".join(others),
+            file=sys.stderr,
+        )
     return cells
 
 
