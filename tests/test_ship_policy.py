@@ -18,7 +18,8 @@ def test_card_records_the_evaluation_thread_count(tmp_path: Path) -> None:
     run = tmp_path / "run"
     run.mkdir()
     shutil.copyfile(DEFAULT_POLICY, run / "policy.pt")
-    config = {"train": shipped["train_config"], "algorithm": shipped["algorithm"]}
+    train = {**shipped["train_config"], "out": str(run)}
+    config = {"train": train, "algorithm": shipped["algorithm"]}
     (run / "config.json").write_text(json.dumps(config))
     rates = dict.fromkeys(sp.SUMMARY_KEYS, 0.5)
     cell = {"episodes": 2, "seed_base": 1_000_000, "git": {}, "threads": 1, "results": {}}
@@ -28,6 +29,7 @@ def test_card_records_the_evaluation_thread_count(tmp_path: Path) -> None:
     assert card["evaluation"]["threads"] == 1
     assert card["evaluation"]["results"]["e2"] == rates
     assert card["train_config"]["threads"] == shipped["train_config"]["threads"]
+    assert card["run"] == "run" and str(tmp_path) not in json.dumps(card)
 
 
 def test_the_command_carries_the_stopping_rule() -> None:

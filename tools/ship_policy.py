@@ -8,6 +8,8 @@ as JSON.
 
     python tools/ship_policy.py runs/reproduce/ahp_td3_s0 \\
         --cell results/reproduce/cells/ahp_td3_s0.json --name ahp_td3
+
+The card names the run folder (``run``) but not where it lay on the training machine.
 """
 
 from __future__ import annotations
@@ -62,7 +64,8 @@ def build_card(run: Path, cell: Path | None) -> dict[str, Any]:
 
     _, train_card = load_policy(run / "policy.pt")
     config = json.loads((run / "config.json").read_text())
-    train = config["train"]
+    # The run folder is a path on the machine that trained; the card keeps its name only.
+    train = {k: v for k, v in config["train"].items() if k != "out"}
     card: dict[str, Any] = {
         "policy": (
             f"{config['algorithm']['name']} actor "
@@ -72,6 +75,7 @@ def build_card(run: Path, cell: Path | None) -> dict[str, Any]:
         ),
         "command": train_command(train),
         "training": train_card,
+        "run": run.resolve().name,
         "train_config": train,
         "algorithm": config["algorithm"],
         "shipped_from_commit": _commit(),

@@ -12,14 +12,14 @@ import numpy as np
 from .plotting import save_figure
 from .speed import read_episodes
 from .stats import moving_average
-from .store import NAMES, algo_order, display_path, run_dir
+from .store import NAMES, RunFiles, algo_order, display_path
 
 if TYPE_CHECKING:
     from uav_sar_sim.human_profile import HumanProfile
 
 
 def fig7_curves(
-    cells: dict[tuple[str, int], dict[str, Any]], runs: Path, out: Path, window: int
+    cells: dict[tuple[str, int], dict[str, Any]], files: RunFiles, out: Path, window: int
 ) -> dict[str, Any] | None:
     """Fig. 7: normalised smoothed training return and success ratio per episode.
 
@@ -34,7 +34,7 @@ def fig7_curves(
 
     curves: dict[str, list[tuple[np.ndarray, np.ndarray]]] = {}
     for (algo, _), cell in sorted(cells.items()):
-        path = run_dir(cell, runs) / "episodes.csv"
+        path = files.path(cell, "episodes.csv")
         if not path.exists():
             continue
         ret, ok, _ = read_episodes(path)
@@ -74,7 +74,7 @@ def fig7_curves(
 
 def fig8_paths(
     cells: dict[tuple[str, int], dict[str, Any]],
-    runs: Path,
+    files: RunFiles,
     out: Path,
     world_seed: int,
     policy_seed: int,
@@ -99,7 +99,7 @@ def fig8_paths(
     flown: dict[str, dict[str, Any]] = {}
     mission_path = None
     for algo in algo_order({a for a, s in cells if s == policy_seed}):
-        policy = run_dir(cells[(algo, policy_seed)], runs) / "policy.pt"
+        policy = files.path(cells[(algo, policy_seed)], "policy.pt")
         if not policy.exists():
             print(f"report: fig. 8 skips {algo}: no {display_path(policy)}", file=sys.stderr)
             continue

@@ -24,6 +24,7 @@ from .store import (
     MISSIONS,
     ROOT,
     SHIPPED,
+    RunFiles,
     cell_name,
     check_out,
     display_path,
@@ -162,7 +163,9 @@ def cmd_report(args: argparse.Namespace) -> int:
     torch.set_num_threads(args.threads)
     out, runs = _folder(args.out, DEFAULT_OUT), _folder(args.runs, DEFAULT_RUNS)
     check_out(out, args.write_results)
-    cells = load_cells(_folder(args.cells, SHIPPED / "cells"))
+    cells_dir = _folder(args.cells, SHIPPED / "cells")
+    cells = load_cells(cells_dir)
+    files = RunFiles(runs, cells_dir)
     if args.steps is not None or args.episodes is not None:
         cells = {
             k: c
@@ -174,7 +177,7 @@ def cmd_report(args: argparse.Namespace) -> int:
     print(f"report: {len(cells)} cells, {len(missing)} missing of the {len(expected)} expected")
     agg = aggregate(cells)
     tests = table3_tests(cells, agg)
-    speed = learning_speed(cells, runs, args.window)
+    speed = learning_speed(cells, files, args.window)
     shipped = {
         cell_name(a, s): {
             **{k: v for k, v in c.items() if k != "eval_episodes"},
@@ -191,9 +194,9 @@ def cmd_report(args: argparse.Namespace) -> int:
         "missing": missing,
     }
     drawn = {
-        "fig7": fig7_curves(cells, runs, out / "fig7_curves.tmp.png", args.window),
+        "fig7": fig7_curves(cells, files, out / "fig7_curves.tmp.png", args.window),
         "fig8": fig8_paths(
-            cells, runs, out / "fig8_paths_e2.tmp.png", args.fig8_seed, args.fig8_policy_seed
+            cells, files, out / "fig8_paths_e2.tmp.png", args.fig8_seed, args.fig8_policy_seed
         ),
     }
     table.update(drawn)
@@ -231,7 +234,7 @@ def cmd_report(args: argparse.Namespace) -> int:
         "interval": "two-stage bootstrap over seeds and episodes (meta.bootstrap); "
         "aggregate's half_width: Student t over seeds",
         "bootstrap": bootstrap_meta(),
-        "cells_from": display_path(_folder(args.cells, SHIPPED / "cells")),
+        "cells_from": display_path(cells_dir),
     }
     write_text(out / "table3.md", markdown)
     write_json(out / "table3.json", {"meta": meta, **table})

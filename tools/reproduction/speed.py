@@ -9,7 +9,7 @@ from typing import Any
 import numpy as np
 
 from .stats import fmt, mean_ci, moving_average
-from .store import NAMES, algo_order, run_dir
+from .store import NAMES, RunFiles, algo_order
 
 # Training success ratios whose first crossing the learning-speed table reports.
 SPEED_THRESHOLDS = (0.5, 0.8)
@@ -49,12 +49,12 @@ def run_speed(ok: np.ndarray, steps: np.ndarray, window: int) -> dict[str, Any]:
 
 
 def learning_speed(
-    cells: dict[tuple[str, int], dict[str, Any]], runs: Path, window: int
+    cells: dict[tuple[str, int], dict[str, Any]], files: RunFiles, window: int
 ) -> dict[str, Any]:
     """Fig. 7's "faster and steadier" as numbers: ``run_speed`` per run, mean and CI per algo."""
     per: dict[str, dict[int, dict[str, Any]]] = {}
     for (algo, seed), cell in sorted(cells.items()):
-        path = run_dir(cell, runs) / "episodes.csv"
+        path = files.path(cell, "episodes.csv")
         if path.exists():
             _, ok, steps = read_episodes(path)
             if len(ok) >= window:

@@ -17,6 +17,7 @@ import math
 import os
 import subprocess
 from collections.abc import Iterable
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -143,6 +144,24 @@ def run_dir(cell: dict[str, Any], runs: Path) -> Path:
     if recorded and resolve(recorded).is_dir():
         return resolve(recorded)
     return runs / cell_name(cell["algo"], int(cell["seed"]))
+
+
+@dataclass(frozen=True)
+class RunFiles:
+    """Where a report finds a cell's training files: its run folder, else the copy
+    committed beside its record (``episodes.csv`` as ``episodes_ALGO_sSEED.csv``,
+    ``policy.pt`` as ``policy_ALGO_sSEED.pt``), so a fresh clone draws the figures."""
+
+    runs: Path
+    cells_dir: Path
+
+    def path(self, cell: dict[str, Any], filename: str) -> Path:
+        """The run folder's ``filename`` if it exists, else the committed copy's path."""
+        live = run_dir(cell, self.runs) / filename
+        if live.exists():
+            return live
+        stem, _, ext = filename.rpartition(".")
+        return self.cells_dir / f"{stem}_{cell_name(cell['algo'], int(cell['seed']))}.{ext}"
 
 
 def inside_results(path: Path) -> bool:
