@@ -188,6 +188,19 @@ def _git(repo: Path, *args: str) -> str:
     return proc.stdout
 
 
+def test_run_files_prefer_the_run_folder_then_the_shipped_copy(tmp_path: Path) -> None:
+    runs, shipped = tmp_path / "runs", tmp_path / "cells"
+    (runs / "td3_s1").mkdir(parents=True)
+    shipped.mkdir()
+    cell = {"algo": "td3", "seed": 1, "run_dir": str(tmp_path / "moved_away")}
+    files = store.RunFiles(runs, shipped)
+    assert files.path(cell, "episodes.csv") == shipped / "episodes_td3_s1.csv"
+    assert files.path(cell, "policy.pt") == shipped / "policy_td3_s1.pt"
+    (runs / "td3_s1" / "episodes.csv").write_text("episode\n")
+    assert files.path(cell, "episodes.csv") == runs / "td3_s1" / "episodes.csv"
+    assert files.path(cell, "policy.pt") == shipped / "policy_td3_s1.pt"
+
+
 def test_report_and_profiles_keep_the_shipped_results(tmp_path: Path) -> None:
     """On a fresh clone: the README's report leaves git clean; writing results/ is guarded."""
     repo = tmp_path / "repo"
@@ -209,19 +222,31 @@ def test_report_and_profiles_keep_the_shipped_results(tmp_path: Path) -> None:
     assert (repo / "out" / "reproduce" / "table3.md").exists()
     written = json.loads((repo / "out" / "reproduce" / "table3.json").read_text())
     assert str(repo) not in json.dumps(written)  # paths inside the repository are relative
+    # No run folders on a fresh clone: the figures come from the files shipped with the cells.
+    assert written["learning_speed"]["algos"] and written["fig7"] and written["fig8"]
+    _assert_picture(repo / "out" / "reproduce" / "fig7_curves.png")
+    _assert_picture(repo / "out" / "reproduce" / "fig8_paths_e2.png")
     assert _git(repo, "status", "--porcelain") == ""
 
     shipped = (repo / "results" / "reproduce" / "table3.json").read_bytes()
     proc = reproduce("report", "--out", "results/reproduce")
     assert proc.returncode == 2 and "--write-results" in proc.stderr
     assert len(proc.stderr.strip().splitlines()) == 1, proc.stderr
-    proc = reproduce("report", "--out", "results/reproduce", "--write-results")
-    assert proc.returncode == 2 and "learning_speed" in proc.stderr and "--force" in proc.stderr
+    records = sorted(tables.load_cells(repo / "results" / "reproduce" / "cells"))
+    assert len(records) >= 2
+    kept, lost = (store.cell_name(a, s) for a, s in records[:2])
+    one = tmp_path / "one_cell"
+    one.mkdir()
+    (one / f"{kept}.json").write_bytes(
+        (repo / "results" / "reproduce" / "cells" / f"{kept}.json").read_bytes()
+    )
+    proc = reproduce("report", "--cells", str(one), "--out", "results/reproduce", "--write-results")
+    assert proc.returncode == 2 and f"cells.{lost}" in proc.stderr and "--force" in proc.stderr
     assert (repo / "results" / "reproduce" / "table3.json").read_bytes() == shipped
-    proc = reproduce("profiles", "--out", "results/human_aware", "--profiles", "survey")
+    proc = reproduce("profiles", "--out", "results/reproduce", "--profiles", "survey")
     assert proc.returncode == 2 and "--write-results" in proc.stderr
     proc = reproduce(
-        "profiles", "--out", "results/human_aware", "--write-results", "--profiles", "survey"
+        "profiles", "--out", "results/reproduce", "--write-results", "--profiles", "survey"
     )
     assert proc.returncode == 2 and "profile A" in proc.stderr, proc.stderr
     assert _git(repo, "status", "--porcelain") == ""
