@@ -130,6 +130,8 @@ def test_run_report_and_skip(tmp_path: Path, capsys) -> None:
     assert flown["steps"] > 0  # each step is five 0.1 s periods; the last may end early
     assert (flown["steps"] - 1) * 0.5 < flown["flight_time_s"] <= flown["steps"] * 0.5 + 1e-9
     assert data["fig8"]["survivor_rings_m"]["safe"] == 3.5
+    assert data["fig8"]["world_seed"] == 1_000_000  # no AHP-TD3 cell to choose a world by
+    assert "no seed-0 AHP-TD3 arrival" in data["fig8"]["world_rule"]
     assert data["meta"]["bootstrap"]["draws"] == 10_000
     (e2e1,) = data["e2_vs_e1"]  # each seed's one E2 episode against its E1 episode
     assert (e2e1["algo"], e2e1["pairs"], e2e1["seeds"]) == ("td3", 2, [0, 1])
@@ -217,13 +219,18 @@ def test_report_and_profiles_keep_the_shipped_results(tmp_path: Path) -> None:
             timeout=600,
         )
 
-    proc = reproduce("report", "--fig8-seed", "1000001")
+    proc = reproduce("report")
     assert proc.returncode == 0, proc.stderr
     assert (repo / "out" / "reproduce" / "table3.md").exists()
     written = json.loads((repo / "out" / "reproduce" / "table3.json").read_text())
     assert str(repo) not in json.dumps(written)  # paths inside the repository are relative
     # No run folders on a fresh clone: the figures come from the files shipped with the cells.
     assert written["learning_speed"]["algos"] and written["fig7"] and written["fig8"]
+    # Fig. 8's world by its rule: the survivor fled from the seed-0 AHP-TD3, which arrived
+    shipped_e2 = json.loads((repo / "results/reproduce/cells/ahp_td3_s0.json").read_text())
+    shipped_e2 = shipped_e2["eval_episodes"]["e2"]
+    k = shipped_e2["seed"].index(written["fig8"]["world_seed"])
+    assert shipped_e2["success"][k] and shipped_e2["fled"][k]
     _assert_picture(repo / "out" / "reproduce" / "fig7_curves.png")
     _assert_picture(repo / "out" / "reproduce" / "fig8_paths_e2.png")
     assert _git(repo, "status", "--porcelain") == ""

@@ -332,3 +332,33 @@ def test_the_report_command_writes_the_statistics(tmp_path: Path, capsys) -> Non
     assert target["separated"] is True and target["paired"]["mcnemar_exact_p"] < 1e-6
     assert data["ablation"]["e3"]["success"]["td3_ahp"] is None
     assert "eval_episodes" not in data["cells"]["td3_s0"]
+
+
+def test_fig8_picks_a_world_where_the_survivor_fled_and_ahp_td3_arrived() -> None:
+    def record(success: list[bool], fled: list[bool]) -> dict:
+        seeds = list(range(1_000_000, 1_000_000 + len(success)))
+        return {"eval_episodes": {"e2": {"seed": seeds, "success": success, "fled": fled}}}
+
+    both = record([False, True, True, True], [True, False, True, True])
+    assert figures.fig8_world({("ahp_td3", 0): both}, 0) == (1_000_002, figures.FIG8_RULE)
+    calm = {("ahp_td3", 0): record([False, True], [True, False])}
+    assert figures.fig8_world(calm, 0) == (
+        1_000_001,
+        "the first E2 evaluation world in which AHP-TD3 arrived",
+    )
+    assert figures.fig8_world(calm, 1) is None  # no seed-1 AHP-TD3 cell
+    assert figures.fig8_world({("td3", 0): both}, 0) is None  # the rule reads AHP-TD3 only
+    assert figures.fig8_world({("ahp_td3", 0): record([False], [True])}, 0) is None
+    older = record([False, True], [True, True])  # a record written before it kept "fled"
+    del older["eval_episodes"]["e2"]["fled"]
+    assert figures.fig8_world({("ahp_td3", 0): older}, 0)[0] == 1_000_001
+
+
+def test_fig8_seed_is_an_integer_or_auto(capsys) -> None:
+    parser = cli.build_parser()
+    assert parser.parse_args(["report"]).fig8_seed == "auto"
+    assert parser.parse_args(["report", "--fig8-seed", "1000007"]).fig8_seed == 1_000_007
+    for bad in ("first", "-3"):
+        with pytest.raises(SystemExit):
+            parser.parse_args(["report", "--fig8-seed", bad])
+        assert "--fig8-seed" in capsys.readouterr().err

@@ -9,7 +9,6 @@ from typing import Any
 
 from agents.cli import ALGORITHMS
 from agents.interrupt import Interrupted, signals_raise
-from agents.learn.evaluate import EVAL_SEED_BASE
 from sar_common.cli_help import HelpFormatter
 
 from .runner import cmd_profiles, cmd_report, cmd_run
@@ -52,6 +51,18 @@ def _cell(text: str) -> tuple[str, int]:
             f"expected ALGO:SEED with ALGO in {ALGORITHMS}, got {text!r}"
         )
     return algo, int(seed)
+
+
+def _world_seed(text: str) -> int | str:
+    if text == "auto":
+        return text
+    try:
+        seed = int(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(f"a world seed is an integer or auto: {text!r}") from exc
+    if seed < 0:
+        raise argparse.ArgumentTypeError(f"a world seed is non-negative: {text!r}")
+    return seed
 
 
 def _positive(text: str) -> int:
@@ -190,7 +201,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--steps", type=int, default=None, help="only cells of this many steps")
     p.add_argument("--episodes", type=int, default=None, help="only cells of this many episodes")
     p.add_argument("--window", type=_positive, default=50, help="Fig. 7 moving-average episodes")
-    p.add_argument("--fig8-seed", type=int, default=EVAL_SEED_BASE, help="E2 world seed")
+    p.add_argument(
+        "--fig8-seed",
+        type=_world_seed,
+        default="auto",
+        help="E2 world seed, or auto: the first evaluation world where the survivor fled from "
+        "AHP-TD3 and it still arrived",
+    )
     p.add_argument("--fig8-policy-seed", type=int, default=0, help="training seed of the policies")
     p.set_defaults(func=cmd_report)
 

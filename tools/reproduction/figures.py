@@ -72,6 +72,33 @@ def fig7_curves(
     return summary
 
 
+FIG8_RULE = (
+    "the first E2 evaluation world in which the survivor fled from AHP-TD3 and AHP-TD3 still "
+    "arrived"
+)
+
+
+def fig8_world(
+    cells: dict[tuple[str, int], dict[str, Any]], policy_seed: int, mission: str = "e2"
+) -> tuple[int, str] | None:
+    """The world Fig. 8 shows by default, and why: the first evaluation world of ``mission``
+    where the survivor fled from the ``policy_seed`` AHP-TD3 and it still arrived (the human
+    model acted and the human-aware agent coped), else the first where it arrived. Read from
+    the cell's evaluation episodes; None without them."""
+    episodes = cells.get(("ahp_td3", policy_seed), {}).get("eval_episodes", {}).get(mission)
+    if not episodes:
+        return None
+    fled = episodes.get("fled", [False] * len(episodes["seed"]))  # older records lack it
+    rows = list(zip(episodes["seed"], episodes["success"], fled, strict=True))
+    for seed, ok, fled in rows:
+        if ok and fled:
+            return int(seed), FIG8_RULE
+    for seed, ok, _ in rows:
+        if ok:
+            return int(seed), "the first E2 evaluation world in which AHP-TD3 arrived"
+    return None
+
+
 def fig8_paths(
     cells: dict[tuple[str, int], dict[str, Any]],
     files: RunFiles,
@@ -79,10 +106,12 @@ def fig8_paths(
     world_seed: int,
     policy_seed: int,
     mission: str = "e2",
+    why: str = "",
 ) -> dict[str, Any] | None:
     """Fig. 8: each algorithm's ``policy_seed`` policy flown once on one world, paths overlaid,
     with the survivor's comfort and failure rings (from the mission's survivor profile)
-    around where they stood and a mark where each flight left them."""
+    around where they stood and a mark where each flight left them; ``why`` (how the world
+    was chosen) goes under the title."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -146,9 +175,11 @@ def fig8_paths(
         uav = np.array([layout.start] + [(p[1], p[0]) for p, _ in f["_path"]])
         hum = np.array([(s[1], s[0]) for _, s in f["_path"] if all(map(math.isfinite, s[:2]))])
         colour = f"C{k}"
+        drift = math.dist(hum[-1], (sx, sy)) if len(hum) else 0.0
+        f["survivor_drift_m"] = round(drift, 2)
         label = (
             f"{NAMES.get(algo, algo)}: {f['outcome']}, {f['path_length_m']:.0f} m, "
-            f"{f['flight_time_s']:.0f} s"
+            f"{f['flight_time_s']:.0f} s, survivor moved {drift:.0f} m"
         )
         ax.plot(uav[:, 0], uav[:, 1], color=colour, lw=2, label=label)
         ax.plot(uav[-1, 0], uav[-1, 1], "o", color=colour, ms=5)
@@ -163,7 +194,8 @@ def fig8_paths(
     ax.set(xlabel="east, m", ylabel="north, m")
     ax.set_title(
         f"{mission.upper()} world seed {world_seed}: seed-{policy_seed} policies "
-        "(dashed: survivor, X: where they ended)"
+        "(dashed: survivor, X: where they ended)" + (f"\n{why}" if why else ""),
+        fontsize=10,
     )
     ax.legend(loc="upper left", fontsize=8, framealpha=0.85)
     save_figure(fig, out, 110)

@@ -12,7 +12,7 @@ from typing import Any
 from agents.learn.evaluate import EVAL_SEED_BASE
 
 from .cell import CellSpec
-from .figures import fig7_curves, fig8_paths
+from .figures import fig7_curves, fig8_paths, fig8_world
 from .paired import bootstrap_meta
 from .progress import Board
 from .ray_backend import check_address
@@ -193,12 +193,15 @@ def cmd_report(args: argparse.Namespace) -> int:
         "cells": shipped,
         "missing": missing,
     }
+    world, rule = _fig8_choice(cells, args.fig8_seed, args.fig8_policy_seed)
     drawn = {
         "fig7": fig7_curves(cells, files, out / "fig7_curves.tmp.png", args.window),
         "fig8": fig8_paths(
-            cells, files, out / "fig8_paths_e2.tmp.png", args.fig8_seed, args.fig8_policy_seed
+            cells, files, out / "fig8_paths_e2.tmp.png", world, args.fig8_policy_seed, why=rule
         ),
     }
+    if drawn["fig8"]:
+        drawn["fig8"]["world_rule"] = rule
     table.update(drawn)
     figures = {
         "fig7_curves.png": "training returns, min-max normalised over all runs; the AHP "
@@ -206,7 +209,7 @@ def cmd_report(args: argparse.Namespace) -> int:
         "levels are not comparable"
         if drawn["fig7"]
         else "not drawn: no training logs found",
-        "fig8_paths_e2.png": f"E2 world seed {args.fig8_seed}, seed-{args.fig8_policy_seed} "
+        "fig8_paths_e2.png": f"E2 world seed {world} ({rule}), seed-{args.fig8_policy_seed} "
         "policies"
         if drawn["fig8"]
         else f"not drawn: no seed-{args.fig8_policy_seed} policies",
@@ -246,6 +249,19 @@ def cmd_report(args: argparse.Namespace) -> int:
     for name in written:
         print(f"wrote {display_path(out / name)}")
     return 0
+
+
+def _fig8_choice(
+    cells: dict[tuple[str, int], dict[str, Any]], asked: int | str, policy_seed: int
+) -> tuple[int, str]:
+    """Fig. 8's world seed and the rule that chose it: the one asked for, or with ``auto``
+    the rule of ``fig8_world``, else the first evaluation world."""
+    if asked != "auto":
+        return int(asked), "the world given by --fig8-seed"
+    return fig8_world(cells, policy_seed) or (
+        EVAL_SEED_BASE,
+        f"the first E2 evaluation world: no seed-{policy_seed} AHP-TD3 arrival recorded",
+    )
 
 
 def cmd_profiles(args: argparse.Namespace) -> int:
