@@ -318,7 +318,13 @@ def test_the_report_command_writes_the_statistics(tmp_path: Path, capsys) -> Non
     assert cli.main([*args, "--runs", str(tmp_path / "runs"), "--seeds", "0,1"]) == 0
     capsys.readouterr()
     md = (out / "table3.md").read_text()
-    for section in ("Against the targets", "Paired tests", "E2 against E1", "Ablation"):
+    for section in (
+        "Against the targets",
+        "The paper's claim against ours",
+        "Paired tests",
+        "E2 against E1",
+        "Ablation",
+    ):
         assert f"\n## {section}\n" in md
     assert "| DDPG (`ddpg`) | 1 | 20.0 | 79.3 |" in md  # one seed, no episodes: no interval
     assert "| TD3 + SER (`td3_ser`) | 1 | 60.0 [" in md and "1 seed: episodes only" in md
@@ -362,3 +368,30 @@ def test_fig8_seed_is_an_integer_or_auto(capsys) -> None:
         with pytest.raises(SystemExit):
             parser.parse_args(["report", "--fig8-seed", bad])
         assert "--fig8-seed" in capsys.readouterr().err
+
+
+def test_the_claims_say_what_the_intervals_and_paired_tests_decided() -> None:
+    rates = {
+        "ahp_td3": {"e1": 90, "e2": 88, "e3": 30},
+        "td3": {"e1": 50, "e2": 86, "e3": 30},
+        "ddpg": {"e1": 100, "e2": 20, "e3": 30},
+    }
+    cells = {
+        (a, 0): _cell(a, 0, {m: _first(100, k) for m, k in per.items()}) for a, per in rates.items()
+    }
+    e1, e2, e3 = tables.table3_tests(cells, tables.aggregate(cells))["claims"]
+    assert e1["beats"] == {"td3": True, "ddpg": False}
+    assert "beats TD3's 50.0 % [" in e1["text"] and "is behind DDPG's 100.0 % [" in e1["text"]
+    assert "with the intervals apart" in e1["text"].split("is behind DDPG's")[1]
+    assert "holds against TD3, not against DDPG" in e1["text"]
+    assert e1["text"].startswith("E1: the paper has AHP-TD3 92.7 %, TD3 88.4 %, DDPG 79.3 %")
+    assert e2["beats"] == {"td3": False, "ddpg": True}  # 88 against 86: ahead, overlapping
+    assert "on the mean, the intervals overlapping" in e2["text"]
+    assert e2["falls_from_e1"] == {"ddpg": True, "td3": False, "ahp_td3": False}
+    assert "DDPG falls 80.0 points [" in e2["text"] and "(paper 11.1)" in e2["text"]
+    assert "AHP-TD3 does not fall measurably (2.0 points [" in e2["text"]
+    assert "falls_from_e1" not in e3 and e3["beats"] == {"td3": False, "ddpg": False}
+    assert "is level with TD3's 30.0 %" in e3["text"] and "holds against no rival" in e3["text"]
+    lonely = {("td3", 0): cells[("td3", 0)]}
+    (first, *_) = tables.table3_tests(lonely, tables.aggregate(lonely))["claims"]
+    assert first["beats"] == {"td3": None, "ddpg": None} and "no AHP-TD3 cells" in first["text"]

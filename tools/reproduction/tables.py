@@ -10,6 +10,7 @@ from typing import Any
 
 from agents.learn.evaluate import EVAL_SEED_BASE, METRICS
 
+from .claims import claims, claims_markdown
 from .paired import (
     EPISODES_ONLY,
     SEEDS_ONLY,
@@ -247,12 +248,16 @@ def table3_worlds_markdown(agg: dict[str, Any]) -> list[str]:
 def table3_tests(
     cells: dict[tuple[str, int], dict[str, Any]], agg: dict[str, Any]
 ) -> dict[str, Any]:
-    """The paired tests, E2 against E1, the ablation, and the targets that use them."""
+    """The paired tests, E2 against E1, the ablation, the targets that use them, and the
+    paper's claim against ours in a sentence per world."""
     paired = paired_tests(cells)
+    goals = targets(agg, paired)
+    e2_e1 = e2_against_e1(cells, list(agg))
     return {
-        "targets": targets(agg, paired),
+        "targets": goals,
+        "claims": claims(goals, e2_e1, PAPER_TABLE3),
         "paired": paired,
-        "e2_vs_e1": e2_against_e1(cells, list(agg)),
+        "e2_vs_e1": e2_e1,
         "ablation": ablation(
             cells,
             {
@@ -308,6 +313,7 @@ def table3_markdown(
     if mixed:
         lines += ["", f"**Warning**: cells of {', '.join(mixed)} differ in steps or episodes."]
     lines += ["", *targets_markdown(tests["targets"])]
+    lines += claims_markdown(tests["claims"])
     lines += paired_markdown(tests["paired"])
     lines += e2_e1_markdown(tests["e2_vs_e1"])
     lines += ablation_markdown(tests["ablation"])
