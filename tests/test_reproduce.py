@@ -226,6 +226,8 @@ def test_report_and_profiles_keep_the_shipped_results(tmp_path: Path) -> None:
     assert str(repo) not in json.dumps(written)  # paths inside the repository are relative
     # No run folders on a fresh clone: the figures come from the files shipped with the cells.
     assert written["learning_speed"]["algos"] and written["fig7"] and written["fig8"]
+    pooled = written["failure_modes"]  # from the traces committed beside the cells
+    assert all(pooled[a]["worlds"]["e2"]["episodes"] >= 200 for a in ("td3", "ahp_td3"))
     # Fig. 8's world by its rule: the survivor fled from the seed-0 AHP-TD3, which arrived
     shipped_e2 = json.loads((repo / "results/reproduce/cells/ahp_td3_s0.json").read_text())
     shipped_e2 = shipped_e2["eval_episodes"]["e2"]

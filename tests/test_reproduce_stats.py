@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+import reproduction.failures
 from reproduction import cli, figures, paired, stats, store, tables
 from uav_sar_sim.layout import generate_layout
 from uav_sar_sim.mission import load_mission
@@ -395,3 +396,39 @@ def test_the_claims_say_what_the_intervals_and_paired_tests_decided() -> None:
     lonely = {("td3", 0): cells[("td3", 0)]}
     (first, *_) = tables.table3_tests(lonely, tables.aggregate(lonely))["claims"]
     assert first["beats"] == {"td3": None, "ddpg": None} and "no AHP-TD3 cells" in first["text"]
+
+
+def test_failure_modes_pool_each_algorithms_traces_over_its_seeds(tmp_path: Path, capsys) -> None:
+    def trace(outcomes: list[str], speed: float) -> dict:
+        rows = [
+            {
+                "outcome": o,
+                "steps": 10,
+                **{f"steps_l{k}": (10 if k == 4 else 0) for k in range(1, 5)},
+                "closest_m": 1.0 if o == "arrival" else 30.0,
+                "distance_at_step_limit_m": 25.0 if o == "step limit" else None,
+                "mean_speed_mps": speed,
+                "sign_flips_per_100_steps": 50.0,
+                "survivor_drift_m": 0.0,
+            }
+            for o in outcomes
+        ]
+        return {"worlds": {"e1": {"episodes": rows}}}
+
+    store.write_json(tmp_path / "failure_modes_td3_s0.json", trace(["arrival", "collision"], 4.0))
+    store.write_json(tmp_path / "failure_modes_td3_s1.json", trace(["step limit", "arrival"], 6.0))
+    store.write_json(tmp_path / "failure_modes_ddpg_s0.json", {"missions": {}})
+    cells = {k: {} for k in (("td3", 0), ("td3", 1), ("td3", 2), ("ddpg", 0))}
+    table = reproduction.failures.failure_modes(cells, tmp_path)
+    assert "failure_modes_ddpg_s0.json" in capsys.readouterr().err
+    assert table["ddpg"] == {"seeds": [], "lacking": ["ddpg_s0"], "worlds": {}}
+    td3 = table["td3"]
+    assert (td3["seeds"], td3["lacking"], list(td3["worlds"])) == ([0, 1], ["td3_s2"], ["e1"])
+    e1 = td3["worlds"]["e1"]
+    assert e1["episodes"] == 4 and e1["outcome_share"]["arrival"] == 0.5
+    assert e1["mean_speed_mps"] == 5.0 and e1["median_distance_at_step_limit_m"] == 25.0
+    assert e1["never_within_20_m_share"] == 0.5 and e1["step_share_per_category"]["l4"] == 1.0
+    md = "\n".join(reproduction.failures.failure_markdown(table))
+    assert "| TD3 (`td3`) | 0, 1 | 50.0 | 25.0 | 0.0 | 25.0 | 0.0 | 5.0 |" in md
+    assert "### E1" in md and "### E2" not in md  # no traces of E2: no empty table
+    assert "without failure-modes traces: ddpg_s0, td3_s2." in md

@@ -12,6 +12,7 @@ from typing import Any
 from agents.learn.evaluate import EVAL_SEED_BASE
 
 from .cell import CellSpec
+from .failures import failure_modes
 from .figures import fig7_curves, fig8_paths, fig8_world
 from .paired import bootstrap_meta
 from .progress import Board
@@ -48,7 +49,14 @@ from .tables import (
 )
 
 # What of a shipped table3.json a report must not drop: section -> how deep to compare.
-TABLE3_DEPTH = {"cells": 1, "aggregate": 1, "learning_speed": 2, "fig7": 2, "fig8": 2}
+TABLE3_DEPTH = {
+    "cells": 1,
+    "aggregate": 1,
+    "learning_speed": 2,
+    "failure_modes": 1,
+    "fig7": 2,
+    "fig8": 2,
+}
 
 
 def _folder(given: str | None, default: Path) -> Path:
@@ -178,6 +186,7 @@ def cmd_report(args: argparse.Namespace) -> int:
     agg = aggregate(cells)
     tests = table3_tests(cells, agg)
     speed = learning_speed(cells, files, args.window)
+    failures = failure_modes(cells, cells_dir)
     shipped = {
         cell_name(a, s): {
             **{k: v for k, v in c.items() if k != "eval_episodes"},
@@ -189,6 +198,7 @@ def cmd_report(args: argparse.Namespace) -> int:
         "aggregate": agg,
         **tests,
         "learning_speed": speed,
+        "failure_modes": failures,
         "paper": PAPER_TABLE3,
         "cells": shipped,
         "missing": missing,
@@ -214,7 +224,7 @@ def cmd_report(args: argparse.Namespace) -> int:
         if drawn["fig8"]
         else f"not drawn: no seed-{args.fig8_policy_seed} policies",
     }
-    markdown = table3_markdown(agg, cells, missing, figures, speed, tests)
+    markdown = table3_markdown(agg, cells, missing, figures, speed, tests, failures)
     old = read_json(out / "table3.json") or {}
     lost = [
         x

@@ -11,6 +11,7 @@ from typing import Any
 from agents.learn.evaluate import EVAL_SEED_BASE, METRICS
 
 from .claims import claims, claims_markdown
+from .failures import failure_markdown
 from .paired import (
     EPISODES_ONLY,
     SEEDS_ONLY,
@@ -276,9 +277,11 @@ def table3_markdown(
     figures: dict[str, str | None],
     speed: dict[str, Any] | None = None,
     tests: dict[str, Any] | None = None,
+    failures: dict[str, Any] | None = None,
 ) -> str:
     """The Markdown report: Table III per world beside the paper's numbers, the targets,
-    the paired tests, E2 against E1, the ablation, learning speed, the cells."""
+    the paper's claim against ours, the paired tests, E2 against E1, the ablation, the
+    failure modes, learning speed, the cells."""
     tests = tests if tests is not None else table3_tests(cells, agg)
     lines = [
         "# Table III reproduction",
@@ -317,6 +320,7 @@ def table3_markdown(
     lines += paired_markdown(tests["paired"])
     lines += e2_e1_markdown(tests["e2_vs_e1"])
     lines += ablation_markdown(tests["ablation"])
+    lines += failure_markdown(failures) if failures else []
     lines += learning_speed_markdown(speed) if speed else []
     lines += ["## Cells", ""]
     head = ["cell", "steps", "episodes", "episode rows"]
