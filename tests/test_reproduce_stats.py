@@ -281,14 +281,15 @@ def test_malformed_episode_columns_name_the_cell_and_field() -> None:
 def test_cells_folder_leaves_out_other_json_and_names_broken_files(tmp_path: Path, capsys) -> None:
     cell = _cell("td3", 0, _first(4, 3))
     (tmp_path / "td3_s0.json").write_text(json.dumps(cell))
-    (tmp_path / "failure_modes_td3_s0.json").write_text(json.dumps({"missions": {}}))
+    (tmp_path / "failure_modes_td3_s0.json").write_text(json.dumps({"worlds": {}}))  # known
+    (tmp_path / "notes.json").write_text(json.dumps({"missions": {}}))
     (tmp_path / "ddpg_s0.json").write_text('{"algo": "ddpg", "seed": 0, "resu')
     cells = tables.load_cells(tmp_path)
     assert list(cells) == [("td3", 0)] and cells[("td3", 0)]["results"] == cell["results"]
     err = capsys.readouterr().err.splitlines()
     assert len(err) == 2, err
     assert "ddpg_s0.json" in err[0] and "unreadable" in err[0]
-    assert "1 JSON file(s)" in err[1] and "failure_modes_td3_s0.json" in err[1]
+    assert "1 JSON file(s)" in err[1] and "notes.json" in err[1] and "failure" not in err[1]
 
 
 def test_fig8_rings_come_from_the_survivor_profile() -> None:
@@ -432,3 +433,49 @@ def test_failure_modes_pool_each_algorithms_traces_over_its_seeds(tmp_path: Path
     assert "| TD3 (`td3`) | 0, 1 | 50.0 | 25.0 | 0.0 | 25.0 | 0.0 | 5.0 |" in md
     assert "### E1" in md and "### E2" not in md  # no traces of E2: no empty table
     assert "without failure-modes traces: ddpg_s0, td3_s2." in md
+
+
+def test_best_cell_is_the_ahp_td3_seed_with_the_highest_mean_success() -> None:
+    cells = _grid({"ahp_td3": [0.6, 0.8, 0.8], "td3": [0.9]})
+    best = tables.best_cell(cells)
+    assert (best["cell"], best["seed"]) == ("ahp_td3_s1", 1)  # the lower seed of a tie
+    assert best["mean_success"] == {"ahp_td3_s0": 0.6, "ahp_td3_s1": 0.8, "ahp_td3_s2": 0.8}
+    assert tables.best_cell(cells, "td3")["cell"] == "td3_s0"
+    assert tables.best_cell(cells, "ddpg") is None
+
+
+def test_profiles_fly_the_best_ahp_td3_and_pair_each_profile_with_survey(
+    tmp_path: Path, capsys
+) -> None:
+    shipped = store.ROOT / "results" / "reproduce" / "cells"
+    cells = tmp_path / "cells"
+    cells.mkdir()
+    record = json.loads((shipped / "ahp_td3_s0.json").read_text())
+    record["run_dir"] = str(tmp_path / "gone")  # no run folder: the copy beside the record
+    (cells / "ahp_td3_s0.json").write_text(json.dumps(record))
+    (cells / "policy_ahp_td3_s0.pt").write_bytes((shipped / "policy_ahp_td3_s0.pt").read_bytes())
+    worse = {**record, "seed": 1, "results": {m: {"success_rate": 0.1} for m in store.MISSIONS}}
+    (cells / "ahp_td3_s1.json").write_text(json.dumps(worse))
+    out = tmp_path / "out"
+    args = ["profiles", "--cells", str(cells), "--runs", str(tmp_path / "runs"), "--out", str(out)]
+    args += ["--episodes", "2", "--profiles", "survey,paper", "--no-progress"]
+    assert cli.main(args) == 0
+    data = json.loads((out / "drone_profiles.json").read_text())
+    assert data["meta"]["chosen"]["cell"] == "ahp_td3_s0"
+    assert data["meta"]["policy"] == "cells/policy_ahp_td3_s0.pt"  # no machine's path
+    pair = data["paired_with_survey"]["paper"]["e2"]
+    assert pair["pairs"] == 2 and "survey" not in data["paired_with_survey"]
+    paper, survey = (data["episodes"][p]["e2"] for p in ("paper", "survey"))
+    assert paper["seed"] == survey["seed"] == [1_000_000, 1_000_001]  # the same worlds
+    only_paper = [a and not b for a, b in zip(paper["success"], survey["success"], strict=True)]
+    assert pair["only_first_succeeded"] == sum(only_paper)
+    assert data["results"]["paper"]["e2"]["human_failure_rate"] == 0.0  # nobody runs at 15 m/s
+    md = (out / "drone_profiles.md").read_text()
+    assert "chosen as the AHP-TD3 cell" in md and "E2 vs survey" in md
+    # the better seed without a policy file: the error names it and the way out
+    better = {**record, "seed": 1, "results": {m: {"success_rate": 0.99} for m in store.MISSIONS}}
+    (cells / "ahp_td3_s1.json").write_text(json.dumps(better))
+    capsys.readouterr()
+    assert cli.main([*args, "--force"]) == 2
+    err = capsys.readouterr().err
+    assert "ahp_td3_s1 has no policy.pt" in err and "--policy PATH" in err

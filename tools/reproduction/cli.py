@@ -217,7 +217,17 @@ def build_parser() -> argparse.ArgumentParser:
         formatter_class=HelpFormatter,
     )
     common(d, "drone_profiles.md/.json")
-    d.add_argument("--policy", default=None, help="default: RUNS/ahp_td3_s0/policy.pt")
+    d.add_argument(
+        "--policy",
+        default="best",
+        help="a policy file, or best: the AHP-TD3 cell of --cells with the highest success "
+        "over E1-E3 (its policy from RUNS, else from beside its record)",
+    )
+    d.add_argument(
+        "--cells",
+        default=None,
+        help="cell records for --policy best (default: results/reproduce/cells)",
+    )
     d.add_argument(
         "--missions",
         type=_names(MISSIONS + ("train",)),

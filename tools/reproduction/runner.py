@@ -11,7 +11,7 @@ from typing import Any
 
 from agents.learn.evaluate import EVAL_SEED_BASE
 
-from .cell import CellSpec
+from .cell import CellSpec, episode_columns
 from .failures import failure_modes
 from .figures import fig7_curves, fig8_paths, fig8_world
 from .paired import bootstrap_meta
@@ -42,6 +42,7 @@ from .store import (
 from .tables import (
     PAPER_TABLE3,
     aggregate,
+    best_cell,
     load_cells,
     profiles_markdown,
     table3_markdown,
@@ -274,10 +275,19 @@ def _fig8_choice(
     )
 
 
+def _policy_text(policy: Path) -> str:
+    """The policy's path inside the repository, else its run folder's name and file (a
+    run folder's place on the machine that trained it says nothing elsewhere)."""
+    shown = display_path(policy)
+    return shown if not Path(shown).is_absolute() else f"{policy.parent.name}/{policy.name}"
+
+
 def cmd_profiles(args: argparse.Namespace) -> int:
-    """Evaluate one policy under each survivor profile into drone_profiles.md/.json."""
+    """Evaluate one policy under each survivor profile into drone_profiles.md/.json, each
+    profile paired with ``survey`` on the same worlds."""
     from agents.learn.algorithm_config import missions_dir
     from agents.learn.evaluate import evaluate
+    from agents.learn.failure_analysis import paired_success
     from agents.learn.policy_io import load_policy
     from uav_sar_sim.survivor import load_profiles
 
@@ -287,11 +297,23 @@ def cmd_profiles(args: argparse.Namespace) -> int:
     unknown = [p for p in args.profiles if p not in known]
     if unknown:
         raise ValueError(f"unknown profile(s) {', '.join(unknown)}; known: {', '.join(known)}")
-    policy = (
-        Path(args.policy)
-        if args.policy
-        else _folder(args.runs, DEFAULT_RUNS) / "ahp_td3_s0" / "policy.pt"
-    )
+    chosen: dict[str, Any] = {}
+    if args.policy == "best":
+        cells_dir = _folder(args.cells, SHIPPED / "cells")
+        cells = load_cells(cells_dir)
+        pick = best_cell(cells)
+        if pick is None:
+            raise ValueError(f"--policy best: no AHP-TD3 cell in {display_path(cells_dir)}")
+        chosen = pick
+        files = RunFiles(_folder(args.runs, DEFAULT_RUNS), cells_dir)
+        policy = files.path(cells[(pick["algo"], pick["seed"])], "policy.pt")
+        if not policy.exists():
+            raise ValueError(
+                f"--policy best: {pick['cell']} has no policy.pt in its run folder or "
+                f"{display_path(cells_dir)}; give --policy PATH"
+            )
+    else:
+        policy = Path(args.policy)
     old = read_json(out / "drone_profiles.json") or {}
     wanted = {p: dict.fromkeys(args.missions, True) for p in args.profiles}
     refuse_losses(
@@ -301,6 +323,7 @@ def cmd_profiles(args: argparse.Namespace) -> int:
     )
     agent, card = load_policy(policy)
     results: dict[str, Any] = {}
+    rows: dict[str, dict[str, list[dict[str, Any]]]] = {}
     for profile in args.profiles:
         t0 = time.perf_counter()
         results[profile] = evaluate(
@@ -311,7 +334,9 @@ def cmd_profiles(args: argparse.Namespace) -> int:
             profile,
             progress=not args.no_progress,
             threads=args.threads,
+            per_episode=True,
         )
+        rows[profile] = {m: r.pop("episodes") for m, r in results[profile].items()}
         line = "  ".join(
             f"{m.upper()} success {100 * r['success_rate']:.1f} % "
             f"human failure {100 * r['human_failure_rate']:.1f} % "
@@ -319,17 +344,35 @@ def cmd_profiles(args: argparse.Namespace) -> int:
             for m, r in results[profile].items()
         )
         print(f"profile {profile}: {line} ({time.perf_counter() - t0:.1f} s)", flush=True)
+    paired = (
+        {
+            p: {m: paired_success(rows[p][m], rows["survey"][m]) for m in args.missions}
+            for p in args.profiles
+            if p != "survey"
+        }
+        if "survey" in rows
+        else {}
+    )
     meta = {
         "written": now(),
         "git": git_info(),
-        "policy": display_path(policy),
+        "policy": _policy_text(policy),
+        "chosen": chosen or None,
         "card": card,
         "episodes": args.episodes,
         "seed_base": EVAL_SEED_BASE,
         "missions": list(args.missions),
         "threads": args.threads,
     }
-    write_json(out / "drone_profiles.json", {"meta": meta, "results": results})
-    write_text(out / "drone_profiles.md", profiles_markdown(results, meta))
+    write_json(
+        out / "drone_profiles.json",
+        {
+            "meta": meta,
+            "results": results,
+            "paired_with_survey": paired,
+            "episodes": {p: {m: episode_columns(r) for m, r in v.items()} for p, v in rows.items()},
+        },
+    )
+    write_text(out / "drone_profiles.md", profiles_markdown(results, meta, paired))
     print(f"wrote {display_path(out / 'drone_profiles.md')} and drone_profiles.json")
     return 0

@@ -56,11 +56,14 @@ PAPER_TABLE3: dict[str, dict[str, dict[str, float]]] = {
 def load_cells(cells_dir: Path) -> dict[tuple[str, int], dict[str, Any]]:
     """Every readable cell JSON in ``cells_dir``, by (algorithm, seed).
 
-    Other JSON beside the cells (a cell's failure modes, say) is left out and named in one
+    A cell's failure-modes traces (``failure_modes_*.json``, read by the report's failure
+    section) are passed over; other JSON beside the cells is left out and named in one
     line; a file that is not JSON at all is named as unreadable."""
     cells = {}
     others: list[str] = []
     for path in sorted(cells_dir.glob("*.json")):
+        if path.name.startswith("failure_modes_"):
+            continue
         cell = read_json(path)
         if cell is None:
             print(f"report: ignoring unreadable {path} (not a JSON object)", file=sys.stderr)
@@ -352,8 +355,37 @@ def _set_text(values: Iterable[Any]) -> str:
     return ", ".join(f"{v:,}" for v in s) if s else "–"
 
 
-def profiles_markdown(results: dict[str, Any], meta: dict[str, Any]) -> str:
-    """One row per profile: success, human-failure and collision rate, discomfort events."""
+def best_cell(
+    cells: dict[tuple[str, int], dict[str, Any]], algo: str = "ahp_td3"
+) -> dict[str, Any] | None:
+    """The ``algo`` cell with the highest success rate averaged over E1, E2 and E3 on the
+    evaluation worlds (the lower seed on a tie), with every candidate's mean; None when
+    ``algo`` has no cell with all three worlds."""
+    means = {
+        seed: sum(c["results"][m]["success_rate"] for m in MISSIONS) / len(MISSIONS)
+        for (a, seed), c in sorted(cells.items())
+        if a == algo and all(m in c.get("results", {}) for m in MISSIONS)
+    }
+    if not means:
+        return None
+    seed = max(means, key=lambda s: (means[s], -s))
+    return {
+        "algo": algo,
+        "seed": seed,
+        "cell": cell_name(algo, seed),
+        "rule": "highest success averaged over E1, E2 and E3 on the evaluation worlds",
+        "mean_success": {cell_name(algo, s): round(v, 4) for s, v in means.items()},
+    }
+
+
+def profiles_markdown(
+    results: dict[str, Any],
+    meta: dict[str, Any],
+    paired: dict[str, dict[str, dict[str, Any]]] | None = None,
+) -> str:
+    """One row per profile: success, human-failure and collision rate, discomfort events,
+    and success paired with the ``survey`` profile on the same worlds."""
+    paired = paired or {}
     missions = meta["missions"]
     cols = (
         ("success_rate", "success %", 100.0),
@@ -362,17 +394,33 @@ def profiles_markdown(results: dict[str, Any], meta: dict[str, Any]) -> str:
         ("collision_rate", "collision %", 100.0),
         ("discomfort_events", "discomfort / episode", 1.0),
     )
-    head = ["profile"] + [f"{m.upper()} {label}" for m in missions for _, label, _ in cols]
+    head = ["profile"]
+    for m in missions:
+        head += [f"{m.upper()} {label}" for _, label, _ in cols]
+        if paired:
+            head.append(f"{m.upper()} vs survey: only this / only survey, p")
     card = meta["card"]
+    chosen = meta.get("chosen")
+    why = (
+        f" It is `{chosen['cell']}`, chosen as the AHP-TD3 cell of the {chosen['rule']} ("
+        + ", ".join(f"{c} {100 * v:.1f} %" for c, v in chosen["mean_success"].items())
+        + "). It was chosen on these worlds under `survey`, so its level is the best of the "
+        "seeds' rather than an independent estimate; the profiles' differences are paired on "
+        "one policy."
+        if chosen
+        else ""
+    )
     lines = [
         "# Drone-design profiles",
         "",
         f"Policy `{meta['policy']}` ({card.get('algorithm', '?')} seed {card.get('seed', '?')}, "
         f"{card.get('steps', '?')} steps), {meta['episodes']} episodes per world on fixed seeds "
-        f"from {meta['seed_base']:,}; written {meta['written']}. `survey` is the missions' default "
-        "(the mean of the designs); A, B, C, D1, D2 are estimates from the survey's prose "
-        "(`missions/humans.toml`); `paper` is the paper's printed 15 m/s threshold. "
-        "Fled: episodes in which the survivor ran at least once.",
+        f"from {meta['seed_base']:,}; written {meta['written']}.{why} `survey` is the missions' "
+        "default (the mean of the designs); A, B, C, D1, D2 are estimates from the survey's "
+        "prose (`missions/humans.toml`); `paper` is the paper's printed 15 m/s threshold. "
+        "Fled: episodes in which the survivor ran at least once. Every profile flies the same "
+        "worlds with the same policy, so each is paired with `survey` episode by episode "
+        "(the discordant arrivals and McNemar's exact p).",
         "",
         "| " + " | ".join(head) + " |",
         "|---|" + "---:|" * (len(head) - 1),
@@ -382,5 +430,13 @@ def profiles_markdown(results: dict[str, Any], meta: dict[str, Any]) -> str:
         for m in missions:
             for key, _, scale in cols:
                 row.append(f"{scale * per[m][key]:.{2 if scale == 1.0 else 1}f}")
+            if paired:
+                t = paired.get(profile, {}).get(m)
+                row.append(
+                    "–"
+                    if t is None
+                    else f"{t['only_first_succeeded']} / {t['only_second_succeeded']}, "
+                    f"p = {t['mcnemar_exact_p']:.2g}"
+                )
         lines.append("| " + " | ".join(row) + " |")
     return "\n".join(lines) + "\n"
