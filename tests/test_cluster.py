@@ -133,3 +133,22 @@ def test_progress_line_from_a_run_folder(tmp_path: Path) -> None:
     assert read_cell(folder, "td3_s0", 1000, 20.0).phase == "queued"  # an older session's
     queued = read_cell(tmp_path / "ddpg_s0", "ddpg_s0", 1000, 0.0)
     assert grid_eta([cell, queued], slots=2) == pytest.approx(1600 / 200)
+
+
+def test_eta_counts_to_the_episode_cap_when_it_comes_before_the_step_budget(
+    tmp_path: Path,
+) -> None:
+    folder = tmp_path / "td3_s0"
+    folder.mkdir()
+    (folder / "progress.json").write_text(json.dumps({"phase": "training", "started": 10.0}))
+    rows = "".join(f"{k},{50 * k},50,1,{0.5 * k}\n" for k in range(1, 5))
+    (folder / "episodes.csv").write_text("episode,step,length,success,wall_s\n" + rows)
+    cell = read_cell(folder, "td3_s0", 100_000, 5.0, max_episodes=10)
+    assert (cell.steps, cell.episodes, cell.episode_steps, cell.rate) == (200, 4, 50.0, 100.0)
+    assert cell.projected_steps() == 500  # 6 more episodes of 50 steps, not 100k steps
+    assert cell.eta_s == pytest.approx(3.0) and "4/10 episodes" in cell_line(cell)
+    queued = read_cell(tmp_path / "ddpg_s0", "ddpg_s0", 100_000, 0.0, max_episodes=10)
+    assert queued.projected_steps(50.0) == 500  # episodes as long as the running cell's
+    assert grid_eta([cell, queued], slots=2) == pytest.approx((300 + 500) / 200)
+    no_cap = read_cell(folder, "td3_s0", 1000, 5.0)
+    assert no_cap.projected_steps() == 1000 and no_cap.eta_s == pytest.approx(8.0)

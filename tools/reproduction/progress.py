@@ -39,7 +39,8 @@ def write_progress(folder: Path, **fields: Any) -> None:
 
 @dataclass
 class CellProgress:
-    """What the driver knows of one cell."""
+    """What the driver knows of one cell. ``max_episodes`` is the stop rule's episode cap
+    (0 for none); ``episode_steps`` the mean length of the last episodes."""
 
     name: str
     steps: int
@@ -49,13 +50,26 @@ class CellProgress:
     starts: int = 0
     success: float | None = None
     rate: float | None = None
+    episodes: int = 0
+    max_episodes: int = 0
+    episode_steps: float | None = None
+
+    def projected_steps(self, episode_steps: float | None = None) -> float:
+        """The steps at which training will end if no plateau stops it first: the step
+        budget, or the episode cap reached at ``episode_steps`` (default: this cell's
+        recent mean) per episode, whichever comes first."""
+        per = self.episode_steps if episode_steps is None else episode_steps
+        if not self.max_episodes or not per:
+            return float(self.target)
+        capped = self.steps + max(0, self.max_episodes - self.episodes) * per
+        return float(min(self.target, capped))
 
     @property
     def eta_s(self) -> float | None:
-        """Seconds of training left at the cell's rate so far."""
+        """Seconds of training left at the cell's rate so far, to its projected end."""
         if self.phase != "training" or not self.rate:
             return None
-        return max(0, self.target - self.steps) / self.rate
+        return max(0.0, self.projected_steps() - self.steps) / self.rate
 
 
 def _last_rows(path: Path, n: int = 100) -> list[dict[str, str]]:
@@ -67,11 +81,13 @@ def _last_rows(path: Path, n: int = 100) -> list[dict[str, str]]:
     return [r for r in rows[-n:] if r.get("wall_s")]
 
 
-def read_cell(folder: Path, name: str, target: int, since: float) -> CellProgress:
+def read_cell(
+    folder: Path, name: str, target: int, since: float, max_episodes: int = 0
+) -> CellProgress:
     """The cell's progress from its folder; ``queued`` unless a worker started it after ``since``
     (a time on the worker's clock)."""
     info = read_json(folder / PROGRESS) or {}
-    cell = CellProgress(name, 0, target)
+    cell = CellProgress(name, 0, target, max_episodes=max_episodes)
     if "started" not in info or float(info["started"]) < since:
         return cell
     cell.phase, cell.node = info.get("phase", "?"), info.get("node", "")
@@ -84,6 +100,8 @@ def read_cell(folder: Path, name: str, target: int, since: float) -> CellProgres
             wall = float(last["wall_s"])
             cell.rate = cell.steps / wall if wall > 0 else None
             cell.success = sum(int(r["success"]) for r in rows) / len(rows)
+            cell.episodes = int(last["episode"])
+            cell.episode_steps = sum(int(r["length"]) for r in rows) / len(rows)
         except (KeyError, ValueError):
             pass
     if cell.phase in ("evaluating", "done"):
@@ -106,19 +124,28 @@ def cell_line(c: CellProgress) -> str:
     success = "-" if c.success is None else f"{100 * c.success:.0f} %"
     rate = "-" if c.rate is None else f"{c.rate:.0f} steps/s"
     again = f" (start {c.starts})" if c.starts > 1 else ""
+    episodes = f" {c.episodes:>5}/{c.max_episodes} episodes" if c.max_episodes else ""
     return (
-        f"  {c.name:<12} {c.node or '-':<14} {c.phase:<10} {c.steps:>7}/{c.target} steps  "
-        f"success {success:>5}  {rate:>12}  ETA {duration(c.eta_s)}{again}"
+        f"  {c.name:<12} {c.node or '-':<14} {c.phase:<10} {c.steps:>7}/{c.target} steps"
+        f"{episodes}  success {success:>5}  {rate:>12}  ETA {duration(c.eta_s)}{again}"
     )
 
 
 def grid_eta(cells: list[CellProgress], slots: int) -> float | None:
-    """Seconds until the grid's training ends: steps left over the running cells' total rate."""
-    rates = [c.rate for c in cells if c.phase == "training" and c.rate]
-    if not rates:
+    """Seconds until the grid's training ends at the latest: each cell's steps left to its
+    projected end (a queued cell's episodes taken as long as the running cells' on average)
+    over the running cells' total rate. A plateau can stop a cell sooner."""
+    running = [c for c in cells if c.phase == "training" and c.rate]
+    if not running:
         return None
-    per_cell = sum(rates) / len(rates)
-    left = sum(max(0, c.target - c.steps) for c in cells if c.phase in ("queued", "training"))
+    per_cell = sum(c.rate for c in running) / len(running)
+    lengths = [c.episode_steps for c in running if c.episode_steps]
+    typical = sum(lengths) / len(lengths) if lengths else None
+    left = sum(
+        max(0.0, c.projected_steps(typical if c.phase == "queued" else None) - c.steps)
+        for c in cells
+        if c.phase in ("queued", "training")
+    )
     return left / (per_cell * max(1, min(slots, len(cells))))
 
 

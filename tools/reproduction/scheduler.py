@@ -80,7 +80,9 @@ def run_grid(
                 print(f"{spec.name}: failed: {outcome}", flush=True)
             else:
                 on_done(spec, outcome)
-        cells = [read_cell(s.folder, s.name, s.steps, since) for s in pending.values()]
+        cells = [
+            read_cell(s.folder, s.name, s.steps, since, s.max_episodes) for s in pending.values()
+        ]
         board.show(cells, total - len(pending), total, backend.slots)
     board.clear()
     return failed
