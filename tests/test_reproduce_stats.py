@@ -386,6 +386,7 @@ def test_the_claims_say_what_the_intervals_and_paired_tests_decided() -> None:
     assert "beats TD3's 50.0 % [" in e1["text"] and "is behind DDPG's 100.0 % [" in e1["text"]
     assert "with the intervals apart" in e1["text"].split("is behind DDPG's")[1]
     assert "holds against TD3, not against DDPG" in e1["text"]
+    assert "(paired on the 100 worlds of seed 0: +40.0 points [" in e1["text"]
     assert e1["text"].startswith("E1: the paper has AHP-TD3 92.7 %, TD3 88.4 %, DDPG 79.3 %")
     assert e2["beats"] == {"td3": False, "ddpg": True}  # 88 against 86: ahead, overlapping
     assert "on the mean, the intervals overlapping" in e2["text"]

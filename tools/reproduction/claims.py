@@ -43,8 +43,11 @@ def _against(rival: str, verdict: dict[str, Any]) -> str:
     paired = verdict.get("paired")
     if paired:
         low, high = _points(paired["low"], True), _points(paired["high"], True)
+        seeds = paired.get("seeds") or []
+        over = f"seed {seeds[0]}" if len(seeds) == 1 else "seeds " + ", ".join(map(str, seeds))
         text += (
-            f" (paired {_points(paired['mean'], True)} points [{low}, {high}], "
+            f" (paired on the {paired['pairs']} worlds of {over}: "
+            f"{_points(paired['mean'], True)} points [{low}, {high}], "
             f"McNemar p = {paired['mcnemar_exact_p']:.2g})"
         )
     return text

@@ -152,6 +152,7 @@ def targets(
                     **test["difference"],
                     "mcnemar_exact_p": test["mcnemar_exact_p"],
                     "pairs": test["pairs"],
+                    "seeds": test["seeds"],
                 }
             )
             row["rivals"][rival] = verdict
