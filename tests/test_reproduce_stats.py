@@ -395,6 +395,9 @@ def test_the_claims_say_what_the_intervals_and_paired_tests_decided() -> None:
     assert "AHP-TD3 does not fall measurably (2.0 points [" in e2["text"]
     assert "falls_from_e1" not in e3 and e3["beats"] == {"td3": False, "ddpg": False}
     assert "is level with TD3's 30.0 %" in e3["text"] and "holds against no rival" in e3["text"]
+    bare = {**cells, ("ahp_td3", 0): _cell("ahp_td3", 0, _first(100, 90), episodes=False)}
+    no_interval = tables.table3_tests(bare, tables.aggregate(bare))["claims"][0]["text"]
+    assert "AHP-TD3 has 90.0 % (1 seed)" in no_interval and "nan" not in no_interval
     lonely = {("td3", 0): cells[("td3", 0)]}
     (first, *_) = tables.table3_tests(lonely, tables.aggregate(lonely))["claims"]
     assert first["beats"] == {"td3": None, "ddpg": None} and "no AHP-TD3 cells" in first["text"]

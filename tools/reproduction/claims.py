@@ -8,6 +8,7 @@ test, and, from E2 on, how far each algorithm falls from E1 on the same worlds.
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 from .store import NAMES
@@ -23,8 +24,15 @@ def _points(x: float, signed: bool = False) -> str:
 
 
 def _interval(v: dict[str, Any]) -> str:
+    """``mean % [low, high] (n seeds)``; without an interval (a cell written without its
+    episodes, one seed) the mean alone."""
     seeds = f"{v['n']} seed" + ("s" if v["n"] != 1 else "")
-    return f"{_pct(v['mean'])} [{100 * v['low']:.1f}, {100 * v['high']:.1f}] ({seeds})"
+    bounds = (
+        f" [{100 * v['low']:.1f}, {100 * v['high']:.1f}]"
+        if math.isfinite(v["low"]) and math.isfinite(v["high"])
+        else ""
+    )
+    return f"{_pct(v['mean'])}{bounds} ({seeds})"
 
 
 def _against(rival: str, verdict: dict[str, Any]) -> str:

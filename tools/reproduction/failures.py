@@ -33,7 +33,7 @@ def failure_modes(
             if not path.exists():
                 continue
             trace = read_json(path)
-            if not isinstance(trace, dict) or "worlds" not in trace:
+            if trace is None or "worlds" not in trace:
                 print(f"report: {path.name} is not a failure-modes file; left out", file=sys.stderr)
                 continue
             found[seed] = trace

@@ -88,8 +88,8 @@ def fig8_world(
     episodes = cells.get(("ahp_td3", policy_seed), {}).get("eval_episodes", {}).get(mission)
     if not episodes:
         return None
-    fled = episodes.get("fled", [False] * len(episodes["seed"]))  # older records lack it
-    rows = list(zip(episodes["seed"], episodes["success"], fled, strict=True))
+    fled_column = episodes.get("fled", [False] * len(episodes["seed"]))  # older records lack it
+    rows = list(zip(episodes["seed"], episodes["success"], fled_column, strict=True))
     for seed, ok, fled in rows:
         if ok and fled:
             return int(seed), FIG8_RULE
