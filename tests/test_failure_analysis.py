@@ -57,3 +57,29 @@ def test_traces_of_real_episodes_add_up() -> None:
     assert math.isclose(sum(summary["step_share_per_category"].values()), 1.0)
     assert summary["survivor_moved_share"] == 0.0 and summary["median_drift_if_moved_m"] is None
     assert summary["median_closest_m"] == pytest.approx(np.median([r["closest_m"] for r in rows]))
+
+
+def test_the_tool_records_where_the_policy_lay_without_the_machines_folders(tmp_path) -> None:
+    import json
+    import shutil
+    from pathlib import Path
+
+    import failure_modes
+
+    run = tmp_path / "td3_s7"
+    run.mkdir()
+    shutil.copy(Path(__file__).parents[1] / "agents" / "policies" / "ahp_td3.pt", run / "policy.pt")
+    out = tmp_path / "fm"
+    given = [str(run / "policy.pt"), "--missions", "e1", "--episodes", "1", "--out", str(out)]
+    assert failure_modes.main(given) == 0
+    record = json.loads((out / "td3_s7_policy.json").read_text())
+    assert record["policy"] == "td3_s7/policy.pt"
+    assert str(tmp_path) not in record["command"]
+    assert record["command"].endswith(
+        "td3_s7/policy.pt --missions e1 --episodes 1 --out " + out.parent.name + "/fm"
+    )
+    world = record["worlds"]["e1"]
+    assert len(world["episodes"]) == 1
+    assert world["summary"]["outcome_share"] == {world["episodes"][0]["outcome"]: 1.0}
+    # a missing policy is an error naming it, not a traceback
+    assert failure_modes.main([str(run / "nothing.pt"), "--missions", "e1", "--episodes", "1"]) == 2

@@ -161,6 +161,16 @@ def test_mcnemar_is_the_binomial_tail() -> None:
     assert t["mcnemar_exact_p"] == 2 * tail == 0.03515625
 
 
+def test_intervals_print_to_one_decimal_and_zero_without_a_sign() -> None:
+    assert stats.fmt_interval(0.8875, 0.845, 0.925, 100) == "88.8 [84.5, 92.5]"
+    assert stats.fmt_interval(-0.135, -0.17, -0.1025, 100, signed=True) == "-13.5 [-17.0, -10.2]"
+    # a difference that rounds to zero is zero, not "-0.0"
+    assert stats.fmt_interval(-0.0004, -0.02, 0.0001, 100, signed=True) == "+0.0 [-2.0, +0.0]"
+    assert stats.fmt_interval(-0.0004, -0.0004, 0.01, 100) == "0.0 [0.0, 1.0]"
+    assert stats.fmt_interval(0.5, math.nan, math.nan, 100) == "50.0"
+    assert stats.fmt_interval(math.nan, 0.1, 0.2, 100) == "–"
+
+
 def test_pairs_are_the_common_training_and_world_seeds() -> None:
     # success by the world seed's parity on both sides: paired by seed, nothing differs;
     # paired by position (B's episodes start 51 seeds later) every pair would
@@ -290,6 +300,24 @@ def test_cells_folder_leaves_out_other_json_and_names_broken_files(tmp_path: Pat
     assert len(err) == 2, err
     assert "ddpg_s0.json" in err[0] and "unreadable" in err[0]
     assert "1 JSON file(s)" in err[1] and "notes.json" in err[1] and "failure" not in err[1]
+
+
+def test_fig7_means_seeds_to_the_shortest_run_and_draws_longer_runs_on(tmp_path: Path) -> None:
+    cells = {}
+    for seed, n in ((0, 30), (1, 50)):
+        cells[("td3", seed)] = {"algo": "td3", "seed": seed, "run_dir": str(tmp_path / "gone")}
+        lines = ["episode,step,return,success"]
+        lines += [f"{k + 1},{10 * (k + 1)},{float(k)},{int(k % 2 == 0)}" for k in range(n)]
+        (tmp_path / f"episodes_td3_s{seed}.csv").write_text("\n".join(lines) + "\n")
+    files = store.RunFiles(tmp_path / "runs", tmp_path)
+    summary = figures.fig7_curves(cells, files, tmp_path / "fig7.png", window=5)
+    assert summary["algos"]["td3"] == {
+        "runs": 2,
+        "episodes_plotted": 30,
+        "episodes_per_run": [30, 50],
+    }
+    assert (summary["return_min"], summary["return_max"]) == (0.0, 47.0)  # over all 50 episodes
+    assert (tmp_path / "fig7.png").stat().st_size > 10_000
 
 
 def test_fig8_rings_come_from_the_survivor_profile() -> None:

@@ -19,6 +19,7 @@ from pathlib import Path
 from agents.learn.failure_analysis import paired_success, summarise_world, trace_episodes
 from agents.learn.policy_io import card_periods, load_policy
 from agents.learn.torch_files import FileError
+from reproduction.store import portable_path
 from sar_common.config import ConfigError
 from sar_common.provenance import machine_info
 
@@ -26,7 +27,7 @@ from sar_common.provenance import machine_info
 def run(policy: str, missions: list[str], episodes: int) -> dict:
     """Traces and summaries of ``policy`` on ``missions``; E2 against E1 when both are flown."""
     agent, card = load_policy(policy)
-    out: dict = {"policy": policy, "card": card, "episodes": episodes, "worlds": {}}
+    out: dict = {"policy": portable_path(policy), "card": card, "episodes": episodes, "worlds": {}}
     rows = {}
     for mission in missions:
         t0 = time.perf_counter()
@@ -61,9 +62,11 @@ def main(argv: list[str] | None = None) -> int:
     except (FileError, ConfigError, ValueError) as exc:
         print(f"failure_modes.py: {exc}", file=sys.stderr)
         return 2
-    result["command"] = "python tools/failure_modes.py " + " ".join(
-        sys.argv[1:] if argv is None else argv
-    )
+    given = list(sys.argv[1:] if argv is None else argv)
+    given[given.index(args.policy)] = portable_path(args.policy)
+    if "--out" in given:
+        given[given.index("--out") + 1] = portable_path(args.out)
+    result["command"] = "python tools/failure_modes.py " + " ".join(given)
     result["machine"] = machine_info()
     args.out.mkdir(parents=True, exist_ok=True)
     name = Path(args.policy).parent.name or Path(args.policy).stem

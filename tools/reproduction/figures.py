@@ -12,7 +12,7 @@ import numpy as np
 from .plotting import save_figure
 from .speed import read_episodes
 from .stats import moving_average
-from .store import NAMES, RunFiles, algo_order, display_path
+from .store import NAMES, RunFiles, algo_order, display_path, portable_path
 
 if TYPE_CHECKING:
     from uav_sar_sim.human_profile import HumanProfile
@@ -25,7 +25,9 @@ def fig7_curves(
 
     Returns are smoothed by a trailing ``window``-episode mean and min-max normalised over
     all runs together; the line is the mean over seeds, the band their min-max, both up to
-    the shortest run of the algorithm. None when no run has an episode log.
+    the shortest run of the algorithm (runs stop at their plateau, so later episodes have
+    fewer seeds); each longer run goes on as a thin dashed line of its own to its last
+    episode. None when no run has an episode log.
     """
     import matplotlib
 
@@ -59,7 +61,18 @@ def fig7_curves(
                 y = (y - lo) / span
             ax.plot(x, y.mean(axis=0), color=colour, lw=1.5, label=NAMES.get(algo, algo))
             ax.fill_between(x, y.min(axis=0), y.max(axis=0), color=colour, alpha=0.2, lw=0)
-        summary["algos"][algo] = {"runs": len(curves[algo]), "episodes_plotted": length}
+            for run in curves[algo]:
+                tail = run[idx][length - 1 :]
+                if len(tail) > 1:
+                    tail = (tail - lo) / span if idx == 0 else tail
+                    ax.plot(
+                        np.arange(length, length + len(tail)), tail, color=colour, lw=0.8, ls="--"
+                    )
+        summary["algos"][algo] = {
+            "runs": len(curves[algo]),
+            "episodes_plotted": length,
+            "episodes_per_run": [len(r) for r, _ in curves[algo]],
+        }
     ax_r.set(xlabel="episode", ylabel="normalised average reward", ylim=(-0.02, 1.02))
     ax_s.set(xlabel="episode", ylabel=f"success ratio ({window}-episode mean)", ylim=(-0.02, 1.02))
     ax_r.set_title("(a) training reward")
@@ -67,7 +80,10 @@ def fig7_curves(
     for ax in (ax_r, ax_s):
         ax.grid(alpha=0.3)
         ax.legend(loc="lower right", fontsize=8)
-    fig.suptitle("Training curves: mean over seeds, band min-max")
+    fig.suptitle(
+        "Training curves: mean over seeds, band min-max, to the shortest run; "
+        "dashed: a longer run on its own"
+    )
     save_figure(fig, out, 120)
     return summary
 
@@ -141,7 +157,7 @@ def fig8_paths(
             env.close()
         row = res["episodes"][0]
         flown[algo] = {
-            "policy": display_path(policy),
+            "policy": portable_path(policy),
             "outcome": row["outcome"],
             "reward": row["reward"],
             "path_length_m": row["path_length_m"],

@@ -33,6 +33,7 @@ from .store import (
     dropped_sections,
     git_info,
     now,
+    portable_path,
     read_json,
     refuse_losses,
     run_dir,
@@ -275,13 +276,6 @@ def _fig8_choice(
     )
 
 
-def _policy_text(policy: Path) -> str:
-    """The policy's path inside the repository, else its run folder's name and file (a
-    run folder's place on the machine that trained it says nothing elsewhere)."""
-    shown = display_path(policy)
-    return shown if not Path(shown).is_absolute() else f"{policy.parent.name}/{policy.name}"
-
-
 def cmd_profiles(args: argparse.Namespace) -> int:
     """Evaluate one policy under each survivor profile into drone_profiles.md/.json, each
     profile paired with ``survey`` on the same worlds."""
@@ -356,7 +350,7 @@ def cmd_profiles(args: argparse.Namespace) -> int:
     meta = {
         "written": now(),
         "git": git_info(),
-        "policy": _policy_text(policy),
+        "policy": portable_path(policy),
         "chosen": chosen or None,
         "card": card,
         "episodes": args.episodes,

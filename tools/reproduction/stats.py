@@ -78,10 +78,15 @@ def fmt_interval(mean: float, low: float, high: float, scale: float, signed: boo
     if not math.isfinite(mean):
         return "–"
     f = "{:+.1f}" if signed else "{:.1f}"
-    text = f.format(scale * mean)
+
+    def show(x: float) -> str:
+        # a value that rounds to zero prints as zero, never as "-0.0"
+        return f.format(round(scale * x, 1) + 0.0)
+
+    text = show(mean)
     if not (math.isfinite(low) and math.isfinite(high)):
         return text
-    return f"{text} [{f.format(scale * low)}, {f.format(scale * high)}]"
+    return f"{text} [{show(low)}, {show(high)}]"
 
 
 def _streams(seed: int) -> tuple[np.random.Generator, np.random.Generator]:

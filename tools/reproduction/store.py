@@ -132,6 +132,15 @@ def display_path(path: Path | str) -> str:
         return str(full)
 
 
+def portable_path(path: Path | str) -> str:
+    """A path relative to the repository when inside it, else its folder's name and its
+    own (a run folder's place on the machine that made it says nothing elsewhere)."""
+    shown = display_path(path)
+    if not Path(shown).is_absolute():
+        return shown
+    return f"{Path(path).parent.name}/{Path(path).name}"
+
+
 def resolve(path: Path | str) -> Path:
     """A path as given, or relative to the repository when recorded relative."""
     p = Path(path)
