@@ -431,6 +431,50 @@ def test_the_claims_say_what_the_intervals_and_paired_tests_decided() -> None:
     assert first["beats"] == {"td3": None, "ddpg": None} and "no AHP-TD3 cells" in first["text"]
 
 
+def test_where_the_ordering_fails_the_claim_says_why_from_the_failure_modes() -> None:
+    rates = {"ahp_td3": {"e1": 90, "e2": 60, "e3": 80}, "td3": {"e1": 95, "e2": 80, "e3": 40}}
+    cells = {
+        (a, 0): _cell(a, 0, {m: _first(100, k) for m, k in per.items()}) for a, per in rates.items()
+    }
+
+    def world(arrival: float, collision: float, human: float, speed: float) -> dict:
+        shares = {"arrival": arrival, "collision": collision, "human failure": human}
+        shares["step limit"] = round(1 - arrival - collision - human, 6)
+        return {
+            "outcome_share": shares,
+            "mean_speed_mps": speed,
+            "survivor_moved_share": 0.3 if human else 0.0,
+            "median_drift_if_moved_m": 21.0 if human else None,
+        }
+
+    failures = {
+        "ahp_td3": {"worlds": {"e1": world(0.9, 0.08, 0.0, 6.3), "e2": world(0.6, 0.1, 0.25, 6.0)}},
+        "td3": {"worlds": {"e1": world(0.95, 0.045, 0.0, 5.6), "e2": world(0.8, 0.05, 0.1, 5.4)}},
+    }
+    failures["ahp_td3"]["worlds"]["e3"] = world(0.8, 0.1, 0.05, 5.0)
+    failures["td3"]["worlds"]["e3"] = world(0.4, 0.3, 0.1, 5.0)
+    e1, e2, e3 = tables.table3_tests(cells, tables.aggregate(cells), failures)["claims"]
+    assert e1["beats"]["td3"] is False
+    assert e1["why"] == [
+        "AHP-TD3 flies at 6.3 m/s against TD3's 5.6 and loses more episodes to collisions "
+        "(8.0 % against 4.5 %) and the step limit (2.0 % against 0.5 %)"
+    ]
+    assert "Why, from the failure modes of the same episodes: AHP-TD3 flies" in e1["text"]
+    assert e2["falls_from_e1"]["ahp_td3"] is True
+    behind, fall = e2["why"]
+    assert "more episodes to human failures (25.0 % against 10.0 %)" in behind
+    assert behind.index("human failures") < behind.index("collisions")  # the larger gap first
+    assert fall == (
+        "on E2 AHP-TD3 ends 25.0 % of its episodes in a human failure (E1 0.0 %) and arrives "
+        "in 60.0 % against 90.0 %; the survivor moved in 30.0 % of them, a median 21.0 m when "
+        "they did"
+    )
+    assert e3["beats"]["td3"] is True and "why" not in e3  # the ordering holds: nothing to say
+    # without the traces the sentences stand alone
+    bare = tables.table3_tests(cells, tables.aggregate(cells))["claims"]
+    assert all("why" not in c and "Why" not in c["text"] for c in bare)
+
+
 def test_failure_modes_pool_each_algorithms_traces_over_its_seeds(tmp_path: Path, capsys) -> None:
     def trace(outcomes: list[str], speed: float) -> dict:
         rows = [

@@ -3,7 +3,9 @@
 The paper's claim is an ordering (AHP-TD3 above TD3 above DDPG on every world) and a
 human factor (E2 below E1, least for AHP-TD3). Each sentence says what the paper printed,
 what the cells give with their 95 % intervals, whether the intervals are apart, the paired
-test, and, from E2 on, how far each algorithm falls from E1 on the same worlds.
+test, and, from E2 on, how far each algorithm falls from E1 on the same worlds. Where the
+ordering fails, or AHP-TD3 falls from E1, the failure modes of the same evaluation
+episodes say how the episodes were lost (`failures.py`).
 """
 
 from __future__ import annotations
@@ -78,14 +80,84 @@ def _drop(test: dict[str, Any], paper: dict[str, dict[str, dict[str, float]]]) -
     return text
 
 
+LOSSES = {
+    "collision": "collisions",
+    "human failure": "human failures",
+    "step limit": "the step limit",
+    "out of area": "leaving the area",
+}
+MIN_GAP = 0.01  # an outcome share gap under one point is not named
+
+
+def _world(failures: dict[str, Any] | None, algo: str, mission: str) -> dict[str, Any] | None:
+    return ((failures or {}).get(algo) or {}).get("worlds", {}).get(mission)
+
+
+def _why_behind(algo: str, rival: str, mission: str, failures: dict[str, Any] | None) -> str | None:
+    """How ``algo`` lost the episodes ``rival`` did not: each loss whose share differs by a
+    point or more, the larger gap first, and the mean speeds; None without both traces."""
+    mine, theirs = _world(failures, algo, mission), _world(failures, rival, mission)
+    if mine is None or theirs is None:
+        return None
+    a, b = mine["outcome_share"], theirs["outcome_share"]
+    gaps = sorted(
+        ((a.get(o, 0.0) - b.get(o, 0.0), o) for o in LOSSES),
+        key=lambda g: -abs(g[0]),
+    )
+    more = [
+        f"{LOSSES[o]} ({_pct(a.get(o, 0.0))} against {_pct(b.get(o, 0.0))})"
+        for g, o in gaps
+        if g >= MIN_GAP
+    ]
+    fewer = [
+        f"{LOSSES[o]} ({_pct(a.get(o, 0.0))} against {_pct(b.get(o, 0.0))})"
+        for g, o in gaps
+        if g <= -MIN_GAP
+    ]
+    name, other = NAMES.get(algo, algo), NAMES.get(rival, rival)
+    text = (
+        f"{name} flies at {mine['mean_speed_mps']:.1f} m/s against {other}'s "
+        f"{theirs['mean_speed_mps']:.1f}"
+    )
+    if not more and not fewer:
+        return text + " and loses its episodes to the same causes, none a point apart"
+    said = []
+    if more:
+        said.append("more episodes to " + " and ".join(more))
+    if fewer:
+        said.append("fewer to " + " and ".join(fewer))
+    return text + " and loses " + " but ".join(said)
+
+
+def _why_fall(algo: str, failures: dict[str, Any] | None) -> str | None:
+    """What the survivor did to ``algo``'s E2 episodes against E1: the human failures and
+    how often and how far the survivor moved; None without both traces."""
+    e1, e2 = _world(failures, algo, "e1"), _world(failures, algo, "e2")
+    if e1 is None or e2 is None:
+        return None
+    drift = e2["median_drift_if_moved_m"]
+    moved = f"the survivor moved in {_pct(e2['survivor_moved_share'])} of them" + (
+        f", a median {drift:.1f} m when they did" if drift is not None else ""
+    )
+    one, two = e1["outcome_share"], e2["outcome_share"]
+    return (
+        f"on E2 {NAMES.get(algo, algo)} ends {_pct(two.get('human failure', 0.0))} of its "
+        "episodes in "
+        f"a human failure (E1 {_pct(one.get('human failure', 0.0))}) and arrives in "
+        f"{_pct(two.get('arrival', 0.0))} against {_pct(one.get('arrival', 0.0))}; {moved}"
+    )
+
+
 def claims(
     targets: list[dict[str, Any]],
     e2_vs_e1: list[dict[str, Any]],
     paper: dict[str, dict[str, dict[str, float]]],
+    failures: dict[str, Any] | None = None,
 ) -> list[dict[str, Any]]:
     """Per world, the sentence and what it decided: for each rival, whether AHP-TD3 beats it
     with separated intervals (None without cells), and on E2 each algorithm's fall from E1
-    (its paired interval wholly below zero)."""
+    (its paired interval wholly below zero); with the failure-modes summaries, why the
+    ordering failed (``why``)."""
     out = []
     for row in targets:
         mission, algo, mine = row["mission"], row["algo"], row["success"]
@@ -120,6 +192,11 @@ def claims(
             f"{_interval(mine)}, {'; it '.join(parts)}: {verdict}"
         )
         entry: dict[str, Any] = {"mission": mission, "beats": beats}
+        why = [
+            w
+            for r, b in beats.items()
+            if b is False and (w := _why_behind(algo, r, mission, failures))
+        ]
         if mission == "e2" and e2_vs_e1:
             falls = {
                 t["algo"]: None if t["difference"] is None else t["difference"]["high"] < 0
@@ -129,6 +206,11 @@ def claims(
                 _drop(t, paper) for t in e2_vs_e1
             )
             entry["falls_from_e1"] = falls
+            if falls.get(algo) and (w := _why_fall(algo, failures)):
+                why.append(w)
+        if why:
+            text += ". Why, from the failure modes of the same episodes: " + "; ".join(why)
+            entry["why"] = why
         entry["text"] = text + "."
         out.append(entry)
     return out
@@ -144,7 +226,8 @@ def claims_markdown(rows: list[dict[str, Any]]) -> list[str]:
         "One sentence per world, written from the tables below: 'beats' needs AHP-TD3's",
         "95 % interval wholly above the rival's; the paired difference is AHP-TD3 minus the",
         "rival on the same worlds; a fall from E1 is measurable when its paired interval",
-        "excludes zero (the paper's fall beside it, from its Table III).",
+        "excludes zero (the paper's fall beside it, from its Table III). 'Why' reads the",
+        "failure modes below: each algorithm's evaluation episodes pooled over its seeds.",
         "",
     ]
     for row in rows:

@@ -186,9 +186,9 @@ def cmd_report(args: argparse.Namespace) -> int:
     missing = [cell_name(a, s) for a, s in expected if (a, s) not in cells]
     print(f"report: {len(cells)} cells, {len(missing)} missing of the {len(expected)} expected")
     agg = aggregate(cells)
-    tests = table3_tests(cells, agg)
-    speed = learning_speed(cells, files, args.window)
     failures = failure_modes(cells, cells_dir)
+    tests = table3_tests(cells, agg, failures)
+    speed = learning_speed(cells, files, args.window)
     shipped = {
         cell_name(a, s): {
             **{k: v for k, v in c.items() if k != "eval_episodes"},

@@ -251,16 +251,19 @@ def table3_worlds_markdown(agg: dict[str, Any]) -> list[str]:
 
 
 def table3_tests(
-    cells: dict[tuple[str, int], dict[str, Any]], agg: dict[str, Any]
+    cells: dict[tuple[str, int], dict[str, Any]],
+    agg: dict[str, Any],
+    failures: dict[str, Any] | None = None,
 ) -> dict[str, Any]:
     """The paired tests, E2 against E1, the ablation, the targets that use them, and the
-    paper's claim against ours in a sentence per world."""
+    paper's claim against ours in a sentence per world (with ``failures``, the pooled
+    failure modes, saying why where it fails)."""
     paired = paired_tests(cells)
     goals = targets(agg, paired)
     e2_e1 = e2_against_e1(cells, list(agg))
     return {
         "targets": goals,
-        "claims": claims(goals, e2_e1, PAPER_TABLE3),
+        "claims": claims(goals, e2_e1, PAPER_TABLE3, failures),
         "paired": paired,
         "e2_vs_e1": e2_e1,
         "ablation": ablation(
