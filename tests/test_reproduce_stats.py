@@ -418,6 +418,10 @@ def test_the_claims_say_what_the_intervals_and_paired_tests_decided() -> None:
     assert e1["text"].startswith("E1: the paper has AHP-TD3 92.7 %, TD3 88.4 %, DDPG 79.3 %")
     assert e2["beats"] == {"td3": False, "ddpg": True}  # 88 against 86: ahead, overlapping
     assert "on the mean, the intervals overlapping" in e2["text"]
+    assert e2["why"] == [
+        "AHP-TD3 leads on the mean only, its seeds at 88.0 % on seed 0 and TD3's at 86.0 % "
+        "on seed 0"
+    ]  # no failure-modes traces given: the seeds' rates alone
     assert e2["falls_from_e1"] == {"ddpg": True, "td3": False, "ahp_td3": False}
     assert "DDPG falls 80.0 points [" in e2["text"] and "(paper 11.1)" in e2["text"]
     assert "AHP-TD3 does not fall measurably (2.0 points [" in e2["text"]
@@ -456,10 +460,11 @@ def test_where_the_ordering_fails_the_claim_says_why_from_the_failure_modes() ->
     e1, e2, e3 = tables.table3_tests(cells, tables.aggregate(cells), failures)["claims"]
     assert e1["beats"]["td3"] is False
     assert e1["why"] == [
-        "AHP-TD3 flies at 6.3 m/s against TD3's 5.6 and loses more episodes to collisions "
-        "(8.0 % against 4.5 %) and the step limit (2.0 % against 0.5 %)"
+        "in the failure modes of the same episodes, AHP-TD3 flies at 6.3 m/s against TD3's 5.6 "
+        "and loses more episodes to collisions (8.0 % against 4.5 %) and the step limit "
+        "(2.0 % against 0.5 %)"
     ]
-    assert "Why, from the failure modes of the same episodes: AHP-TD3 flies" in e1["text"]
+    assert "Why: in the failure modes of the same episodes, AHP-TD3 flies" in e1["text"]
     assert e2["falls_from_e1"]["ahp_td3"] is True
     behind, fall = e2["why"]
     assert "more episodes to human failures (25.0 % against 10.0 %)" in behind

@@ -115,8 +115,11 @@ def _why_behind(algo: str, rival: str, mission: str, failures: dict[str, Any] | 
         if g <= -MIN_GAP
     ]
     name, other = NAMES.get(algo, algo), NAMES.get(rival, rival)
+    lacking = [c for a in (algo, rival) for c in (failures or {}).get(a, {}).get("lacking", [])]
     text = (
-        f"{name} flies at {mine['mean_speed_mps']:.1f} m/s against {other}'s "
+        "in the failure modes of the same episodes"
+        + (f" (without the traces of {', '.join(lacking)})" if lacking else "")
+        + f", {name} flies at {mine['mean_speed_mps']:.1f} m/s against {other}'s "
         f"{theirs['mean_speed_mps']:.1f}"
     )
     if not more and not fewer:
@@ -127,6 +130,20 @@ def _why_behind(algo: str, rival: str, mission: str, failures: dict[str, Any] | 
     if fewer:
         said.append("fewer to " + " and ".join(fewer))
     return text + " and loses " + " but ".join(said)
+
+
+def _why_apart(algo: str, rival: str, mine: dict[str, Any], theirs: dict[str, Any]) -> str:
+    """Why ``algo``'s lead on the mean is not a separation: the seeds' own rates."""
+
+    def seeds(v: dict[str, Any]) -> str:
+        per = v.get("per_seed") or {}
+        named = ("seed " if len(per) == 1 else "seeds ") + ", ".join(map(str, sorted(per)))
+        return " / ".join(_pct(x) for _, x in sorted(per.items())) + f" on {named}"
+
+    return (
+        f"{NAMES.get(algo, algo)} leads on the mean only, its seeds at {seeds(mine)} and "
+        f"{NAMES.get(rival, rival)}'s at {seeds(theirs)}"
+    )
 
 
 def _why_fall(algo: str, failures: dict[str, Any] | None) -> str | None:
@@ -192,11 +209,14 @@ def claims(
             f"{_interval(mine)}, {'; it '.join(parts)}: {verdict}"
         )
         entry: dict[str, Any] = {"mission": mission, "beats": beats}
-        why = [
-            w
-            for r, b in beats.items()
-            if b is False and (w := _why_behind(algo, r, mission, failures))
-        ]
+        why = []
+        for r, b in beats.items():
+            if b is not False:
+                continue
+            if row["rivals"][r]["ahead"]:
+                why.append(_why_apart(algo, r, mine, row["rivals"][r]["success"]))
+            if w := _why_behind(algo, r, mission, failures):
+                why.append(w)
         if mission == "e2" and e2_vs_e1:
             falls = {
                 t["algo"]: None if t["difference"] is None else t["difference"]["high"] < 0
@@ -209,7 +229,7 @@ def claims(
             if falls.get(algo) and (w := _why_fall(algo, failures)):
                 why.append(w)
         if why:
-            text += ". Why, from the failure modes of the same episodes: " + "; ".join(why)
+            text += ". Why: " + "; ".join(why)
             entry["why"] = why
         entry["text"] = text + "."
         out.append(entry)
@@ -226,8 +246,11 @@ def claims_markdown(rows: list[dict[str, Any]]) -> list[str]:
         "One sentence per world, written from the tables below: 'beats' needs AHP-TD3's",
         "95 % interval wholly above the rival's; the paired difference is AHP-TD3 minus the",
         "rival on the same worlds; a fall from E1 is measurable when its paired interval",
-        "excludes zero (the paper's fall beside it, from its Table III). 'Why' reads the",
-        "failure modes below: each algorithm's evaluation episodes pooled over its seeds.",
+        "excludes zero (the paper's fall beside it, from its Table III). McNemar's p pools",
+        "the discordant pairs over the seeds: it tests these trained policies on these",
+        "worlds, where the interval's seed stage also asks whether another seed would agree.",
+        "'Why' reads the seeds' own rates and the failure modes below (each algorithm's",
+        "evaluation episodes pooled over its seeds).",
         "",
     ]
     for row in rows:

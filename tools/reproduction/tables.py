@@ -127,6 +127,7 @@ def targets(
             "high": i.get("high", math.nan),
             "n": v["n"],
             "method": i.get("method"),
+            "per_seed": dict(zip(agg[name]["seeds"], v["values"], strict=True)),
         }
 
     paired = {(t["mission"], t["rival"]): t for t in tests or []}
