@@ -13,6 +13,7 @@ from __future__ import annotations
 import math
 from typing import Any
 
+from .stats import fmt_interval
 from .store import NAMES
 
 
@@ -22,7 +23,7 @@ def _pct(x: float) -> str:
 
 def _points(x: float, signed: bool = False) -> str:
     """A rate difference in points to one decimal, never "-0.0"."""
-    return format(round(100 * x, 1) + 0.0, "+.1f" if signed else ".1f")
+    return fmt_interval(x, math.nan, math.nan, 100, signed)
 
 
 def _interval(v: dict[str, Any]) -> str:
@@ -104,16 +105,12 @@ def _why_behind(algo: str, rival: str, mission: str, failures: dict[str, Any] | 
         ((a.get(o, 0.0) - b.get(o, 0.0), o) for o in LOSSES),
         key=lambda g: -abs(g[0]),
     )
-    more = [
-        f"{LOSSES[o]} ({_pct(a.get(o, 0.0))} against {_pct(b.get(o, 0.0))})"
-        for g, o in gaps
-        if g >= MIN_GAP
-    ]
-    fewer = [
-        f"{LOSSES[o]} ({_pct(a.get(o, 0.0))} against {_pct(b.get(o, 0.0))})"
-        for g, o in gaps
-        if g <= -MIN_GAP
-    ]
+
+    def said(o: str) -> str:
+        return f"{LOSSES[o]} ({_pct(a.get(o, 0.0))} against {_pct(b.get(o, 0.0))})"
+
+    more = [said(o) for g, o in gaps if g >= MIN_GAP]
+    fewer = [said(o) for g, o in gaps if g <= -MIN_GAP]
     name, other = NAMES.get(algo, algo), NAMES.get(rival, rival)
     lacking = [c for a in (algo, rival) for c in (failures or {}).get(a, {}).get("lacking", [])]
     text = (
@@ -124,12 +121,12 @@ def _why_behind(algo: str, rival: str, mission: str, failures: dict[str, Any] | 
     )
     if not more and not fewer:
         return text + " and loses its episodes to the same causes, none a point apart"
-    said = []
+    parts = []
     if more:
-        said.append("more episodes to " + " and ".join(more))
+        parts.append("more episodes to " + " and ".join(more))
     if fewer:
-        said.append("fewer to " + " and ".join(fewer))
-    return text + " and loses " + " but ".join(said)
+        parts.append("fewer to " + " and ".join(fewer))
+    return text + " and loses " + " but ".join(parts)
 
 
 def _why_apart(algo: str, rival: str, mine: dict[str, Any], theirs: dict[str, Any]) -> str:
