@@ -1,4 +1,4 @@
-"""The command line of ``tools/reproduce.py``: ``run``, ``report``, ``profiles``."""
+"""The command line of ``tools/reproduce.py``: ``run``, ``collect``, ``report``, ``profiles``."""
 
 from __future__ import annotations
 
@@ -11,6 +11,7 @@ from agents.cli import ALGORITHMS
 from agents.interrupt import Interrupted, signals_raise
 from sar_common.cli_help import HelpFormatter
 
+from .collect import cmd_collect
 from .runner import cmd_profiles, cmd_report, cmd_run
 from .store import DEFAULT_OUT, DEFAULT_RUNS, MISSIONS, PROFILES
 
@@ -184,6 +185,37 @@ def build_parser() -> argparse.ArgumentParser:
         help="seconds between progress lines when stderr is not a terminal",
     )
     r.set_defaults(func=cmd_run)
+
+    c = sub.add_parser(
+        "collect",
+        help="copy finished cells and the logs of training ones into the shipped results",
+        description="Copy each finished cell (OUT/cells/ALGO_sSEED.json, and from its run "
+        "folder episodes.csv, eval.csv and policy.pt) into --cells, trace its policy's "
+        "failure modes beside it (tools/failure_modes.py, once per policy), copy the logs "
+        "of the cells still training into --in-training, and rewrite the tables of both "
+        "folders' README.md between their markers. Files that differ from what --cells "
+        "holds are kept unless --force.",
+        formatter_class=HelpFormatter,
+    )
+    c.add_argument("--runs", default=str(DEFAULT_RUNS), help="the run folders (run's --runs)")
+    c.add_argument(
+        "--records",
+        default=str(DEFAULT_OUT / "cells"),
+        help="the cell records run wrote (run's OUT/cells)",
+    )
+    c.add_argument("--cells", default="results/reproduce/cells", help="where the finished cells go")
+    c.add_argument(
+        "--in-training",
+        default=None,
+        help="where the training cells' logs go (default: in_training/ beside --cells)",
+    )
+    c.add_argument(
+        "--failure-episodes", type=_positive, default=200, help="failure-mode episodes per world"
+    )
+    c.add_argument("--threads", type=_positive, default=1, help="torch threads for the traces")
+    c.add_argument("--write-results", action="store_true", help="allow --cells inside results/")
+    c.add_argument("--force", action="store_true", help="replace files that differ")
+    c.set_defaults(func=cmd_collect)
 
     p = sub.add_parser(
         "report",
