@@ -197,7 +197,13 @@ def build_parser() -> argparse.ArgumentParser:
         "holds are kept unless --force.",
         formatter_class=HelpFormatter,
     )
-    c.add_argument("--runs", default=str(DEFAULT_RUNS), help="the run folders (run's --runs)")
+    c.add_argument(
+        "--runs",
+        "--runs-dir",
+        dest="runs",
+        default=str(DEFAULT_RUNS),
+        help="the run folders (run's --runs)",
+    )
     c.add_argument(
         "--records",
         default=str(DEFAULT_OUT / "cells"),
