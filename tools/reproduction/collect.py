@@ -27,6 +27,7 @@ from typing import Any
 import torch
 
 from agents.learn.failure_analysis import paired_success
+from agents.learn.stopping import StopRule
 
 from .store import (
     MISSIONS,
@@ -144,18 +145,24 @@ def _rows(path: Path) -> list[dict[str, str]]:
 
 
 def training_state(episodes_csv: Path) -> dict[str, Any]:
-    """Steps, episodes, success per 100k-step window and the last 100 episodes of a log."""
+    """Steps, episodes, success per 100k-step window (the plateau rule's windows, by
+    ``StopRule.rate``) and the last 100 episodes of a log."""
     rows = _rows(episodes_csv)
     if not rows:
         return {"steps": 0, "episodes": 0, "windows": [], "last_100": None}
-    windows: dict[int, list[float]] = {}
+    rule = StopRule(max_steps=1)
     for r in rows:
-        windows.setdefault((int(r["step"]) - 1) // WINDOW_STEPS, []).append(float(r["success"]))
+        rule.add(int(r["step"]), float(r["success"]) > 0)
+    steps = int(rows[-1]["step"])
+    windows = (
+        rule.rate(k * WINDOW_STEPS, (k + 1) * WINDOW_STEPS)
+        for k in range(-(-steps // WINDOW_STEPS))
+    )
     last = rows[-100:]
     return {
-        "steps": int(rows[-1]["step"]),
+        "steps": steps,
         "episodes": len(rows),
-        "windows": [sum(v) / len(v) for _, v in sorted(windows.items())],
+        "windows": [w for w in windows if w is not None],
         "last_100": {
             "episodes": len(last),
             "success": sum(float(r["success"]) for r in last) / len(last),
