@@ -110,6 +110,53 @@ def test_killed_workers_resume_and_ray_and_local_processes_agree(tmp_path: Path)
             assert torch.equal(x, y)
 
 
+def test_sigterm_to_the_run_saves_says_how_to_resume_and_leaves_nothing(tmp_path: Path) -> None:
+    """SIGTERM to the driver's process group, as a shell's stop or a scheduler sends it.
+
+    Every process stops, the worker saves its checkpoint, the driver says how to go on and
+    leaves no semaphore behind (a worker's exit must not leak one), and the same command
+    resumes the cell from that checkpoint to a complete record.
+    """
+    command = [
+        sys.executable, str(SCRIPT), "run", "--only", "td3:0", "--steps", str(STEPS),
+        "--episodes", "1", "--checkpoint-every", "500", "--eval-episodes", "1",
+        "--threads", "1", "--cpus", "1", "--backend", "local", "--no-progress",
+        "--runs", str(tmp_path / "runs"), "--out", str(tmp_path / "out"),
+    ]  # fmt: skip
+    folder = tmp_path / "runs" / "td3_s0"
+    proc = subprocess.Popen(
+        command, env=_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        start_new_session=True,
+    )  # fmt: skip
+    try:
+        deadline = time.monotonic() + 600
+        while not (folder / "checkpoint.pt").exists():
+            assert proc.poll() is None and time.monotonic() < deadline, proc.communicate()
+            time.sleep(0.05)
+        worker = int(read_json(folder / "progress.json")["pid"])
+        os.killpg(proc.pid, signal.SIGTERM)
+        _, stderr = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+    assert proc.returncode == 128 + signal.SIGTERM, stderr
+    assert "stopped by SIGTERM; run the same command to resume" in stderr
+    assert "leaked" not in stderr and "Traceback" not in stderr, stderr
+    with pytest.raises(ProcessLookupError):
+        os.kill(worker, 0)
+    log = (folder / "cell.log").read_text()
+    assert "stopped by SIGTERM; the checkpoint is saved" in log
+    assert not (tmp_path / "out" / "cells" / "td3_s0.json").exists()
+
+    again = subprocess.run(command, env=_env(), capture_output=True, text=True, timeout=600)
+    assert again.returncode == 0, again.stderr
+    assert "leaked" not in again.stderr
+    assert "resuming" in (folder / "cell.log").read_text()
+    record = _cells(tmp_path / "out")["td3_s0"]
+    assert record["card"]["steps"] >= STEPS
+    assert json.loads((folder / "progress.json").read_text())["starts"] == 2
+
+
 def test_bad_address_is_one_line(tmp_path: Path, capsys) -> None:
     code = cli.main(["run", "--only", "td3:0", "--address", "no such head", "--out", str(tmp_path)])
     err = capsys.readouterr().err

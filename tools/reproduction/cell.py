@@ -14,6 +14,7 @@ import contextlib
 import os
 import resource
 import socket
+import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -108,8 +109,15 @@ def run_cell(spec: CellSpec) -> dict[str, Any]:
 
     SIGINT or SIGTERM (a node drained, a driver gone) makes training save its checkpoint;
     the worker then exits as a dead one would, so that the backend starts the cell again.
+    The progress bars get a thread lock: they write to this worker's own log, and tqdm's
+    default lock is a named semaphore that such an exit would leave to the resource
+    tracker, which warns of it when the driver ends.
     """
+    from tqdm import tqdm
+
     from agents.interrupt import Interrupted
+
+    tqdm.set_lock(threading.RLock())
 
     folder = spec.folder
     folder.mkdir(parents=True, exist_ok=True)
