@@ -435,6 +435,24 @@ def test_the_claims_say_what_the_intervals_and_paired_tests_decided() -> None:
     assert first["beats"] == {"td3": None, "ddpg": None} and "no AHP-TD3 cells" in first["text"]
 
 
+def test_a_lead_on_every_seed_that_the_seeds_spread_keeps_from_a_separation_says_so() -> None:
+    """Ahead on each seed and in the paired test, yet the intervals over seeds overlap
+    because the rival's seeds lie far apart: the claim says that, not "on the mean only"."""
+    cells = _grid({"ahp_td3": [0.6, 0.64], "td3": [0.2, 0.56]})
+    (e1, *_) = tables.table3_tests(cells, tables.aggregate(cells))["claims"]
+    assert e1["beats"]["td3"] is False and "the intervals overlapping" in e1["text"]
+    assert "points [+" in e1["text"].split("is ahead of TD3's")[1]  # the paired interval > 0
+    assert e1["why"] == [
+        "AHP-TD3 is ahead on the same worlds (the paired interval is above zero) and on 2 of "
+        "2 seeds (seed 0 60.0 % against 20.0 %, seed 1 64.0 % against 56.0 %), but the seeds "
+        "spread (AHP-TD3 from 60.0 % to 64.0 %, TD3 from 20.0 % to 56.0 %), so the intervals "
+        "over seeds overlap"
+    ]
+    level = _grid({"ahp_td3": [0.6, 0.64], "td3": [0.62, 0.56]})  # ahead on one seed of two
+    (e1, *_) = tables.table3_tests(level, tables.aggregate(level))["claims"]
+    assert e1["why"][0].startswith("AHP-TD3 leads on the mean only, its seeds at 60.0 % / 64.0 %")
+
+
 def test_where_the_ordering_fails_the_claim_says_why_from_the_failure_modes() -> None:
     rates = {"ahp_td3": {"e1": 90, "e2": 60, "e3": 80}, "td3": {"e1": 95, "e2": 80, "e3": 40}}
     cells = {

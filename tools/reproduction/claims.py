@@ -129,17 +129,35 @@ def _why_behind(algo: str, rival: str, mission: str, failures: dict[str, Any] | 
     return text + " and loses " + " but ".join(parts)
 
 
-def _why_apart(algo: str, rival: str, mine: dict[str, Any], theirs: dict[str, Any]) -> str:
-    """Why ``algo``'s lead on the mean is not a separation: the seeds' own rates."""
+def _why_apart(
+    algo: str, rival: str, mine: dict[str, Any], theirs: dict[str, Any], paired: dict | None
+) -> str:
+    """Why ``algo``'s lead on the mean is not a separation, from the seeds' own rates. When
+    the paired test on the same worlds has it ahead (its interval wholly above zero), the
+    lead holds for these policies, and what keeps the intervals over seeds together is how
+    far the seeds spread; otherwise the lead is the mean's alone."""
+    name, other = NAMES.get(algo, algo), NAMES.get(rival, rival)
+    per, theirs_per = mine.get("per_seed") or {}, theirs.get("per_seed") or {}
 
-    def seeds(v: dict[str, Any]) -> str:
-        per = v.get("per_seed") or {}
-        named = ("seed " if len(per) == 1 else "seeds ") + ", ".join(map(str, sorted(per)))
-        return " / ".join(_pct(x) for _, x in sorted(per.items())) + f" on {named}"
+    def seeds(v: dict[int, float]) -> str:
+        named = ("seed " if len(v) == 1 else "seeds ") + ", ".join(map(str, sorted(v)))
+        return " / ".join(_pct(x) for _, x in sorted(v.items())) + f" on {named}"
+
+    if not (paired and paired["low"] > 0):
+        mean_only = f"{name} leads on the mean only, its seeds at {seeds(per)}"
+        return f"{mean_only} and {other}'s at {seeds(theirs_per)}"
+    both = [s for s in paired.get("seeds") or [] if s in per and s in theirs_per]
+    ahead = sum(per[s] > theirs_per[s] for s in both)
+    each = ", ".join(f"seed {s} {_pct(per[s])} against {_pct(theirs_per[s])}" for s in both)
+
+    def spread(v: dict[int, float]) -> str:
+        return f"{_pct(min(v.values()))} to {_pct(max(v.values()))}"
 
     return (
-        f"{NAMES.get(algo, algo)} leads on the mean only, its seeds at {seeds(mine)} and "
-        f"{NAMES.get(rival, rival)}'s at {seeds(theirs)}"
+        f"{name} is ahead on the same worlds (the paired interval is above zero) and on "
+        f"{ahead} of {len(both)} seeds ({each}), but the seeds spread ({name} from "
+        f"{spread(per)}, {other} from {spread(theirs_per)}), so the intervals over seeds "
+        "overlap"
     )
 
 
@@ -211,7 +229,8 @@ def claims(
             if b is not False:
                 continue
             if row["rivals"][r]["ahead"]:
-                why.append(_why_apart(algo, r, mine, row["rivals"][r]["success"]))
+                rival = row["rivals"][r]
+                why.append(_why_apart(algo, r, mine, rival["success"], rival.get("paired")))
             if w := _why_behind(algo, r, mission, failures):
                 why.append(w)
         if mission == "e2" and e2_vs_e1:
