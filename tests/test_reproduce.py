@@ -146,6 +146,20 @@ def test_run_report_and_skip(tmp_path: Path, capsys) -> None:
     _assert_picture(results / "fig8_paths_e2.png")
     capsys.readouterr()
 
+    # the same report again: the same numbers leave the files, their time and commit too
+    then = "2000-01-01T00:00:00+00:00"
+    data["meta"]["written"] = then
+    (results / "table3.json").write_text(json.dumps(data, indent=2) + "\n")
+    stamped = table.replace(table.split("report` at ")[1].split(".\n")[0], then, 1)
+    (results / "table3.md").write_text(stamped)
+    before = {n: (results / n).read_bytes() for n in ("table3.md", "table3.json")}
+    assert cli.main(["report", *common, "--cells", str(results / "cells"), "--window", "2"]) == 0
+    assert f"the same report as written at {then}; left as they are" in capsys.readouterr().out
+    assert {n: (results / n).read_bytes() for n in before} == before
+    assert cli.main(["report", *common, "--cells", str(results / "cells"), "--window", "1"]) == 0
+    assert "wrote " in capsys.readouterr().out  # other numbers: written anew
+    assert json.loads((results / "table3.json").read_text())["meta"]["written"] != then
+
     # the same command again: nothing to do (a subprocess: the script runs as a script)
     mtime = cell_path.stat().st_mtime_ns
     proc = subprocess.run(

@@ -33,15 +33,16 @@ from .store import (
     dropped_sections,
     git_info,
     now,
+    plain,
     portable_path,
     read_json,
     refuse_losses,
-    run_dir,
     write_json,
     write_text,
 )
 from .tables import (
     PAPER_TABLE3,
+    WRITTEN_BY,
     aggregate,
     best_cell,
     load_cells,
@@ -190,10 +191,7 @@ def cmd_report(args: argparse.Namespace) -> int:
     tests = table3_tests(cells, agg, failures)
     speed = learning_speed(cells, files, args.window)
     shipped = {
-        cell_name(a, s): {
-            **{k: v for k, v in c.items() if k != "eval_episodes"},
-            "run_dir": display_path(run_dir(c, runs)),
-        }
+        cell_name(a, s): {k: v for k, v in c.items() if k != "eval_episodes"}
         for (a, s), c in sorted(cells.items())
     }
     table = {
@@ -251,9 +249,13 @@ def cmd_report(args: argparse.Namespace) -> int:
         "bootstrap": bootstrap_meta(),
         "cells_from": display_path(cells_dir),
     }
-    write_text(out / "table3.md", markdown)
-    write_json(out / "table3.json", {"meta": meta, **table})
-    written = ["table3.md", "table3.json"]
+    written = []
+    if kept := _unchanged(out, markdown, {"meta": meta, **table}):
+        print(f"table3.md, table3.json: the same report as written at {kept}; left as they are")
+    else:
+        write_text(out / "table3.md", markdown)
+        write_json(out / "table3.json", {"meta": meta, **table})
+        written += ["table3.md", "table3.json"]
     for key, name in (("fig7", "fig7_curves"), ("fig8", "fig8_paths_e2")):
         if drawn[key]:
             (out / f"{name}.tmp.png").replace(out / f"{name}.png")
@@ -261,6 +263,31 @@ def cmd_report(args: argparse.Namespace) -> int:
     for name in written:
         print(f"wrote {display_path(out / name)}")
     return 0
+
+
+def _unchanged(out: Path, markdown: str, table: dict[str, Any]) -> str | None:
+    """When ``out`` already holds this report but for the time and commit that wrote it,
+    that time (else None). A rerun that reproduces the numbers then leaves the files and
+    their provenance as they were, so a report on a fresh clone leaves ``git status``
+    clean exactly when it reproduces the shipped one."""
+    old = read_json(out / "table3.json")
+    try:
+        old_md = (out / "table3.md").read_text()
+    except OSError:
+        return None
+    if old is None or not isinstance(old.get("meta"), dict):
+        return None
+
+    def lines(text: str) -> list[str]:
+        return [x for x in text.splitlines() if not x.startswith(WRITTEN_BY)]
+
+    def timeless(data: dict[str, Any]) -> dict[str, Any]:
+        meta = {k: v for k, v in data["meta"].items() if k not in ("written", "git")}
+        return {**data, "meta": meta}
+
+    if lines(old_md) != lines(markdown) or timeless(old) != plain(timeless(table)):
+        return None
+    return str(old["meta"].get("written", "an unknown time"))
 
 
 def _fig8_choice(

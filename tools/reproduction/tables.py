@@ -52,6 +52,8 @@ PAPER_TABLE3: dict[str, dict[str, dict[str, float]]] = {
     },
 }
 
+WRITTEN_BY = "Written by `python tools/reproduce.py report` at"  # table3.md's time line
+
 
 def load_cells(cells_dir: Path) -> dict[tuple[str, int], dict[str, Any]]:
     """Every readable cell JSON in ``cells_dir``, by (algorithm, seed).
@@ -294,7 +296,7 @@ def table3_markdown(
     lines = [
         "# Table III reproduction",
         "",
-        f"Written by `python tools/reproduce.py report` at {now()}.",
+        f"{WRITTEN_BY} {now()}.",
         "Each entry: mean over training seeds [95 % interval], the paper's value beside it.",
         "The interval is a two-stage percentile bootstrap: training seeds drawn with",
         "replacement, then each drawn seed's evaluation episodes with replacement (seeds are",
