@@ -17,7 +17,6 @@ import pytest
 from reproduction import cli, collect
 
 SHIPPED = Path(__file__).resolve().parents[1] / "results" / "reproduce" / "cells"
-TRAINING = SHIPPED.parent / "in_training"
 PROSE_HEAD = "# Cells\n\nWritten by hand.\n\n"
 PROSE_TAIL = "\n\nWhat the table says: also by hand.\n"
 
@@ -46,8 +45,8 @@ def _grid(tmp_path: Path, name: str = "ahp_td3_s0") -> collect.Folders:
     f.records.mkdir(parents=True)
     (f.records / f"{name}.json").write_text(json.dumps(record))
     training = f.runs / "td3_s2"
-    training.mkdir()
-    rows = (TRAINING / "episodes_td3_s2.csv").read_text().splitlines(keepends=True)[:301]
+    training.mkdir()  # its first 300 episodes: a finished cell's log, which always ships
+    rows = (SHIPPED / "episodes_td3_s0.csv").read_text().splitlines(keepends=True)[:301]
     (training / "episodes.csv").write_text("".join(rows))
     _readme(f.cells / "README.md")
     _readme(f.in_training / "README.md")

@@ -13,35 +13,13 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-import time
 from pathlib import Path
 
-from agents.learn.failure_analysis import paired_success, summarise_world, trace_episodes
-from agents.learn.policy_io import card_periods, load_policy
 from agents.learn.torch_files import FileError
+from reproduction.failures import trace_worlds
 from reproduction.store import portable_path
 from sar_common.config import ConfigError
 from sar_common.provenance import machine_info
-
-
-def run(policy: str, missions: list[str], episodes: int) -> dict:
-    """Traces and summaries of ``policy`` on ``missions``; E2 against E1 when both are flown."""
-    agent, card = load_policy(policy)
-    out: dict = {"policy": portable_path(policy), "card": card, "episodes": episodes, "worlds": {}}
-    rows = {}
-    for mission in missions:
-        t0 = time.perf_counter()
-        rows[mission] = trace_episodes(
-            agent, mission, episodes, periods_per_step=card_periods(card)
-        )
-        out["worlds"][mission] = {
-            "summary": summarise_world(rows[mission]),
-            "wall_s": round(time.perf_counter() - t0, 1),
-            "episodes": rows[mission],
-        }
-    if "e1" in rows and "e2" in rows:
-        out["e2_vs_e1"] = paired_success(rows["e1"], rows["e2"])
-    return out
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -58,7 +36,7 @@ def main(argv: list[str] | None = None) -> int:
         ap.error("--episodes must be at least 1")
     missions = [m for m in args.missions.split(",") if m]
     try:
-        result = run(args.policy, missions, args.episodes)
+        result = trace_worlds(args.policy, missions, args.episodes)
     except (FileError, ConfigError, ValueError) as exc:
         print(f"failure_modes.py: {exc}", file=sys.stderr)
         return 2

@@ -28,7 +28,9 @@ import torch
 
 from agents.learn.failure_analysis import paired_success
 from agents.learn.stopping import StopRule
+from sar_common.provenance import machine_info
 
+from .failures import trace_worlds
 from .store import (
     MISSIONS,
     algo_order,
@@ -69,13 +71,11 @@ class Folders:
 def trace_policy(policy: Path, episodes: int) -> dict[str, Any]:
     """``tools/failure_modes.py``'s record of ``policy`` on E1-E3, with the command that
     writes the same traces."""
-    import failure_modes  # tools/ is on the path of tools/reproduce.py
-
-    result = failure_modes.run(str(policy), list(MISSIONS), episodes)
+    result = trace_worlds(str(policy), list(MISSIONS), episodes)
     result["command"] = (
         f"python tools/failure_modes.py {display_path(policy)} --episodes {episodes}"
     )
-    result["machine"] = failure_modes.machine_info()
+    result["machine"] = machine_info()
     return result
 
 

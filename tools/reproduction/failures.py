@@ -1,22 +1,45 @@
 """Why the cells fail: the failure-modes traces beside each cell, pooled per algorithm.
 
-``tools/failure_modes.py`` writes ``failure_modes_ALGO_sSEED.json`` next to a cell's
-record (one trace per evaluation episode). The report pools each algorithm's traces over
-its seeds and summarises them per world with the same function, so the tables say how
-the episodes that Table III counts as lost were lost.
+``trace_worlds`` flies a policy's evaluation episodes and traces each one;
+``tools/failure_modes.py`` and ``reproduce.py collect`` write its record as
+``failure_modes_ALGO_sSEED.json`` next to a cell's record. The report pools each
+algorithm's traces over its seeds and summarises them per world with the same function,
+so the tables say how the episodes that Table III counts as lost were lost.
 """
 
 from __future__ import annotations
 
 import sys
+import time
 from pathlib import Path
 from typing import Any
 
-from agents.learn.failure_analysis import summarise_world
+from agents.learn.failure_analysis import paired_success, summarise_world, trace_episodes
+from agents.learn.policy_io import card_periods, load_policy
 
-from .store import MISSIONS, NAMES, algo_order, cell_name, read_json
+from .store import MISSIONS, NAMES, algo_order, cell_name, portable_path, read_json
 
 OUTCOMES = ("arrival", "collision", "human failure", "step limit", "out of area")
+
+
+def trace_worlds(policy: str, missions: list[str], episodes: int) -> dict[str, Any]:
+    """Traces and summaries of ``policy`` on ``missions``; E2 against E1 when both are flown."""
+    agent, card = load_policy(policy)
+    out: dict = {"policy": portable_path(policy), "card": card, "episodes": episodes, "worlds": {}}
+    rows = {}
+    for mission in missions:
+        t0 = time.perf_counter()
+        rows[mission] = trace_episodes(
+            agent, mission, episodes, periods_per_step=card_periods(card)
+        )
+        out["worlds"][mission] = {
+            "summary": summarise_world(rows[mission]),
+            "wall_s": round(time.perf_counter() - t0, 1),
+            "episodes": rows[mission],
+        }
+    if "e1" in rows and "e2" in rows:
+        out["e2_vs_e1"] = paired_success(rows["e1"], rows["e2"])
+    return out
 
 
 def failure_modes(
