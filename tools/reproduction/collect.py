@@ -37,6 +37,7 @@ from .store import (
     cell_name,
     display_path,
     inside_results,
+    md_row,
     read_json,
     run_dir,
     write_json,
@@ -214,9 +215,9 @@ def _by_name(cells: dict[str, dict[str, Any]]) -> list[tuple[str, dict[str, Any]
 
 def _table(head: list[str], align: list[str], rows: list[list[str]]) -> list[str]:
     return [
-        "| " + " | ".join(head) + " |",
+        md_row(head),
         "|" + "|".join(align) + "|",
-        *("| " + " | ".join(r) + " |" for r in rows),
+        *(md_row(r) for r in rows),
     ]
 
 

@@ -17,7 +17,7 @@ from typing import Any
 from agents.learn.failure_analysis import paired_success, summarise_world, trace_episodes
 from agents.learn.policy_io import card_periods, load_policy
 
-from .store import MISSIONS, NAMES, algo_order, cell_name, portable_path, read_json
+from .store import MISSIONS, NAMES, algo_order, cell_name, md_row, portable_path, read_json
 
 OUTCOMES = ("arrival", "collision", "human failure", "step limit", "out of area")
 
@@ -111,7 +111,7 @@ def failure_markdown(table: dict[str, dict[str, Any]]) -> list[str]:
     for mission in MISSIONS:
         if not any(mission in entry["worlds"] for entry in table.values()):
             continue
-        lines += [f"### {mission.upper()}", "", "| " + " | ".join(head) + " |"]
+        lines += [f"### {mission.upper()}", "", md_row(head)]
         lines.append("|---|" + "---:|" * (len(head) - 1))
         for algo, entry in table.items():
             s = entry["worlds"].get(mission)
@@ -129,7 +129,7 @@ def failure_markdown(table: dict[str, dict[str, Any]]) -> list[str]:
                 _share(s["survivor_moved_share"]),
                 _metres(s["median_drift_if_moved_m"]),
             ]
-            lines.append("| " + " | ".join(row) + " |")
+            lines.append(md_row(row))
         lines.append("")
     lacking = [c for entry in table.values() for c in entry["lacking"]]
     if lacking:

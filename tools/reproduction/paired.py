@@ -30,7 +30,7 @@ from .stats import (
     percentile_interval,
     two_stage_mean,
 )
-from .store import MISSIONS, NAMES, cell_name, num
+from .store import MISSIONS, NAMES, cell_name, md_row, num
 
 Cells = dict[tuple[str, int], dict[str, Any]]
 COLUMNS = (("success_rate", "success"), ("collision_rate", "collision"), ("mean_reward", "reward"))
@@ -277,9 +277,9 @@ def _test_cells(test: dict[str, Any], rates: bool = True) -> list[str]:
 
 def _table(head: Sequence[str], rows: list[list[str]]) -> list[str]:
     return [
-        "| " + " | ".join(head) + " |",
+        md_row(head),
         "|---|" + "---:|" * (len(head) - 2) + "---|",
-        *("| " + " | ".join(r) + " |" for r in rows),
+        *(md_row(r) for r in rows),
         "",
     ]
 

@@ -9,7 +9,7 @@ from typing import Any
 import numpy as np
 
 from .stats import fmt, mean_ci, moving_average
-from .store import NAMES, RunFiles, algo_order
+from .store import NAMES, RunFiles, algo_order, md_row
 
 # Training success ratios whose first crossing the learning-speed table reports.
 SPEED_THRESHOLDS = (0.5, 0.8)
@@ -89,7 +89,7 @@ def learning_speed_markdown(speed: dict[str, Any]) -> list[str]:
         f"Success ratio over the last {w} training episodes (full windows only). Steps to a",
         "ratio: mean ± 95 % half-width over the runs that reached it, with how many did.",
         "",
-        "| " + " | ".join(head) + " |",
+        md_row(head),
         "|---|---:|" + "---:|" * (len(head) - 2),
     ]
     for algo, a in speed["algos"].items():
@@ -101,5 +101,5 @@ def learning_speed_markdown(speed: dict[str, Any]) -> list[str]:
         for key, scale in (("final_success", 100.0), ("largest_fall", 100.0)):
             v = a[key]
             row.append(fmt(v["mean"], v["half_width"], scale))
-        lines.append("| " + " | ".join(row) + " |")
+        lines.append(md_row(row))
     return lines + [""]

@@ -104,6 +104,11 @@ def write_text(path: Path, text: str) -> None:
     fsync_dir(path.parent)
 
 
+def md_row(cells: Iterable[str]) -> str:
+    """One row of a Markdown table."""
+    return "| " + " | ".join(cells) + " |"
+
+
 def read_json(path: Path) -> dict[str, Any] | None:
     """The file's JSON object, or None when it is missing or unreadable."""
     try:

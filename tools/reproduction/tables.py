@@ -25,7 +25,7 @@ from .paired import (
 )
 from .speed import learning_speed_markdown
 from .stats import BOOTSTRAP_DRAWS, fmt, fmt_interval, mean_ci
-from .store import MISSIONS, NAMES, algo_order, cell_name, now, num, read_json
+from .store import MISSIONS, NAMES, algo_order, cell_name, md_row, now, num, read_json
 
 TABLE_METRICS = (
     ("success_rate", "success %", 100.0),
@@ -203,7 +203,7 @@ def targets_markdown(rows: list[dict[str, Any]]) -> list[str]:
         "bootstrap of Table III (Student t over seeds where cells lack episodes); the paired",
         "difference and McNemar p are those of the paired tests below.",
         "",
-        "| " + " | ".join(head) + " |",
+        md_row(head),
         "|---|" + "---|" * (len(head) - 1),
     ]
     for row in rows:
@@ -213,7 +213,7 @@ def targets_markdown(rows: list[dict[str, Any]]) -> list[str]:
         paper, above = row["paper"], row["at_or_above_paper"]
         cells.append("–" if paper is None else f"{100 * paper:.1f}")
         cells.append("–" if above is None else ("yes" if above else "no"))
-        lines.append("| " + " | ".join(cells) + " |")
+        lines.append(md_row(cells))
     return lines + [""]
 
 
@@ -234,7 +234,7 @@ def table3_worlds_markdown(agg: dict[str, Any]) -> list[str]:
     head.append("interval")
     lines = []
     for mission in MISSIONS:
-        lines += [f"### {mission.upper()}", "", "| " + " | ".join(head) + " |"]
+        lines += [f"### {mission.upper()}", "", md_row(head)]
         lines.append("|---|---:|" + "---:|" * (len(head) - 3) + "---|")
         for algo in algo_order(set(agg) | set(PAPER_TABLE3)):
             a = agg.get(algo, {"seeds": [], "missions": {mission: {}}})
@@ -248,7 +248,7 @@ def table3_worlds_markdown(agg: dict[str, Any]) -> list[str]:
                 row.append("–" if paper is None else f"{scale * paper:.1f}")
             i = per.get("success_rate", {}).get("interval")
             row.append("no cells" if i is None else _method_text(i))
-            lines.append("| " + " | ".join(row) + " |")
+            lines.append(md_row(row))
         lines.append("")
     return lines
 
@@ -336,7 +336,7 @@ def table3_markdown(
     head = ["cell", "steps", "episodes", "episode rows"]
     head += [f"{m.upper()} {label}" for m in MISSIONS for _, label, _ in TABLE_METRICS]
     head += ["train s", "eval s", "commit"]
-    lines += ["| " + " | ".join(head) + " |", "|---|" + "---:|" * (len(head) - 2) + "---|"]
+    lines += [md_row(head), "|---|" + "---:|" * (len(head) - 2) + "---|"]
     for (algo, seed), c in sorted(
         cells.items(), key=lambda kv: (algo_order(agg).index(kv[0][0]), kv[0][1])
     ):
@@ -348,7 +348,7 @@ def table3_markdown(
         g = c.get("git", {})
         commit = (g.get("commit") or "?")[:10] + (" (dirty)" if g.get("dirty") else "")
         row += [str(c.get("train_wall_s")), str(c.get("eval_wall_s")), commit]
-        lines.append("| " + " | ".join(row) + " |")
+        lines.append(md_row(row))
     lines += ["", "## Missing cells", ""]
     lines += [f"- {m}" for m in missing] or ["none"]
     lines += ["", "## Figures", ""]
@@ -429,7 +429,7 @@ def profiles_markdown(
         "worlds with the same policy, so each is paired with `survey` episode by episode "
         "(the discordant arrivals and McNemar's exact p).",
         "",
-        "| " + " | ".join(head) + " |",
+        md_row(head),
         "|---|" + "---:|" * (len(head) - 1),
     ]
     for profile, per in results.items():
@@ -445,5 +445,5 @@ def profiles_markdown(
                     else f"{t['only_first_succeeded']} / {t['only_second_succeeded']}, "
                     f"p = {t['mcnemar_exact_p']:.2g}"
                 )
-        lines.append("| " + " | ".join(row) + " |")
+        lines.append(md_row(row))
     return "\n".join(lines) + "\n"
