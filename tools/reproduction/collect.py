@@ -37,7 +37,7 @@ from .store import (
     cell_name,
     display_path,
     inside_results,
-    md_row,
+    md_table,
     read_json,
     run_dir,
     write_json,
@@ -213,19 +213,11 @@ def _by_name(cells: dict[str, dict[str, Any]]) -> list[tuple[str, dict[str, Any]
     return sorted(cells.items(), key=lambda kv: (kv[1]["seed"], order[kv[1]["algo"]]))
 
 
-def _table(head: list[str], align: list[str], rows: list[list[str]]) -> list[str]:
-    return [
-        md_row(head),
-        "|" + "|".join(align) + "|",
-        *(md_row(r) for r in rows),
-    ]
-
-
 def cells_tables(cells: dict[str, dict[str, Any]], cells_dir: Path) -> list[str]:
     """The Markdown tables of the cells folder: training, results, E2 against E1 and the
     failure modes of every cell whose traces lie beside it."""
     ordered = _by_name(cells)
-    lines = _table(
+    lines = md_table(
         ["cell", "trained on", "stopped by", "steps", "episodes", "train wall", "eval wall"],
         ["---", "---", "---", "---:", "---:", "---:", "---:"],
         [
@@ -244,7 +236,7 @@ def cells_tables(cells: dict[str, dict[str, Any]], cells_dir: Path) -> list[str]
     n = ordered[0][1]["episodes"]
     lines += ["", f"## Results, {n} episodes a world", ""]
     res = {n: c["results"] for n, c in ordered}
-    lines += _table(
+    lines += md_table(
         ["cell", "E1 success", "E2 success", "E3 success", "step limit E1 / E2 / E3",
          "collision E1 / E2 / E3", "human failure E2 / E3"],
         ["---", "---:", "---:", "---:", "---", "---", "---"],
@@ -265,7 +257,7 @@ def cells_tables(cells: dict[str, dict[str, Any]], cells_dir: Path) -> list[str]
         "McNemar over the discordant pairs):",
         "",
     ]
-    lines += _table(
+    lines += md_table(
         ["cell", "E1 success", "E2 success", "arrivals lost / gained on E2", "p"],
         ["---", "---:", "---:", "---", "---:"],
         [[name, *_e2_e1(c)] for name, c in ordered],
@@ -330,7 +322,7 @@ def _failure_lines(traced: list[tuple[str, dict[str, Any]]]) -> list[str]:
                 "0" if not moved else f"{_pct(moved)} ({_metres(drift)})",
                 " / ".join(f"{100 * cat[k]:.0f}" for k in ("l1", "l2", "l3", "l4")),
             ])  # fmt: skip
-    return _table(
+    return md_table(
         ["cell", "world", "arrival", "collision", "human failure", "step limit", "out of area",
          "median closest", "never within 20 m", "at the limit", "mean speed",
          "sign flips / 100 steps", "survivor moved (median drift)", "steps l1 / l2 / l3 / l4 %"],
@@ -361,7 +353,7 @@ def training_table(states: dict[str, dict[str, Any]]) -> list[str]:
             else "–"
         )
         rows.append([f"`{name}`", f"{s['steps']:,}", str(s["episodes"]), shown, tail])
-    return _table(
+    return md_table(
         ["cell", "steps", "episodes", "training success per 100k-step window", "last 100 episodes"],
         ["---", "---:", "---:", "---", "---"],
         rows,

@@ -30,7 +30,7 @@ from .stats import (
     percentile_interval,
     two_stage_mean,
 )
-from .store import MISSIONS, NAMES, cell_name, md_row, num
+from .store import MISSIONS, NAMES, cell_name, md_table, num
 
 Cells = dict[tuple[str, int], dict[str, Any]]
 COLUMNS = (("success_rate", "success"), ("collision_rate", "collision"), ("mean_reward", "reward"))
@@ -276,12 +276,8 @@ def _test_cells(test: dict[str, Any], rates: bool = True) -> list[str]:
 
 
 def _table(head: Sequence[str], rows: list[list[str]]) -> list[str]:
-    return [
-        md_row(head),
-        "|---|" + "---:|" * (len(head) - 2) + "---|",
-        *(md_row(r) for r in rows),
-        "",
-    ]
+    """A table whose first and last columns are text and the others numbers, then a blank line."""
+    return [*md_table(head, ["---", *["---:"] * (len(head) - 2), "---"], rows), ""]
 
 
 def _test_head(difference: str, first: str, second: str) -> list[str]:

@@ -16,7 +16,7 @@ import json
 import math
 import os
 import subprocess
-from collections.abc import Iterable
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -107,6 +107,11 @@ def write_text(path: Path, text: str) -> None:
 def md_row(cells: Iterable[str]) -> str:
     """One row of a Markdown table."""
     return "| " + " | ".join(cells) + " |"
+
+
+def md_table(head: Sequence[str], align: Sequence[str], rows: Iterable[Sequence[str]]) -> list[str]:
+    """A Markdown table's lines: its head, the alignment row (``---``, ``---:``) and its rows."""
+    return [md_row(head), "|" + "|".join(align) + "|", *(md_row(r) for r in rows)]
 
 
 def read_json(path: Path) -> dict[str, Any] | None:
