@@ -225,7 +225,8 @@ def build_parser() -> argparse.ArgumentParser:
         "--workers",
         type=int,
         default=1,
-        help="processes flying the missions at once (the same episodes for every N)",
+        help="processes flying the evaluation at once, each taking the next piece of "
+        "20 seeds of a world when it is free (the same episodes for every N)",
     )
     e.add_argument("--json", default=None, help="write all numbers to this JSON file")
     e.add_argument(

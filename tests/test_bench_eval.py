@@ -27,3 +27,26 @@ def test_compare_refuses_a_tree_named_twice(capsys: pytest.CaptureFixture[str]) 
         bench.main(["--compare", str(ROOT), str(ROOT / "agents" / "..")])
     assert stop.value.code == 2
     assert "named twice" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    ("given", "why"),
+    [("2x0", "must be at least 1"), ("0", "must be at least 1"), ("2x", "not N or NxC")],
+)
+def test_a_bad_variant_is_refused_by_name(
+    given: str, why: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    bench = load_tool("bench_eval")
+    with pytest.raises(SystemExit) as stop:
+        bench.main(["--workers", "1", given])
+    assert stop.value.code == 2
+    err = capsys.readouterr().err
+    assert why in err and repr(given) in err
+
+
+def test_variants_name_their_pieces_only_when_they_differ_from_the_default() -> None:
+    bench = load_tool("bench_eval")
+    assert bench.variant("3") == (3, bench.EVAL_CHUNK)
+    assert bench.label(bench.variant("3")) == "workers_3"
+    assert bench.label(bench.variant("3x200")) == "workers_3_chunk_200"
+    assert bench.label(bench.variant("1x5")) == "workers_1"

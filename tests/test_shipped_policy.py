@@ -49,11 +49,22 @@ def test_evaluation_in_worker_processes_flies_the_same_episodes() -> None:
     from agents.learn.evaluate import evaluate
 
     agent, _ = load_policy(DEFAULT_POLICY)
-    alone = evaluate(agent, ["e1", "e3"], 2, per_episode=True)
-    apart = evaluate(agent, ["e1", "e3"], 2, per_episode=True, workers=2)
+    alone = evaluate(agent, ["e1", "e3"], 3, per_episode=True)
+    apart = evaluate(agent, ["e1", "e3"], 3, per_episode=True, workers=2, chunk=2)
     assert list(apart) == ["e1", "e3"]
     assert json.dumps(alone) == json.dumps(apart)
-    assert [r["seed"] for r in apart["e3"]["episodes"]] == [1_000_000, 1_000_001]
+    # each world cut into pieces of seeds (2 + 1), each piece in a fresh simulator
+    assert [r["seed"] for r in apart["e3"]["episodes"]] == [1_000_000, 1_000_001, 1_000_002]
+    assert len({r["steps"] for r in apart["e3"]["episodes"]}) > 1
+
+
+def test_a_piece_that_fails_in_a_worker_raises_its_error() -> None:
+    from agents.learn.evaluate import evaluate
+    from sar_common.config import ConfigError
+
+    agent, _ = load_policy(DEFAULT_POLICY)
+    with pytest.raises(ConfigError, match="no mission 'nope'"):
+        evaluate(agent, ["e1", "nope"], 4, workers=2, chunk=1)
 
 
 def test_evaluation_workers_are_checked() -> None:
@@ -62,5 +73,7 @@ def test_evaluation_workers_are_checked() -> None:
     agent, _ = load_policy(DEFAULT_POLICY)
     with pytest.raises(ValueError, match="workers must be at least 1, got 0"):
         evaluate(agent, ["e1"], 1, workers=0)
+    with pytest.raises(ValueError, match="chunk must be at least 1 episode, got 0"):
+        evaluate(agent, ["e1"], 1, workers=2, chunk=0)
     with pytest.raises(ValueError, match="needs the in-process simulator"):
         evaluate(agent, ["e1", "e2"], 1, endpoint="udpin:127.0.0.1:14540", workers=2)

@@ -1,11 +1,13 @@
 """Time one cell's evaluation (200 episodes on each of E1, E2, E3), where the time goes, as JSON.
 
 Runs `agents.learn.evaluate.evaluate` on a policy, as `tools/reproduction/cell.py` does, with the
-missions one after another (`workers` 1) and in parallel processes (`workers` 3), the
-variants alternating round by round so that load from other processes falls on both
-alike. Medians over rounds are reported, as seconds for the episodes flown and scaled to
-600 episodes. Every variant's episodes (seed, steps, return, outcome, ...) must equal the
-first run's; `identical_episodes` says whether they did.
+missions one after another (`workers` 1) and in parallel processes (`--workers 3`: three
+processes taking pieces of 20 seeds; `3x200`: pieces of 200, one world a process, as the
+evaluation ran before it was cut into pieces), the variants alternating round by round
+so that load from other processes falls on all alike. Medians over rounds are reported, as
+seconds for the episodes flown and scaled to 600 episodes. Every variant's episodes (seed,
+steps, return, outcome, ...) must equal the first run's; `identical_episodes` says whether
+they did.
 
 The sequential run also splits its time into stages, by timing (thread CPU time) the calls
 that make up an episode:
@@ -56,7 +58,7 @@ from pathlib import Path
 from typing import Any
 
 from agents.env.sar_env import SarEnv
-from agents.learn.evaluate import EVAL_SEED_BASE, evaluate
+from agents.learn.evaluate import EVAL_CHUNK, EVAL_SEED_BASE, evaluate
 from agents.learn.policy_io import load_policy
 from agents.learn.td3 import TD3Agent
 from agents.link.lockstep import FrameStepper
@@ -140,10 +142,32 @@ def stages(clock: StageClock, total_cpu: float) -> dict[str, float]:
     return out
 
 
-def run(agent: TD3Agent, missions: list[str], episodes: int, workers: int) -> dict[str, Any]:
+Variant = tuple[int, int]
+"""Worker processes and the episodes of a piece."""
+
+
+def variant(text: str) -> Variant:
+    """``N`` (N processes, pieces of `EVAL_CHUNK` seeds) or ``NxC`` (pieces of C)."""
+    workers, x, chunk = text.partition("x")
+    try:
+        w, c = int(workers), int(chunk) if x else EVAL_CHUNK
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not N or NxC: {text!r}") from None
+    if w < 1 or c < 1:
+        raise argparse.ArgumentTypeError(f"workers and chunk must be at least 1: {text!r}")
+    return w, c
+
+
+def label(v: Variant) -> str:
+    """``workers_3`` for pieces of `EVAL_CHUNK`, ``workers_3_chunk_200`` otherwise."""
+    return f"workers_{v[0]}" + ("" if v[1] == EVAL_CHUNK or v[0] == 1 else f"_chunk_{v[1]}")
+
+
+def run(agent: TD3Agent, missions: list[str], episodes: int, v: Variant) -> dict[str, Any]:
     """One evaluation: wall seconds, steps, the episode rows; sequentially (one `evaluate`
     call per mission, the same episodes as one call for all), also the CPU seconds of
     each mission and the stages."""
+    workers, chunk = v
     t0 = time.perf_counter()
     out: dict[str, Any] = {}
     if workers == 1:
@@ -155,7 +179,15 @@ def run(agent: TD3Agent, missions: list[str], episodes: int, workers: int) -> di
                 out["mission_cpu_s"][m] = time.process_time() - c0
         out["stages_cpu_s"] = stages(clock, sum(out["mission_cpu_s"].values()))
     else:
-        res = evaluate(agent, missions, episodes, EVAL_SEED_BASE, per_episode=True, workers=workers)
+        res = evaluate(
+            agent,
+            missions,
+            episodes,
+            EVAL_SEED_BASE,
+            per_episode=True,
+            workers=workers,
+            chunk=chunk,
+        )
     out["wall_s"] = time.perf_counter() - t0
     out["rows"] = {m: res[m]["episodes"] for m in missions}
     out["steps"] = sum(r["steps"] for m in missions for r in out["rows"][m])
@@ -230,7 +262,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--missions", nargs="+", default=list(MISSIONS), help="worlds")
     ap.add_argument("--rounds", type=int, default=3, help="timed rounds (medians reported)")
     ap.add_argument(
-        "--workers", type=int, nargs="+", default=[1, 3], help="process counts to compare"
+        "--workers",
+        type=variant,
+        nargs="+",
+        default=[(1, EVAL_CHUNK), (3, EVAL_CHUNK)],
+        metavar="N[xC]",
+        help="process counts to compare, each with pieces of C seeds (default 20)",
     )
     ap.add_argument(
         "--reference",
@@ -249,8 +286,8 @@ def main(argv: list[str] | None = None) -> int:
         "--rows", action="store_true", help="add the episode rows to the JSON (for --compare)"
     )
     args = ap.parse_args(argv)
-    if args.episodes < 1 or args.rounds < 1 or min(args.workers) < 1:
-        ap.error("--episodes, --rounds and --workers must be at least 1")
+    if args.episodes < 1 or args.rounds < 1:
+        ap.error("--episodes and --rounds must be at least 1")
     if args.compare:
         missing = [str(t) for t in args.compare if not (t / "agents" / "__init__.py").is_file()]
         if missing:
@@ -267,20 +304,20 @@ def main(argv: list[str] | None = None) -> int:
         return 0 if all(t["same_episodes_as_first_tree"] for t in out["trees"].values()) else 1
     agent, _ = load_policy(args.policy)
     n = args.episodes * len(args.missions)
-    walls: dict[int, list[float]] = {w: [] for w in args.workers}
+    walls: dict[Variant, list[float]] = {v: [] for v in args.workers}
     mission_cpu: list[dict[str, float]] = []
     stage_runs: list[dict[str, float]] = []
     first: dict[str, Any] | None = None
     identical = True
     steps = 0
     for _ in range(args.rounds):
-        for w in args.workers:
-            r = run(agent, args.missions, args.episodes, w)
-            walls[w].append(r["wall_s"])
+        for v in args.workers:
+            r = run(agent, args.missions, args.episodes, v)
+            walls[v].append(r["wall_s"])
             if first is None:
                 first, steps = r["rows"], r["steps"]
             identical = identical and r["rows"] == first
-            if w == 1:
+            if v[0] == 1:
                 mission_cpu.append(r["mission_cpu_s"])
                 stage_runs.append(r["stages_cpu_s"])
     out: dict[str, Any] = {
@@ -293,8 +330,8 @@ def main(argv: list[str] | None = None) -> int:
         "cpus": os.cpu_count(),
         "load_avg_start": os.getloadavg()[0],
         "identical_episodes": identical,
-        "median_wall_s": {f"workers_{w}": round(statistics.median(v), 2) for w, v in walls.items()},
-        "raw_wall_s": {f"workers_{w}": [round(x, 2) for x in v] for w, v in walls.items()},
+        "median_wall_s": {label(v): round(statistics.median(s), 2) for v, s in walls.items()},
+        "raw_wall_s": {label(v): [round(x, 2) for x in s] for v, s in walls.items()},
     }
     if mission_cpu:
         per_mission = {m: statistics.median(c[m] for c in mission_cpu) for m in args.missions}
@@ -312,16 +349,17 @@ def main(argv: list[str] | None = None) -> int:
         total = sum(cell.values())
         out["cell_steps"] = {m: round(v) for m, v in full.items()}
         out["median_wall_s_scaled_to_cell"] = {
-            f"workers_{w}": round(statistics.median(v) * sum(full.values()) / steps, 1)
-            for w, v in walls.items()
+            label(v): round(statistics.median(s) * sum(full.values()) / steps, 1)
+            for v, s in walls.items()
         }
         out["sequential_cpu_us_per_step"] = round(sum(per_mission.values()) / steps * 1e6, 1)
         out["cell_cpu_s"] = {m: round(v, 1) for m, v in cell.items()}
         out["cell_cpu_s_total"] = round(total, 1)
         # wall time of a cell's evaluation with that many free cores, ideally scheduled:
-        # the worlds are the units of work, so the longest world bounds it from below
+        # the pieces are the units of work, so the longest piece bounds it from below
+        piece = max(cell.values()) * min(1.0, EVAL_CHUNK / 200)
         out["projected_cell_wall_s"] = {
-            f"{k}_free_cores": round(max(max(cell.values()), total / k), 1) for k in (1, 2, 3)
+            f"{k}_free_cores": round(max(piece, total / k), 1) for k in (1, 2, 3)
         }
         out["stages_us_per_step"] = {
             k: round(statistics.median(s[k] for s in stage_runs) / steps * 1e6, 1)

@@ -13,7 +13,7 @@ import json
 import math
 import multiprocessing
 from collections.abc import Iterator
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 from typing import Any
 
@@ -31,6 +31,8 @@ from sar_common.provenance import machine_info
 EVAL_SEED_BASE = 1_000_000
 EVAL_THREADS = 1
 """Torch threads of an evaluation unless told otherwise."""
+EVAL_CHUNK = 20
+"""Episodes a worker process flies as one piece when an evaluation runs in several."""
 METRICS = (
     *(f"{flag}_rate" for flag in FLAGS),
     "flee_rate",
@@ -131,6 +133,7 @@ def evaluate(
     faults: str | None = None,
     workers: int = 1,
     periods_per_step: int | None = None,
+    chunk: int = EVAL_CHUNK,
 ) -> dict[str, dict[str, Any]]:
     """Metrics per mission; ``progress`` shows a bar per mission on stderr.
 
@@ -146,10 +149,12 @@ def evaluate(
     (measured on the shipped policy: 2 of 600 action components differ between 1 and 2
     threads), which changes episodes, so one thread gives the same numbers everywhere.
 
-    ``workers`` > 1 flies the missions in that many spawned processes at once, each with
-    its own simulator and a copy of the actor on one torch thread. A mission's episodes
-    depend on nothing another mission does, so they are the same as in one process; the
-    results come back in ``missions`` order.
+    ``workers`` > 1 cuts each mission's seeds into pieces of ``chunk`` episodes and flies
+    them in that many spawned processes, each piece in a fresh simulator with a copy of
+    the actor on one torch thread; a worker takes the next piece when it is free, so a
+    long world (E3) is shared out instead of deciding the wall time. An episode depends
+    on its seed alone, not on the episodes flown before it in the same simulator, so the
+    rows are the same as in one process; they come back in ``missions`` and seed order.
 
     ``periods_per_step`` is the control periods one action is held for, as the policy
     was trained (``policy_io.card_periods``); None takes each mission's.
@@ -160,19 +165,36 @@ def evaluate(
         raise ValueError(f"workers must be at least 1, got {workers}")
     if workers > 1 and endpoint is not None:
         raise ValueError("workers > 1 needs the in-process simulator, not an endpoint")
-    jobs = [
-        (m, episodes, seed_base, drone_profile, endpoint, progress, k, faults, periods_per_step)
-        for k, m in enumerate(missions)
-    ]
-    if workers == 1 or len(missions) < 2:
+    if chunk < 1:
+        raise ValueError(f"chunk must be at least 1 episode, got {chunk}")
+    if workers == 1:
         act = greedy(agent)
-        rows_by_mission = [_mission_rows(act, *job) for job in jobs]
+        rows_by_mission = [
+            _mission_rows(
+                act,
+                m,
+                episodes,
+                seed_base,
+                drone_profile,
+                endpoint,
+                progress,
+                k,
+                faults,
+                periods_per_step,
+            )
+            for k, m in enumerate(missions)
+        ]
     else:
-        policy = PolicyCopy.of(agent)
-        ctx = multiprocessing.get_context("spawn")
-        with ProcessPoolExecutor(min(workers, len(missions)), mp_context=ctx) as pool:
-            futures = [pool.submit(_mission_rows_in_worker, policy, *job) for job in jobs]
-            rows_by_mission = [f.result() for f in futures]
+        rows_by_mission = _rows_in_workers(
+            PolicyCopy.of(agent),
+            missions,
+            episodes,
+            seed_base,
+            workers,
+            chunk,
+            progress,
+            (drone_profile, None, False, 0, faults, periods_per_step),
+        )
     results = {}
     for mission, rows in zip(missions, rows_by_mission, strict=True):
         results[mission] = summarise(rows)
@@ -273,6 +295,57 @@ def _mission_rows(
 def _mission_rows_in_worker(policy: PolicyCopy, *job: Any) -> list[dict[str, Any]]:
     """`_mission_rows` in a worker process, with the actor rebuilt from ``policy``."""
     return _mission_rows(greedy(policy.agent()), *job)
+
+
+def _rows_in_workers(
+    policy: PolicyCopy,
+    missions: list[str],
+    episodes: int,
+    seed_base: int,
+    workers: int,
+    chunk: int,
+    progress: bool,
+    rest: tuple[Any, ...],
+) -> list[list[dict[str, Any]]]:
+    """Each mission's rows, its seeds flown in pieces of ``chunk`` by ``workers`` spawned
+    processes; ``rest`` is `_mission_rows`'s arguments after the seed base. One bar a
+    mission on stderr, moved as its pieces come back; a piece that fails cancels those
+    not yet started and raises."""
+    pieces = [
+        (k, start, min(chunk, episodes - start))
+        for k in range(len(missions))
+        for start in range(0, episodes, chunk)
+    ]
+    done: dict[tuple[int, int], list[dict[str, Any]]] = {}
+    ctx = multiprocessing.get_context("spawn")
+    with contextlib.ExitStack() as stack:
+        bars = [
+            stack.enter_context(
+                tqdm(total=episodes, desc=m, unit="ep", disable=not progress, position=k)
+            )
+            for k, m in enumerate(missions)
+        ]
+        pool = stack.enter_context(
+            ProcessPoolExecutor(max(1, min(workers, len(pieces))), mp_context=ctx)
+        )
+        futures = {
+            pool.submit(
+                _mission_rows_in_worker, policy, missions[k], n, seed_base + start, *rest
+            ): (k, start)
+            for k, start, n in pieces
+        }
+        try:
+            for future in as_completed(futures):
+                k, start = futures[future]
+                done[k, start] = future.result()
+                bars[k].update(len(done[k, start]))
+        except BaseException:
+            pool.shutdown(wait=True, cancel_futures=True)
+            raise
+    return [
+        [row for start in range(0, episodes, chunk) for row in done[k, start]]
+        for k in range(len(missions))
+    ]
 
 
 def format_table(results: dict[str, dict[str, Any]]) -> str:

@@ -149,8 +149,8 @@ def build_parser() -> argparse.ArgumentParser:
         "--eval-workers",
         type=_positive,
         default=1,
-        help="processes evaluating a cell's three worlds at once (cores beyond the cells'; "
-        "the same episodes for every N)",
+        help="processes evaluating a cell at once, in pieces of 20 seeds of a world (cores "
+        "beyond the cells'; the same episodes for every N)",
     )
     r.add_argument("--no-progress", action="store_true", help="no progress lines on stderr")
     r.add_argument(
