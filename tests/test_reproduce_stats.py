@@ -188,7 +188,7 @@ def test_pairs_are_the_common_training_and_world_seeds() -> None:
     assert (t["only_first_succeeded"], t["only_second_succeeded"]) == (0, 0)
     assert t["difference"]["mean"] == 0.0 and t["mcnemar_exact_p"] == 1.0
     md = "\n".join(paired.paired_markdown(paired.paired_tests(cells)))
-    assert "| E1 | TD3 |" in md and "49 (1 seeds) | ahp_td3_s2, td3_s3 |" in md
+    assert "| E1 | TD3 |" in md and "49 (1 seed) | ahp_td3_s2, td3_s3 |" in md
 
 
 def test_e1_and_e2_share_every_evaluation_layout() -> None:

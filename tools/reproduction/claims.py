@@ -14,7 +14,7 @@ import math
 from typing import Any
 
 from .stats import fmt_interval
-from .store import NAMES
+from .store import NAMES, counted
 
 
 def _pct(x: float) -> str:
@@ -29,7 +29,7 @@ def _points(x: float, signed: bool = False) -> str:
 def _interval(v: dict[str, Any]) -> str:
     """``mean % [low, high] (n seeds)``; without an interval (a cell written without its
     episodes, one seed) the mean alone."""
-    seeds = f"{v['n']} seed" + ("s" if v["n"] != 1 else "")
+    seeds = counted(v["n"], "seed")
     bounds = (
         f" [{100 * v['low']:.1f}, {100 * v['high']:.1f}]"
         if math.isfinite(v["low"]) and math.isfinite(v["high"])

@@ -30,7 +30,7 @@ from .stats import (
     percentile_interval,
     two_stage_mean,
 )
-from .store import MISSIONS, NAMES, cell_name, md_table, num
+from .store import MISSIONS, NAMES, cell_name, counted, md_table, num
 
 Cells = dict[tuple[str, int], dict[str, Any]]
 COLUMNS = (("success_rate", "success"), ("collision_rate", "collision"), ("mean_reward", "reward"))
@@ -270,7 +270,7 @@ def _test_cells(test: dict[str, Any], rates: bool = True) -> list[str]:
         _difference_text(test),
         f"{test['only_first_succeeded']} / {test['only_second_succeeded']}",
         _p_text(test["mcnemar_exact_p"]),
-        f"{test['pairs']} ({len(test['seeds'])} seeds)",
+        f"{test['pairs']} ({counted(len(test['seeds']), 'seed')})",
         _excluded_text(test),
     ]
 

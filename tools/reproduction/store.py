@@ -104,6 +104,11 @@ def write_text(path: Path, text: str) -> None:
     fsync_dir(path.parent)
 
 
+def counted(n: int, noun: str) -> str:
+    """``1 seed``, ``3 seeds``: a count and its noun, plural unless one."""
+    return f"{n} {noun}" + ("" if n == 1 else "s")
+
+
 def md_row(cells: Iterable[str]) -> str:
     """One row of a Markdown table."""
     return "| " + " | ".join(cells) + " |"
