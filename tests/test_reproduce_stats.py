@@ -50,6 +50,7 @@ def _cell(
             "mean_reward": 15.0 * rate - 5.0,
         }
     cell = {"algo": algo, "seed": seed, "steps": 10, "episodes": len(ok), "results": results}
+    cell["card"] = {"steps": 10, "episodes": 40, "stopped_by": "steps"}
     if episodes:
         cell["eval_episodes"] = rows
     return cell
@@ -264,7 +265,8 @@ def test_cells_without_episodes_fall_back_and_are_named() -> None:
     assert t["lacking"] == ["ahp_td3_s1"]
     md = tables.table3_markdown(agg, cells, [], {}, None, tests)
     assert "seeds only (Student t); no episode rows: seed 1 |" in md
-    assert "| ahp_td3_s1 | 10 | 100 | no |" in md and "| td3_s1 | 10 | 100 | yes |" in md
+    # trained steps and episodes from the card, then evaluation episodes a world
+    assert "| ahp_td3_s1 | 10 | 40 | 100 | no |" in md and "| td3_s1 | 10 | 40 | 100 | yes |" in md
     json.dumps(store.plain(tests), allow_nan=False)
     # the first grid's cells (no episodes at all) still make the whole report
     old = {k: {**c, "eval_episodes": None} for k, c in cells.items()}

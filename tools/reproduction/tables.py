@@ -333,14 +333,16 @@ def table3_markdown(
     lines += failure_markdown(failures) if failures else []
     lines += learning_speed_markdown(speed) if speed else []
     lines += ["## Cells", ""]
-    head = ["cell", "steps", "episodes", "episode rows"]
+    head = ["cell", "trained steps", "training episodes", "eval episodes a world", "episode rows"]
     head += [f"{m.upper()} {label}" for m in MISSIONS for _, label, _ in TABLE_METRICS]
     head += ["train s", "eval s", "commit"]
     lines += [md_row(head), "|---|" + "---:|" * (len(head) - 2) + "---|"]
     for (algo, seed), c in sorted(
         cells.items(), key=lambda kv: (algo_order(agg).index(kv[0][0]), kv[0][1])
     ):
-        row = [cell_name(algo, seed), str(c["steps"]), str(c["episodes"])]
+        card = c.get("card") if isinstance(c.get("card"), dict) else {}
+        row = [cell_name(algo, seed), str(card.get("steps", "?")), str(card.get("episodes", "?"))]
+        row.append(str(c["episodes"]))
         row.append("yes" if c.get("eval_episodes") else "no")
         for mission in MISSIONS:
             for metric, _, scale in TABLE_METRICS:
