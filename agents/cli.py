@@ -12,6 +12,7 @@ from pathlib import Path
 from agents.env import ahp_report
 from agents.fly import fly_cli
 from agents.interrupt import Interrupted, signals_raise
+from agents.learn.eval_seeds import EVAL_CHUNK
 from agents.search import search_cli
 from sar_common.cli_help import HelpFormatter
 
@@ -226,7 +227,7 @@ def build_parser() -> argparse.ArgumentParser:
         type=int,
         default=1,
         help="processes flying the evaluation at once, each taking the next piece of "
-        "20 seeds of a world when it is free (the same episodes for every N)",
+        f"{EVAL_CHUNK} seeds of a world when it is free (the same episodes for every N)",
     )
     e.add_argument("--json", default=None, help="write all numbers to this JSON file")
     e.add_argument(

@@ -273,3 +273,14 @@ def test_report_and_profiles_keep_the_shipped_results(tmp_path: Path) -> None:
     )
     assert proc.returncode == 2 and "profile A" in proc.stderr, proc.stderr
     assert _git(repo, "status", "--porcelain") == ""
+
+
+def test_profiles_markdown_is_the_committed_table_of_its_json() -> None:
+    """The drone-profiles table in results/ is what the report code writes from the JSON
+    beside it (the table is text formatted from the stored numbers: the same on any CPU)."""
+    out = ROOT / "results" / "reproduce"
+    data = json.loads((out / "drone_profiles.json").read_text())
+    md = tables.profiles_markdown(data["results"], data["meta"], data["paired_with_survey"])
+    assert md == (out / "drone_profiles.md").read_text()
+    head, align = md.split("\n")[-3 - len(data["results"]) : -1 - len(data["results"])]
+    assert head.count("|") == align.count("|") and align.startswith("|---|---:|")

@@ -66,6 +66,8 @@ from sar_common.cli_help import HelpFormatter
 
 ROOT = Path(__file__).resolve().parent.parent
 MISSIONS = ("e1", "e2", "e3")
+CELL_EPISODES = 200
+"""Evaluation episodes a world of one grid cell (`reproduce.py run --episodes`'s default)."""
 
 
 class StageClock:
@@ -258,7 +260,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument(
         "--policy", default=str(ROOT / "agents" / "policies" / "ahp_td3.pt"), help="policy file"
     )
-    ap.add_argument("--episodes", type=int, default=200, help="episodes per world")
+    ap.add_argument("--episodes", type=int, default=CELL_EPISODES, help="episodes per world")
     ap.add_argument("--missions", nargs="+", default=list(MISSIONS), help="worlds")
     ap.add_argument("--rounds", type=int, default=3, help="timed rounds (medians reported)")
     ap.add_argument(
@@ -267,7 +269,7 @@ def main(argv: list[str] | None = None) -> int:
         nargs="+",
         default=[(1, EVAL_CHUNK), (3, EVAL_CHUNK)],
         metavar="N[xC]",
-        help="process counts to compare, each with pieces of C seeds (default 20)",
+        help=f"process counts to compare, each with pieces of C seeds (default {EVAL_CHUNK})",
     )
     ap.add_argument(
         "--reference",
@@ -336,7 +338,7 @@ def main(argv: list[str] | None = None) -> int:
     if mission_cpu:
         per_mission = {m: statistics.median(c[m] for c in mission_cpu) for m in args.missions}
         measured = {m: sum(r["steps"] for r in first[m]) for m in args.missions}
-        full = {m: measured[m] * 200 / args.episodes for m in args.missions}
+        full = {m: measured[m] * CELL_EPISODES / args.episodes for m in args.missions}
         if args.reference:
             ref = json.loads(Path(args.reference).read_text())["results"]
             full = {m: sum(r["steps"] for r in ref[m]["episodes"]) for m in args.missions}
@@ -357,7 +359,7 @@ def main(argv: list[str] | None = None) -> int:
         out["cell_cpu_s_total"] = round(total, 1)
         # wall time of a cell's evaluation with that many free cores, ideally scheduled:
         # the pieces are the units of work, so the longest piece bounds it from below
-        piece = max(cell.values()) * min(1.0, EVAL_CHUNK / 200)
+        piece = max(cell.values()) * min(1.0, EVAL_CHUNK / CELL_EPISODES)
         out["projected_cell_wall_s"] = {
             f"{k}_free_cores": round(max(piece, total / k), 1) for k in (1, 2, 3)
         }

@@ -24,15 +24,13 @@ from tqdm import tqdm
 from agents.env.outcome import FLAGS, flags
 from agents.env.sar_env import SarEnv
 from agents.learn.algorithm_config import AlgorithmConfig
+from agents.learn.eval_seeds import EVAL_CHUNK, EVAL_SEED_BASE
 from agents.learn.rollout import Episode, Policy, Transition, fly_episodes, greedy
 from agents.learn.td3 import TD3Agent
 from sar_common.provenance import machine_info
 
-EVAL_SEED_BASE = 1_000_000
 EVAL_THREADS = 1
 """Torch threads of an evaluation unless told otherwise."""
-EVAL_CHUNK = 20
-"""Episodes a worker process flies as one piece when an evaluation runs in several."""
 METRICS = (
     *(f"{flag}_rate" for flag in FLAGS),
     "flee_rate",
@@ -193,7 +191,7 @@ def evaluate(
             workers,
             chunk,
             progress,
-            (drone_profile, None, False, 0, faults, periods_per_step),
+            PieceFlight(drone_profile, faults, periods_per_step),
         )
     results = {}
     for mission, rows in zip(missions, rows_by_mission, strict=True):
@@ -292,9 +290,32 @@ def _mission_rows(
     return rows
 
 
-def _mission_rows_in_worker(policy: PolicyCopy, *job: Any) -> list[dict[str, Any]]:
+@dataclasses.dataclass(frozen=True)
+class PieceFlight:
+    """How a worker flies each piece of seeds: the vehicle profile, the fault schedule
+    and the control periods a step (on the in-process simulator, without a bar)."""
+
+    drone_profile: str | None
+    faults: str | None
+    periods_per_step: int | None
+
+
+def _mission_rows_in_worker(
+    policy: PolicyCopy, flight: PieceFlight, mission: str, episodes: int, seed_base: int
+) -> list[dict[str, Any]]:
     """`_mission_rows` in a worker process, with the actor rebuilt from ``policy``."""
-    return _mission_rows(greedy(policy.agent()), *job)
+    return _mission_rows(
+        greedy(policy.agent()),
+        mission,
+        episodes,
+        seed_base,
+        flight.drone_profile,
+        None,
+        False,
+        0,
+        flight.faults,
+        flight.periods_per_step,
+    )
 
 
 def _rows_in_workers(
@@ -305,12 +326,11 @@ def _rows_in_workers(
     workers: int,
     chunk: int,
     progress: bool,
-    rest: tuple[Any, ...],
+    flight: PieceFlight,
 ) -> list[list[dict[str, Any]]]:
     """Each mission's rows, its seeds flown in pieces of ``chunk`` by ``workers`` spawned
-    processes; ``rest`` is `_mission_rows`'s arguments after the seed base. One bar a
-    mission on stderr, moved as its pieces come back; a piece that fails cancels those
-    not yet started and raises."""
+    processes as ``flight`` says. One bar a mission on stderr, moved as its pieces come
+    back; a piece that fails cancels those not yet started and raises."""
     pieces = [
         (k, start, min(chunk, episodes - start))
         for k in range(len(missions))
@@ -330,7 +350,7 @@ def _rows_in_workers(
         )
         futures = {
             pool.submit(
-                _mission_rows_in_worker, policy, missions[k], n, seed_base + start, *rest
+                _mission_rows_in_worker, policy, flight, missions[k], n, seed_base + start
             ): (k, start)
             for k, start, n in pieces
         }

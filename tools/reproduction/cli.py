@@ -9,6 +9,7 @@ from typing import Any
 
 from agents.cli import ALGORITHMS
 from agents.interrupt import Interrupted, signals_raise
+from agents.learn.eval_seeds import EVAL_CHUNK
 from sar_common.cli_help import HelpFormatter
 
 from .collect import cmd_collect
@@ -149,8 +150,8 @@ def build_parser() -> argparse.ArgumentParser:
         "--eval-workers",
         type=_positive,
         default=1,
-        help="processes evaluating a cell at once, in pieces of 20 seeds of a world (cores "
-        "beyond the cells'; the same episodes for every N)",
+        help=f"processes evaluating a cell at once, in pieces of {EVAL_CHUNK} seeds of a "
+        "world (cores beyond the cells'; the same episodes for every N)",
     )
     r.add_argument("--no-progress", action="store_true", help="no progress lines on stderr")
     r.add_argument(

@@ -17,7 +17,7 @@ from typing import Any
 from agents.learn.failure_analysis import paired_success, summarise_world, trace_episodes
 from agents.learn.policy_io import card_periods, load_policy
 
-from .store import MISSIONS, NAMES, algo_order, cell_name, md_row, portable_path, read_json
+from .store import MISSIONS, NAMES, algo_order, cell_name, md_table, portable_path, read_json
 
 OUTCOMES = ("arrival", "collision", "human failure", "step limit", "out of area")
 
@@ -111,8 +111,7 @@ def failure_markdown(table: dict[str, dict[str, Any]]) -> list[str]:
     for mission in MISSIONS:
         if not any(mission in entry["worlds"] for entry in table.values()):
             continue
-        lines += [f"### {mission.upper()}", "", md_row(head)]
-        lines.append("|---|" + "---:|" * (len(head) - 1))
+        rows = []
         for algo, entry in table.items():
             s = entry["worlds"].get(mission)
             if s is None:
@@ -129,8 +128,9 @@ def failure_markdown(table: dict[str, dict[str, Any]]) -> list[str]:
                 _share(s["survivor_moved_share"]),
                 _metres(s["median_drift_if_moved_m"]),
             ]
-            lines.append(md_row(row))
-        lines.append("")
+            rows.append(row)
+        align = ["---", *["---:"] * (len(head) - 1)]
+        lines += [f"### {mission.upper()}", "", *md_table(head, align, rows), ""]
     lacking = [c for entry in table.values() for c in entry["lacking"]]
     if lacking:
         lines += ["Cells without failure-modes traces: " + ", ".join(lacking) + ".", ""]

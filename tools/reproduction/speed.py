@@ -9,7 +9,7 @@ from typing import Any
 import numpy as np
 
 from .stats import fmt, mean_ci, moving_average
-from .store import NAMES, RunFiles, algo_order, md_row
+from .store import NAMES, RunFiles, algo_order, md_table
 
 # Training success ratios whose first crossing the learning-speed table reports.
 SPEED_THRESHOLDS = (0.5, 0.8)
@@ -89,9 +89,8 @@ def learning_speed_markdown(speed: dict[str, Any]) -> list[str]:
         f"Success ratio over the last {w} training episodes (full windows only). Steps to a",
         "ratio: mean ± 95 % half-width over the runs that reached it, with how many did.",
         "",
-        md_row(head),
-        "|---|---:|" + "---:|" * (len(head) - 2),
     ]
+    rows = []
     for algo, a in speed["algos"].items():
         n = len(a["runs"])
         row = [f"{NAMES.get(algo, algo)} (`{algo}`)", str(n)]
@@ -101,5 +100,5 @@ def learning_speed_markdown(speed: dict[str, Any]) -> list[str]:
         for key, scale in (("final_success", 100.0), ("largest_fall", 100.0)):
             v = a[key]
             row.append(fmt(v["mean"], v["half_width"], scale))
-        lines.append(md_row(row))
-    return lines + [""]
+        rows.append(row)
+    return [*lines, *md_table(head, ["---", *["---:"] * (len(head) - 1)], rows), ""]

@@ -25,7 +25,7 @@ from .paired import (
 )
 from .speed import learning_speed_markdown
 from .stats import BOOTSTRAP_DRAWS, fmt, fmt_interval, mean_ci
-from .store import MISSIONS, NAMES, algo_order, cell_name, md_row, now, num, read_json
+from .store import MISSIONS, NAMES, algo_order, cell_name, md_table, now, num, read_json
 
 TABLE_METRICS = (
     ("success_rate", "success %", 100.0),
@@ -203,9 +203,8 @@ def targets_markdown(rows: list[dict[str, Any]]) -> list[str]:
         "bootstrap of Table III (Student t over seeds where cells lack episodes); the paired",
         "difference and McNemar p are those of the paired tests below.",
         "",
-        md_row(head),
-        "|---|" + "---|" * (len(head) - 1),
     ]
+    body = []
     for row in rows:
         cells = [row["mission"].upper(), _interval_text(row["success"])]
         cells += [_interval_text(row["rivals"][r]["success"]) for r in rivals]
@@ -213,8 +212,8 @@ def targets_markdown(rows: list[dict[str, Any]]) -> list[str]:
         paper, above = row["paper"], row["at_or_above_paper"]
         cells.append("–" if paper is None else f"{100 * paper:.1f}")
         cells.append("–" if above is None else ("yes" if above else "no"))
-        lines.append(md_row(cells))
-    return lines + [""]
+        body.append(cells)
+    return [*lines, *md_table(head, ["---"] * len(head), body), ""]
 
 
 def _method_text(interval: dict[str, Any]) -> str:
@@ -234,8 +233,7 @@ def table3_worlds_markdown(agg: dict[str, Any]) -> list[str]:
     head.append("interval")
     lines = []
     for mission in MISSIONS:
-        lines += [f"### {mission.upper()}", "", md_row(head)]
-        lines.append("|---|---:|" + "---:|" * (len(head) - 3) + "---|")
+        rows = []
         for algo in algo_order(set(agg) | set(PAPER_TABLE3)):
             a = agg.get(algo, {"seeds": [], "missions": {mission: {}}})
             per = a["missions"][mission]
@@ -248,8 +246,9 @@ def table3_worlds_markdown(agg: dict[str, Any]) -> list[str]:
                 row.append("–" if paper is None else f"{scale * paper:.1f}")
             i = per.get("success_rate", {}).get("interval")
             row.append("no cells" if i is None else _method_text(i))
-            lines.append(md_row(row))
-        lines.append("")
+            rows.append(row)
+        align = ["---", *["---:"] * (len(head) - 2), "---"]
+        lines += [f"### {mission.upper()}", "", *md_table(head, align, rows), ""]
     return lines
 
 
@@ -336,7 +335,7 @@ def table3_markdown(
     head = ["cell", "trained steps", "training episodes", "eval episodes a world", "episode rows"]
     head += [f"{m.upper()} {label}" for m in MISSIONS for _, label, _ in TABLE_METRICS]
     head += ["train s", "eval s", "commit"]
-    lines += [md_row(head), "|---|" + "---:|" * (len(head) - 2) + "---|"]
+    rows = []
     for (algo, seed), c in sorted(
         cells.items(), key=lambda kv: (algo_order(agg).index(kv[0][0]), kv[0][1])
     ):
@@ -350,7 +349,8 @@ def table3_markdown(
         g = c.get("git", {})
         commit = (g.get("commit") or "?")[:10] + (" (dirty)" if g.get("dirty") else "")
         row += [str(c.get("train_wall_s")), str(c.get("eval_wall_s")), commit]
-        lines.append(md_row(row))
+        rows.append(row)
+    lines += md_table(head, ["---", *["---:"] * (len(head) - 2), "---"], rows)
     lines += ["", "## Missing cells", ""]
     lines += [f"- {m}" for m in missing] or ["none"]
     lines += ["", "## Figures", ""]
@@ -431,9 +431,8 @@ def profiles_markdown(
         "worlds with the same policy, so each is paired with `survey` episode by episode "
         "(the discordant arrivals and McNemar's exact p).",
         "",
-        md_row(head),
-        "|---|" + "---:|" * (len(head) - 1),
     ]
+    rows = []
     for profile, per in results.items():
         row = [profile]
         for m in missions:
@@ -447,5 +446,6 @@ def profiles_markdown(
                     else f"{t['only_first_succeeded']} / {t['only_second_succeeded']}, "
                     f"p = {t['mcnemar_exact_p']:.2g}"
                 )
-        lines.append(md_row(row))
+        rows.append(row)
+    lines += md_table(head, ["---", *["---:"] * (len(head) - 1)], rows)
     return "\n".join(lines) + "\n"
