@@ -57,3 +57,10 @@ def machine_info() -> dict[str, Any]:
         "packages": versions,
         "kernel_settings": {k: os.environ[k] for k in KERNEL_SETTINGS if k in os.environ},
     }
+
+
+def cpu_kind(info: dict[str, Any] | None) -> str:
+    """``AVX-512`` or ``no AVX-512`` for a `machine_info` dict (``?`` when not recorded):
+    the two kinds of x86-64 CPU between which floats stop being bit-exact."""
+    avx512 = (info or {}).get("avx512")
+    return "?" if avx512 is None else ("AVX-512" if avx512 else "no AVX-512")

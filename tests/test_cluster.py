@@ -16,6 +16,7 @@ import torch
 from reproduction import cli
 from reproduction.progress import cell_line, grid_eta, read_cell
 from reproduction.store import read_json
+from sar_common.provenance import cpu_kind, machine_info
 
 ROOT = Path(__file__).resolve().parents[1]
 SCRIPT = ROOT / "tools" / "reproduce.py"
@@ -151,7 +152,8 @@ def test_sigterm_to_the_run_saves_says_how_to_resume_and_leaves_nothing(tmp_path
     again = subprocess.run(command, env=_env(), capture_output=True, text=True, timeout=600)
     assert again.returncode == 0, again.stderr
     assert "leaked" not in again.stderr
-    assert "resuming" in (folder / "cell.log").read_text()
+    resumed = [ln for ln in (folder / "cell.log").read_text().splitlines() if " resuming " in ln]
+    assert len(resumed) == 1 and f"({cpu_kind(machine_info())}, " in resumed[0], resumed
     record = _cells(tmp_path / "out")["td3_s0"]
     assert record["card"]["steps"] >= STEPS
     assert json.loads((folder / "progress.json").read_text())["starts"] == 2

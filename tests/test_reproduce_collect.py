@@ -15,6 +15,7 @@ from pathlib import Path
 import pytest
 
 from reproduction import cli, collect
+from sar_common.provenance import cpu_kind
 
 SHIPPED = Path(__file__).resolve().parents[1] / "results" / "reproduce" / "cells"
 PROSE_HEAD = "# Cells\n\nWritten by hand.\n\n"
@@ -60,6 +61,17 @@ def test_the_shipped_cells_readme_tables_are_what_collect_writes_from_its_record
     assert collect.splice(readme, tables) == readme.read_text()
 
 
+def test_the_cells_table_says_which_cpu_kind_finished_each_cell() -> None:
+    cells = collect.finished_cells(SHIPPED)
+    lines = collect.cells_tables(cells, SHIPPED)
+    first = lines[2 : lines.index("")]  # the training table, below its head and alignment
+    rows = {r.split(" | ")[0][2:]: r.split(" | ")[2] for r in first}
+    assert rows and set(rows) == set(cells)
+    for name, kind in rows.items():
+        assert kind == ("AVX-512" if cells[name]["machine"]["avx512"] else "no AVX-512"), name
+    assert cpu_kind(None) == cpu_kind({}) == "?"
+
+
 def test_a_finished_cell_comes_in_whole_and_once_and_a_training_cell_leaves_its_log(
     tmp_path: Path,
 ) -> None:
@@ -86,7 +98,8 @@ def test_a_finished_cell_comes_in_whole_and_once_and_a_training_cell_leaves_its_
     readme = (f.cells / "README.md").read_text()
     assert readme.startswith(PROSE_HEAD) and readme.endswith(PROSE_TAIL)
     assert "| old | table |" not in readme
-    assert f"| {name} | `8df1139` | plateau (+1.99 points) | 300,171 | 3411 |" in readme
+    row = f"| {name} | `8df1139` | no AVX-512 | plateau (+1.99 points) | 300,171 | 3411 |"
+    assert row in readme
     assert "| ahp_td3_s0 | 87.0 % | 73.5 % | 66.0 % |" in readme
     assert "| ahp_td3_s0 | E2 |" in readme and "1 episodes a world)" in readme
 

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from sar_common.provenance import machine_info
+from sar_common.provenance import cpu_kind, machine_info
 
 from .progress import start_progress, write_progress
 from .store import MISSIONS, cell_name, display_path, git_info, now
@@ -82,7 +82,12 @@ def _train(spec: CellSpec) -> dict[str, Any]:
 
     folder = spec.folder
     verb = "resuming" if (folder / "checkpoint.pt").exists() else "training"
-    print(f"{now()} {verb} {folder} to {spec.steps} steps", flush=True)
+    m = machine_info()
+    print(
+        f"{now()} {verb} {folder} to {spec.steps} steps on {m['cpu']} ({cpu_kind(m)}, "
+        f"{m['cores']} cores)",
+        flush=True,
+    )
     cfg = TrainConfig(
         algo=spec.algo,
         mission="train",

@@ -28,7 +28,7 @@ import torch
 
 from agents.learn.failure_analysis import paired_success
 from agents.learn.stopping import StopRule
-from sar_common.provenance import machine_info
+from sar_common.provenance import cpu_kind, machine_info
 
 from .failures import trace_worlds
 from .store import (
@@ -218,12 +218,22 @@ def cells_tables(cells: dict[str, dict[str, Any]], cells_dir: Path) -> list[str]
     failure modes of every cell whose traces lie beside it."""
     ordered = _by_name(cells)
     lines = md_table(
-        ["cell", "trained on", "stopped by", "steps", "episodes", "train wall", "eval wall"],
-        ["---", "---", "---", "---:", "---:", "---:", "---:"],
+        [
+            "cell",
+            "trained on",
+            "finished on",
+            "stopped by",
+            "steps",
+            "episodes",
+            "train wall",
+            "eval wall",
+        ],
+        ["---", "---", "---", "---", "---:", "---:", "---:", "---:"],
         [
             [
                 name,
                 _commit(c),
+                cpu_kind(c.get("machine")),
                 _stopped_by(c["card"]),
                 f"{c['card']['steps']:,}",
                 str(c["card"]["episodes"]),
