@@ -47,7 +47,6 @@ import argparse
 import functools
 import json
 import os
-import platform
 import statistics
 import subprocess
 import sys
@@ -63,6 +62,7 @@ from agents.learn.policy_io import load_policy
 from agents.learn.td3 import TD3Agent
 from agents.link.lockstep import FrameStepper
 from sar_common.cli_help import HelpFormatter
+from sar_common.provenance import machine_info
 
 ROOT = Path(__file__).resolve().parent.parent
 MISSIONS = ("e1", "e2", "e3")
@@ -249,7 +249,7 @@ def compare(trees: list[Path], args: argparse.Namespace) -> dict[str, Any]:
         "episodes": args.episodes * len(args.missions),
         "steps": runs[str(trees[0])][0]["steps"],
         "rounds": args.rounds,
-        "cpu": platform.processor() or platform.machine(),
+        "machine": machine_info(),
         "cpus": os.cpu_count(),
         "trees": per_tree,
     }
@@ -328,7 +328,7 @@ def main(argv: list[str] | None = None) -> int:
         "episodes": n,
         "steps": steps,
         "rounds": args.rounds,
-        "cpu": platform.processor() or platform.machine(),
+        "machine": machine_info(),
         "cpus": os.cpu_count(),
         "load_avg_start": os.getloadavg()[0],
         "identical_episodes": identical,
