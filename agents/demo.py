@@ -22,7 +22,8 @@ from pathlib import Path
 from typing import Any
 
 from agents.interrupt import Interrupted, signals_raise
-from agents.learn.evaluate import EVAL_SEED_BASE, format_table, run_episodes, write_results
+from agents.learn.eval_seeds import EVAL_SEED_BASE
+from agents.learn.evaluate import format_table, run_episodes, write_results
 from agents.link.mavlink_client import MavlinkError
 from agents.sim.sim_process import SimProcess
 from sar_common.cli_help import HelpFormatter

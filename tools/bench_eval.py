@@ -57,7 +57,8 @@ from pathlib import Path
 from typing import Any
 
 from agents.env.sar_env import SarEnv
-from agents.learn.evaluate import EVAL_CHUNK, EVAL_SEED_BASE, evaluate
+from agents.learn.eval_seeds import EVAL_CHUNK, EVAL_SEED_BASE
+from agents.learn.evaluate import evaluate
 from agents.learn.policy_io import load_policy
 from agents.learn.td3 import TD3Agent
 from agents.link.lockstep import FrameStepper

@@ -19,7 +19,7 @@ import numpy as np
 from agents.env.ahp import load_ahp
 from agents.env.reward import EQUAL_WEIGHTS
 from agents.env.sar_env import SarEnv
-from agents.learn.evaluate import EVAL_SEED_BASE
+from agents.learn.eval_seeds import EVAL_SEED_BASE
 from agents.learn.policy_io import card_periods, load_policy
 from agents.learn.rollout import Episode, Transition, fly_episodes, greedy
 from sar_common.cli_help import HelpFormatter

@@ -14,7 +14,7 @@ import json
 
 import numpy as np
 
-from agents.learn.evaluate import EVAL_SEED_BASE
+from agents.learn.eval_seeds import EVAL_SEED_BASE
 from uav_sar_sim.layout import generate_layout
 from uav_sar_sim.mission import load_mission
 

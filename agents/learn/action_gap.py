@@ -29,7 +29,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from agents.learn.evaluate import EVAL_SEED_BASE
+from agents.learn.eval_seeds import EVAL_SEED_BASE
 from agents.learn.failure_analysis import greedy_episodes
 from agents.learn.rollout import Episode, Transition
 from agents.learn.td3 import TD3Agent

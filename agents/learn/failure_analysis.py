@@ -18,7 +18,8 @@ import numpy as np
 
 from agents.env.outcome import Outcome
 from agents.env.sar_env import SarEnv
-from agents.learn.evaluate import EVAL_SEED_BASE, torch_threads
+from agents.learn.eval_seeds import EVAL_SEED_BASE
+from agents.learn.evaluate import torch_threads
 from agents.learn.rollout import Episode, Transition, greedy, rollout
 from agents.learn.td3 import TD3Agent
 

@@ -28,7 +28,7 @@ from tqdm import tqdm
 from agents.env.outcome import flags
 from agents.env.sar_env import SarEnv
 from agents.interrupt import Interrupted, StopSignals
-from agents.learn.evaluate import EVAL_SEED_BASE
+from agents.learn.eval_seeds import EVAL_SEED_BASE
 from agents.learn.rollout import Episode, RolloutHook, Transition
 from agents.learn.run_folder import EPISODE_FIELDS, EVAL_FIELDS, Board, write_csv_rows
 from agents.learn.stopping import StopRule

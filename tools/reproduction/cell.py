@@ -141,7 +141,8 @@ def run_cell(spec: CellSpec) -> dict[str, Any]:
 
 
 def _run(spec: CellSpec, node: str) -> dict[str, Any]:
-    from agents.learn.evaluate import EVAL_SEED_BASE, evaluate
+    from agents.learn.eval_seeds import EVAL_SEED_BASE
+    from agents.learn.evaluate import evaluate
     from agents.learn.policy_io import card_periods, load_policy
 
     folder = spec.folder

@@ -9,7 +9,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from agents.learn.evaluate import EVAL_SEED_BASE
+from agents.learn.eval_seeds import EVAL_SEED_BASE
 
 from .cell import CellSpec, episode_columns
 from .failures import failure_modes

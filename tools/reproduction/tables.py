@@ -8,7 +8,8 @@ from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import Any
 
-from agents.learn.evaluate import EVAL_SEED_BASE, METRICS
+from agents.learn.eval_seeds import EVAL_SEED_BASE
+from agents.learn.evaluate import METRICS
 
 from .claims import claims, claims_markdown
 from .failures import failure_markdown
